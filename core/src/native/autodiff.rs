@@ -1,0 +1,175 @@
+//! The gradient tape of the native backend: each tracked tensor points at the [`Node`] that
+//! made it, and [`backward`] walks those nodes from the loss in reverse creation order.
+
+use std::cell::Cell;
+use std::collections::{HashMap, HashSet};
+use std::rc::Rc;
+
+use super::{Tensor, kernels};
+
+thread_local! {
+    static NEXT_ID: Cell<u64> = const { Cell::new(0) };
+}
+
+/// How a tracked tensor was computed: the operation and its inputs.
+pub(super) enum Op {
+    /// A parameter: gradients stop and are reported here.
+    Leaf,
+    MatmulT(Tensor, Tensor),
+    AddRow(Tensor, Tensor),
+    /// The input and the output values (the mask is `output > 0`).
+    Relu(Tensor, Rc<Vec<f32>>),
+    /// The input and the output values (the derivative is `1 - output^2`).
+    Tanh(Tensor, Rc<Vec<f32>>),
+    ConcatCols(Vec<Tensor>),
+    Add(Tensor, Tensor),
+    Sub(Tensor, Tensor),
+    Mul(Tensor, Tensor),
+    /// The input and its scale (the shift has no gradient).
+    Affine(Tensor, f32),
+    Mean(Tensor),
+}
+
+/// One recorded operation. Ids grow with creation, so every node's inputs have smaller ids
+/// than the node itself, which makes descending id order a topological order.
+pub(super) struct Node {
+    id: u64,
+    op: Op,
+}
+
+impl Node {
+    pub(super) fn new(op: Op) -> Rc<Node> {
+        let id = NEXT_ID.with(|n| {
+            let id = n.get();
+            n.set(id + 1);
+            id
+        });
+        Rc::new(Node { id, op })
+    }
+
+    pub(super) fn id(&self) -> u64 {
+        self.id
+    }
+
+    fn inputs(&self) -> Vec<&Tensor> {
+        match &self.op {
+            Op::Leaf => vec![],
+            Op::MatmulT(a, b) | Op::AddRow(a, b) | Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) => {
+                vec![a, b]
+            }
+            Op::Relu(a, _) | Op::Tanh(a, _) | Op::Affine(a, _) | Op::Mean(a) => vec![a],
+            Op::ConcatCols(parts) => parts.iter().collect(),
+        }
+    }
+}
+
+/// Gradients of the `[1, 1]` tensor `loss` for every leaf it depends on, by leaf node id.
+pub(super) fn backward(loss: &Tensor) -> HashMap<u64, Vec<f32>> {
+    let mut leaves = HashMap::new();
+    let Some(root) = &loss.node else {
+        return leaves;
+    };
+    let mut order = Vec::new();
+    let mut seen = HashSet::new();
+    let mut stack = vec![root.clone()];
+    while let Some(node) = stack.pop() {
+        if !seen.insert(node.id) {
+            continue;
+        }
+        stack.extend(node.inputs().into_iter().filter_map(|t| t.node.clone()));
+        order.push(node);
+    }
+    order.sort_unstable_by_key(|n| std::cmp::Reverse(n.id));
+
+    let mut grads: HashMap<u64, Vec<f32>> = HashMap::new();
+    grads.insert(root.id, vec![1.0]);
+    for node in order {
+        let Some(g) = grads.remove(&node.id) else {
+            continue;
+        };
+        if let Op::Leaf = node.op {
+            leaves.insert(node.id, g);
+            continue;
+        }
+        propagate(&node.op, &g, &mut grads);
+    }
+    leaves
+}
+
+/// Adds `g` into the gradient of `t`, when `t` is tracked.
+fn accumulate(grads: &mut HashMap<u64, Vec<f32>>, t: &Tensor, g: Vec<f32>) {
+    let Some(node) = &t.node else { return };
+    match grads.get_mut(&node.id) {
+        Some(acc) => acc.iter_mut().zip(g).for_each(|(a, b)| *a += b),
+        None => {
+            grads.insert(node.id, g);
+        }
+    }
+}
+
+/// The vector-Jacobian products of one operation for the output gradient `g`.
+fn propagate(op: &Op, g: &[f32], grads: &mut HashMap<u64, Vec<f32>>) {
+    match op {
+        Op::Leaf => {}
+        Op::MatmulT(x, w) => {
+            // out = x·wᵀ: dx = g·w, dw = gᵀ·x
+            if x.tracked() {
+                accumulate(grads, x, kernels::matmul(g, x.rows, w.rows, &w.data, w.cols));
+            }
+            if w.tracked() {
+                accumulate(grads, w, kernels::matmul_tn(g, x.rows, w.rows, &x.data, x.cols));
+            }
+        }
+        Op::AddRow(x, b) => {
+            if b.tracked() {
+                accumulate(grads, b, kernels::column_sums(g, b.cols));
+            }
+            accumulate(grads, x, g.to_vec());
+        }
+        Op::Relu(x, out) => {
+            let dx = g.iter().zip(out.iter()).map(|(&g, &y)| if y > 0.0 { g } else { 0.0 });
+            accumulate(grads, x, dx.collect());
+        }
+        Op::Tanh(x, out) => {
+            let dx = g.iter().zip(out.iter()).map(|(&g, &y)| g * (1.0 - y * y));
+            accumulate(grads, x, dx.collect());
+        }
+        Op::ConcatCols(parts) => {
+            let total: usize = parts.iter().map(|p| p.cols).sum();
+            let mut offset = 0;
+            for p in parts {
+                if p.tracked() {
+                    let mut dp = Vec::with_capacity(p.rows * p.cols);
+                    for r in 0..p.rows {
+                        dp.extend_from_slice(&g[r * total + offset..r * total + offset + p.cols]);
+                    }
+                    accumulate(grads, p, dp);
+                }
+                offset += p.cols;
+            }
+        }
+        Op::Add(a, b) => {
+            accumulate(grads, a, g.to_vec());
+            accumulate(grads, b, g.to_vec());
+        }
+        Op::Sub(a, b) => {
+            accumulate(grads, a, g.to_vec());
+            accumulate(grads, b, g.iter().map(|v| -v).collect());
+        }
+        Op::Mul(a, b) => {
+            if a.tracked() {
+                accumulate(grads, a, g.iter().zip(b.data.iter()).map(|(g, y)| g * y).collect());
+            }
+            if b.tracked() {
+                accumulate(grads, b, g.iter().zip(a.data.iter()).map(|(g, x)| g * x).collect());
+            }
+        }
+        Op::Affine(a, scale) => {
+            accumulate(grads, a, g.iter().map(|v| v * scale).collect());
+        }
+        Op::Mean(a) => {
+            let n = a.data.len() as f32;
+            accumulate(grads, a, vec![g[0] / n; a.data.len()]);
+        }
+    }
+}

@@ -1,0 +1,62 @@
+//! Dense kernels of the native backend over row-major slices; matrix products by faer.
+
+use faer::linalg::matmul::matmul as faer_matmul;
+use faer::{Accum, MatMut, MatRef, Par};
+
+/// `x · wᵀ` for `x: [n, k]` and `w: [m, k]`, giving `[n, m]`.
+pub(super) fn matmul_t(x: &[f32], n: usize, k: usize, w: &[f32], m: usize) -> Vec<f32> {
+    let mut out = vec![0.0; n * m];
+    faer_matmul(
+        MatMut::from_row_major_slice_mut(&mut out, n, m),
+        Accum::Replace,
+        MatRef::from_row_major_slice(x, n, k),
+        MatRef::from_row_major_slice(w, m, k).transpose(),
+        1.0,
+        Par::Seq,
+    );
+    out
+}
+
+/// `g · w` for `g: [n, m]` and `w: [m, k]`, giving `[n, k]`.
+pub(super) fn matmul(g: &[f32], n: usize, m: usize, w: &[f32], k: usize) -> Vec<f32> {
+    let mut out = vec![0.0; n * k];
+    faer_matmul(
+        MatMut::from_row_major_slice_mut(&mut out, n, k),
+        Accum::Replace,
+        MatRef::from_row_major_slice(g, n, m),
+        MatRef::from_row_major_slice(w, m, k),
+        1.0,
+        Par::Seq,
+    );
+    out
+}
+
+/// `gᵀ · x` for `g: [n, m]` and `x: [n, k]`, giving `[m, k]`.
+pub(super) fn matmul_tn(g: &[f32], n: usize, m: usize, x: &[f32], k: usize) -> Vec<f32> {
+    let mut out = vec![0.0; m * k];
+    faer_matmul(
+        MatMut::from_row_major_slice_mut(&mut out, m, k),
+        Accum::Replace,
+        MatRef::from_row_major_slice(g, n, m).transpose(),
+        MatRef::from_row_major_slice(x, n, k),
+        1.0,
+        Par::Seq,
+    );
+    out
+}
+
+/// Adds the row `b` to every row of the row-major `x`.
+pub(super) fn add_row_in_place(x: &mut [f32], b: &[f32]) {
+    for row in x.chunks_exact_mut(b.len()) {
+        row.iter_mut().zip(b).for_each(|(v, b)| *v += b);
+    }
+}
+
+/// The sums of each column of the row-major `g` with `cols` columns, as one row.
+pub(super) fn column_sums(g: &[f32], cols: usize) -> Vec<f32> {
+    let mut out = vec![0.0; cols];
+    for row in g.chunks_exact(cols) {
+        out.iter_mut().zip(row).for_each(|(o, v)| *o += v);
+    }
+    out
+}

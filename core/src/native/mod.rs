@@ -1,0 +1,315 @@
+//! The native CPU backend: dense row-major `f32` matrices, matrix products by faer, and a
+//! small reverse-mode tape with a hand-written backward for each operation of the trait.
+//!
+//! It lives inside the core so that the core's own tests, and anyone embedding the core,
+//! need no ML framework, and so that every framework backend has one reference to be
+//! tested against. It is single-threaded: for 256-wide networks at batch 64 one core's
+//! arithmetic is the limit, and threads cost more in synchronisation than they save.
+//!
+//! # Shapes
+//!
+//! [`Tensor`] is `[rows, cols]`, row-major.
+
+mod autodiff;
+mod kernels;
+
+use std::rc::Rc;
+
+use crate::tensor::{AdamStep, Backend, BackendError, BackendResult};
+use autodiff::{Node, Op};
+
+/// The native backend. Stateless: every tensor carries its own data and gradient record.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NativeBackend;
+
+/// A dense row-major `[rows, cols]` matrix, with the record of how it was computed when a
+/// gradient can flow through it.
+#[derive(Clone)]
+pub struct Tensor {
+    rows: usize,
+    cols: usize,
+    data: Rc<Vec<f32>>,
+    node: Option<Rc<Node>>,
+}
+
+impl std::fmt::Debug for Tensor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Tensor")
+            .field("shape", &(self.rows, self.cols))
+            .field("tracked", &self.node.is_some())
+            .finish()
+    }
+}
+
+impl Tensor {
+    fn new(rows: usize, cols: usize, data: Vec<f32>, node: Option<Rc<Node>>) -> Self {
+        debug_assert_eq!(data.len(), rows * cols);
+        Tensor {
+            rows,
+            cols,
+            data: Rc::new(data),
+            node,
+        }
+    }
+
+    /// The values, row-major.
+    pub fn values(&self) -> &[f32] {
+        &self.data
+    }
+
+    fn tracked(&self) -> bool {
+        self.node.is_some()
+    }
+}
+
+fn shape_error(op: &'static str, a: &Tensor, b: &Tensor) -> BackendError {
+    BackendError::Shape {
+        op,
+        detail: format!("[{}, {}] and [{}, {}]", a.rows, a.cols, b.rows, b.cols),
+    }
+}
+
+fn same_shape(op: &'static str, a: &Tensor, b: &Tensor) -> BackendResult<()> {
+    if (a.rows, a.cols) == (b.rows, b.cols) {
+        Ok(())
+    } else {
+        Err(shape_error(op, a, b))
+    }
+}
+
+/// Builds the result of an operation, recording `op` when any input is tracked.
+fn result(rows: usize, cols: usize, data: Vec<f32>, tracked: bool, op: impl FnOnce() -> Op) -> Tensor {
+    let node = tracked.then(|| Node::new(op()));
+    Tensor::new(rows, cols, data, node)
+}
+
+fn map(a: &Tensor, f: impl Fn(f32) -> f32) -> Vec<f32> {
+    a.data.iter().map(|&x| f(x)).collect()
+}
+
+fn zip(a: &Tensor, b: &Tensor, f: impl Fn(f32, f32) -> f32) -> Vec<f32> {
+    a.data.iter().zip(b.data.iter()).map(|(&x, &y)| f(x, y)).collect()
+}
+
+impl Backend for NativeBackend {
+    type Tensor = Tensor;
+
+    fn name(&self) -> &'static str {
+        "native"
+    }
+
+    fn from_slice(&self, data: &[f32], rows: usize, cols: usize) -> BackendResult<Tensor> {
+        if data.len() != rows * cols {
+            return Err(BackendError::Shape {
+                op: "from_slice",
+                detail: format!("{} values for [{rows}, {cols}]", data.len()),
+            });
+        }
+        Ok(Tensor::new(rows, cols, data.to_vec(), None))
+    }
+
+    fn to_vec(&self, t: &Tensor) -> BackendResult<Vec<f32>> {
+        Ok(t.data.to_vec())
+    }
+
+    fn shape(&self, t: &Tensor) -> (usize, usize) {
+        (t.rows, t.cols)
+    }
+
+    fn matmul_t(&self, x: &Tensor, w: &Tensor) -> BackendResult<Tensor> {
+        if x.cols != w.cols {
+            return Err(shape_error("matmul_t", x, w));
+        }
+        let out = kernels::matmul_t(&x.data, x.rows, x.cols, &w.data, w.rows);
+        Ok(result(x.rows, w.rows, out, x.tracked() || w.tracked(), || {
+            Op::MatmulT(x.clone(), w.clone())
+        }))
+    }
+
+    fn add_row(&self, x: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
+        if b.rows != 1 || b.cols != x.cols {
+            return Err(shape_error("add_row", x, b));
+        }
+        let mut out = x.data.to_vec();
+        kernels::add_row_in_place(&mut out, &b.data);
+        Ok(result(x.rows, x.cols, out, x.tracked() || b.tracked(), || {
+            Op::AddRow(x.clone(), b.clone())
+        }))
+    }
+
+    fn relu(&self, x: &Tensor) -> BackendResult<Tensor> {
+        let out = map(x, |v| v.max(0.0));
+        let tracked = x.tracked();
+        let data = Rc::new(out);
+        let node = tracked.then(|| Node::new(Op::Relu(x.clone(), data.clone())));
+        Ok(Tensor {
+            rows: x.rows,
+            cols: x.cols,
+            data,
+            node,
+        })
+    }
+
+    fn tanh(&self, x: &Tensor) -> BackendResult<Tensor> {
+        let data = Rc::new(map(x, f32::tanh));
+        let node = x
+            .tracked()
+            .then(|| Node::new(Op::Tanh(x.clone(), data.clone())));
+        Ok(Tensor {
+            rows: x.rows,
+            cols: x.cols,
+            data,
+            node,
+        })
+    }
+
+    fn concat_cols(&self, parts: &[&Tensor]) -> BackendResult<Tensor> {
+        let Some(first) = parts.first() else {
+            return Err(BackendError::Shape {
+                op: "concat_cols",
+                detail: "no tensors".into(),
+            });
+        };
+        let rows = first.rows;
+        if let Some(bad) = parts.iter().find(|p| p.rows != rows) {
+            return Err(shape_error("concat_cols", first, bad));
+        }
+        let cols: usize = parts.iter().map(|p| p.cols).sum();
+        let mut out = Vec::with_capacity(rows * cols);
+        for r in 0..rows {
+            for p in parts {
+                out.extend_from_slice(&p.data[r * p.cols..(r + 1) * p.cols]);
+            }
+        }
+        let tracked = parts.iter().any(|p| p.tracked());
+        Ok(result(rows, cols, out, tracked, || {
+            Op::ConcatCols(parts.iter().map(|&p| p.clone()).collect())
+        }))
+    }
+
+    fn add(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
+        same_shape("add", a, b)?;
+        Ok(result(a.rows, a.cols, zip(a, b, |x, y| x + y), a.tracked() || b.tracked(), || {
+            Op::Add(a.clone(), b.clone())
+        }))
+    }
+
+    fn sub(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
+        same_shape("sub", a, b)?;
+        Ok(result(a.rows, a.cols, zip(a, b, |x, y| x - y), a.tracked() || b.tracked(), || {
+            Op::Sub(a.clone(), b.clone())
+        }))
+    }
+
+    fn mul(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
+        same_shape("mul", a, b)?;
+        Ok(result(a.rows, a.cols, zip(a, b, |x, y| x * y), a.tracked() || b.tracked(), || {
+            Op::Mul(a.clone(), b.clone())
+        }))
+    }
+
+    fn affine(&self, a: &Tensor, scale: f32, shift: f32) -> BackendResult<Tensor> {
+        Ok(result(a.rows, a.cols, map(a, |x| x * scale + shift), a.tracked(), || {
+            Op::Affine(a.clone(), scale)
+        }))
+    }
+
+    fn mean(&self, a: &Tensor) -> BackendResult<Tensor> {
+        let n = a.data.len();
+        if n == 0 {
+            return Err(BackendError::Shape {
+                op: "mean",
+                detail: "empty tensor".into(),
+            });
+        }
+        let sum: f32 = a.data.iter().sum();
+        Ok(result(1, 1, vec![sum / n as f32], a.tracked(), || Op::Mean(a.clone())))
+    }
+
+    fn sqrt(&self, a: &Tensor) -> BackendResult<Tensor> {
+        Ok(Tensor::new(a.rows, a.cols, map(a, f32::sqrt), None))
+    }
+
+    fn div(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
+        same_shape("div", a, b)?;
+        Ok(Tensor::new(a.rows, a.cols, zip(a, b, |x, y| x / y), None))
+    }
+
+    fn detach(&self, t: &Tensor) -> Tensor {
+        Tensor {
+            node: None,
+            ..t.clone()
+        }
+    }
+
+    fn require_grad(&self, t: &Tensor) -> BackendResult<Tensor> {
+        Ok(Tensor {
+            node: Some(Node::new(Op::Leaf)),
+            ..t.clone()
+        })
+    }
+
+    fn grads(&self, loss: &Tensor, wrt: &[&Tensor]) -> BackendResult<Vec<Tensor>> {
+        if (loss.rows, loss.cols) != (1, 1) {
+            return Err(BackendError::Shape {
+                op: "grads",
+                detail: format!("loss must be [1, 1], got [{}, {}]", loss.rows, loss.cols),
+            });
+        }
+        let mut store = autodiff::backward(loss);
+        Ok(wrt
+            .iter()
+            .map(|t| {
+                let grad = t
+                    .node
+                    .as_ref()
+                    .and_then(|n| store.remove(&n.id()))
+                    .unwrap_or_else(|| vec![0.0; t.rows * t.cols]);
+                Tensor::new(t.rows, t.cols, grad, None)
+            })
+            .collect())
+    }
+
+    fn zeros(&self, rows: usize, cols: usize) -> BackendResult<Tensor> {
+        Ok(Tensor::new(rows, cols, vec![0.0; rows * cols], None))
+    }
+
+    /// Fused and in place (when nothing else holds the buffers): the same arithmetic, in the
+    /// same order, as the trait's default.
+    fn adamw_step(
+        &self,
+        param: &mut Tensor,
+        grad: &Tensor,
+        m: &mut Tensor,
+        v: &mut Tensor,
+        s: &AdamStep,
+    ) -> BackendResult<()> {
+        same_shape("adamw_step", param, grad)?;
+        same_shape("adamw_step", param, m)?;
+        same_shape("adamw_step", param, v)?;
+        let decay = 1.0 - s.lr * s.weight_decay;
+        let inv_sqrt_bc2 = 1.0 / s.bias_correction2.sqrt();
+        let step = -s.lr / s.bias_correction1;
+        let p = Rc::make_mut(&mut param.data);
+        let m = Rc::make_mut(&mut m.data);
+        let v = Rc::make_mut(&mut v.data);
+        for (((p, m), v), &g) in p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(grad.data.iter()) {
+            *m = *m * s.beta1 + g * (1.0 - s.beta1);
+            *v = *v * s.beta2 + (g * g) * (1.0 - s.beta2);
+            let denom = v.sqrt() * inv_sqrt_bc2 + s.eps;
+            *p = *p * decay + (*m / denom) * step;
+        }
+        param.node = Some(Node::new(Op::Leaf));
+        Ok(())
+    }
+
+    fn soft_update(&self, target: &mut Tensor, source: &Tensor, tau: f32) -> BackendResult<()> {
+        same_shape("soft_update", target, source)?;
+        let t = Rc::make_mut(&mut target.data);
+        for (t, &s) in t.iter_mut().zip(source.data.iter()) {
+            *t = s * tau + *t * (1.0 - tau);
+        }
+        target.node = None;
+        Ok(())
+    }
+}

@@ -1,0 +1,178 @@
+//! The [`Backend`] trait: the few tensor operations and the gradients the core needs.
+//!
+//! Everything the core computes with a neural network goes through this trait, so that one
+//! implementation of the networks, the optimiser and the DDPG update serves every ML
+//! framework. A backend supplies tensor storage, a handful of differentiable operations and
+//! reverse-mode gradients; the core owns initialisation, AdamW, soft updates and every random
+//! number, which is what makes runs comparable across backends.
+//!
+//! # Shapes
+//!
+//! Every tensor is rank 2 and holds `f32`: `[rows, cols]`, row-major when it crosses the
+//! trait boundary as a slice. A batch is `[batch, features]`; a bias is `[1, features]`; a
+//! scalar (a loss) is `[1, 1]`.
+
+use std::fmt::Debug;
+
+/// What a backend reports when an operation cannot be carried out.
+#[derive(Debug, thiserror::Error)]
+pub enum BackendError {
+    /// Operands of incompatible shapes; `detail` names them.
+    #[error("shape mismatch in {op}: {detail}")]
+    Shape { op: &'static str, detail: String },
+    /// The framework underneath refused the operation.
+    #[error("{backend} backend: {message}")]
+    Framework {
+        backend: &'static str,
+        message: String,
+    },
+}
+
+/// Shorthand for the results of backend operations.
+pub type BackendResult<T> = Result<T, BackendError>;
+
+/// The scalars of one AdamW step, bias corrections included.
+///
+/// The update is PyTorch's `AdamW` (decoupled weight decay), step `t` counted from 1:
+///
+/// ```text
+/// p <- p * (1 - lr * weight_decay)
+/// m <- beta1 * m + (1 - beta1) * g
+/// v <- beta2 * v + (1 - beta2) * g^2
+/// p <- p - (lr / bias_correction1) * m / (sqrt(v) / sqrt(bias_correction2) + eps)
+/// ```
+///
+/// where `bias_correction_i = 1 - beta_i^t`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdamStep {
+    pub lr: f32,
+    pub beta1: f32,
+    pub beta2: f32,
+    pub eps: f32,
+    pub weight_decay: f32,
+    pub bias_correction1: f32,
+    pub bias_correction2: f32,
+}
+
+/// The tensor operations and gradients the core needs from an ML framework.
+///
+/// Required methods are the primitive operations; the provided methods (`linear`,
+/// `adamw_step`, `soft_update`) are written once here over the primitives and may be
+/// overridden with a fused native version when that is faster, as long as the results stay
+/// the same (the conformance tests hold every backend to the native one).
+///
+/// Gradients: [`Backend::require_grad`] makes a leaf whose gradient [`Backend::grads`] can
+/// report; operations on tensors that do not (transitively) depend on such a leaf need not
+/// record anything, and [`Backend::detach`] cuts a tensor from the graph.
+pub trait Backend: Clone + Debug {
+    /// A rank-2 `f32` tensor. Cloning must be cheap (a reference count).
+    type Tensor: Clone + Debug;
+
+    /// The name users select the backend by (`native`, `candle`, ...).
+    fn name(&self) -> &'static str;
+
+    /// Copies row-major `data` into a new `[rows, cols]` tensor.
+    fn from_slice(&self, data: &[f32], rows: usize, cols: usize) -> BackendResult<Self::Tensor>;
+    /// Copies a tensor out, row-major.
+    fn to_vec(&self, t: &Self::Tensor) -> BackendResult<Vec<f32>>;
+    /// `[rows, cols]` of a tensor.
+    fn shape(&self, t: &Self::Tensor) -> (usize, usize);
+
+    /// `x · wᵀ`: `[n, k] x [m, k] -> [n, m]` (weights are stored `[out, in]`, as in PyTorch).
+    fn matmul_t(&self, x: &Self::Tensor, w: &Self::Tensor) -> BackendResult<Self::Tensor>;
+    /// `x + b` with the row `b: [1, m]` broadcast over the rows of `x: [n, m]`.
+    fn add_row(&self, x: &Self::Tensor, b: &Self::Tensor) -> BackendResult<Self::Tensor>;
+    /// Elementwise `max(x, 0)`.
+    fn relu(&self, x: &Self::Tensor) -> BackendResult<Self::Tensor>;
+    /// Elementwise `tanh(x)`.
+    fn tanh(&self, x: &Self::Tensor) -> BackendResult<Self::Tensor>;
+    /// Concatenation along columns: `[n, a], [n, b], ... -> [n, a + b + ...]`.
+    fn concat_cols(&self, parts: &[&Self::Tensor]) -> BackendResult<Self::Tensor>;
+    /// Elementwise `a + b` (same shapes).
+    fn add(&self, a: &Self::Tensor, b: &Self::Tensor) -> BackendResult<Self::Tensor>;
+    /// Elementwise `a - b` (same shapes).
+    fn sub(&self, a: &Self::Tensor, b: &Self::Tensor) -> BackendResult<Self::Tensor>;
+    /// Elementwise `a * b` (same shapes).
+    fn mul(&self, a: &Self::Tensor, b: &Self::Tensor) -> BackendResult<Self::Tensor>;
+    /// Elementwise `a * scale + shift`.
+    fn affine(&self, a: &Self::Tensor, scale: f32, shift: f32) -> BackendResult<Self::Tensor>;
+    /// The mean of all elements, as `[1, 1]`.
+    fn mean(&self, a: &Self::Tensor) -> BackendResult<Self::Tensor>;
+
+    /// Elementwise `sqrt(a)`; used by the optimiser only, never differentiated.
+    fn sqrt(&self, a: &Self::Tensor) -> BackendResult<Self::Tensor>;
+    /// Elementwise `a / b`; used by the optimiser only, never differentiated.
+    fn div(&self, a: &Self::Tensor, b: &Self::Tensor) -> BackendResult<Self::Tensor>;
+
+    /// The same values, cut from the gradient graph.
+    fn detach(&self, t: &Self::Tensor) -> Self::Tensor;
+    /// The same values as a leaf whose gradient [`Backend::grads`] can report.
+    fn require_grad(&self, t: &Self::Tensor) -> BackendResult<Self::Tensor>;
+    /// Reverse-mode gradients of the `[1, 1]` tensor `loss` with respect to each of `wrt`
+    /// (leaves made by [`Backend::require_grad`]), in order; a leaf the loss does not depend
+    /// on gets zeros.
+    fn grads(
+        &self,
+        loss: &Self::Tensor,
+        wrt: &[&Self::Tensor],
+    ) -> BackendResult<Vec<Self::Tensor>>;
+
+    /// A `[rows, cols]` tensor of zeros.
+    fn zeros(&self, rows: usize, cols: usize) -> BackendResult<Self::Tensor> {
+        self.from_slice(&vec![0.0; rows * cols], rows, cols)
+    }
+
+    /// A linear layer: `x · wᵀ + b`.
+    fn linear(
+        &self,
+        x: &Self::Tensor,
+        w: &Self::Tensor,
+        b: &Self::Tensor,
+    ) -> BackendResult<Self::Tensor> {
+        self.add_row(&self.matmul_t(x, w)?, b)
+    }
+
+    /// One AdamW step on one parameter (see [`AdamStep`] for the formula). `param` stays a
+    /// gradient leaf; `m` and `v` are the first and second moment estimates.
+    fn adamw_step(
+        &self,
+        param: &mut Self::Tensor,
+        grad: &Self::Tensor,
+        m: &mut Self::Tensor,
+        v: &mut Self::Tensor,
+        s: &AdamStep,
+    ) -> BackendResult<()> {
+        let p = self.affine(&self.detach(param), 1.0 - s.lr * s.weight_decay, 0.0)?;
+        let g = self.detach(grad);
+        *m = self.add(
+            &self.affine(m, s.beta1, 0.0)?,
+            &self.affine(&g, 1.0 - s.beta1, 0.0)?,
+        )?;
+        *v = self.add(
+            &self.affine(v, s.beta2, 0.0)?,
+            &self.affine(&self.mul(&g, &g)?, 1.0 - s.beta2, 0.0)?,
+        )?;
+        let denom = self.affine(
+            &self.sqrt(v)?,
+            1.0 / s.bias_correction2.sqrt(),
+            s.eps,
+        )?;
+        let step = self.affine(&self.div(m, &denom)?, -s.lr / s.bias_correction1, 0.0)?;
+        *param = self.require_grad(&self.add(&p, &step)?)?;
+        Ok(())
+    }
+
+    /// Polyak averaging of a target parameter: `target <- tau * source + (1 - tau) * target`.
+    fn soft_update(
+        &self,
+        target: &mut Self::Tensor,
+        source: &Self::Tensor,
+        tau: f32,
+    ) -> BackendResult<()> {
+        *target = self.add(
+            &self.affine(&self.detach(source), tau, 0.0)?,
+            &self.affine(target, 1.0 - tau, 0.0)?,
+        )?;
+        Ok(())
+    }
+}
