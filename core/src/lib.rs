@@ -8,11 +8,23 @@
 //! The data flow of one episode: env -> agent (plan on the graph, actor + noise) ->
 //! replay / graph -> learner.
 
+pub mod agent;
 pub mod conformance;
+pub mod ddpg;
 pub mod env;
+pub mod error;
+pub mod experiment;
 pub mod fpu;
+pub mod graph;
 pub mod native;
+pub mod nn;
+pub mod noise;
+pub mod planner;
+pub mod replay;
+pub mod sgm;
 pub mod tensor;
+
+pub use error::{Error, Result};
 
 /// The one random number generator of hgb: seeded, portable across platforms and versions of
 /// `rand`, and serialisable.

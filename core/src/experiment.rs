@@ -1,0 +1,293 @@
+//! The experiment protocol (SPEC §5): a collection phase with the random policy, then a
+//! training run of episodes, each followed by DDPG updates, with the graph rebuilt from the
+//! replay buffer on a schedule.
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::agent::{Agent, AgentKind, EpisodeOptions, EpisodeOutcome, EpisodeRngs, Policy};
+use crate::ddpg::DdpgConfig;
+use crate::env::GoalEnv;
+use crate::error::{Result, check};
+use crate::noise::NoiseConfig;
+use crate::planner::PlannerConfig;
+use crate::sgm::SgmConfig;
+use crate::tensor::Backend;
+use crate::{Rng, rng_for};
+
+/// How the collection phase acts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CollectionProtocol {
+    /// The thesis: every collection episode uses the uniform random policy.
+    Random,
+    /// The reference code: episodes starting within the first `reference_random_steps`
+    /// steps are random, later ones use the untrained actor without noise, and HGB-DDPG
+    /// grows its graph during those.
+    Reference,
+}
+
+/// The schedule of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExperimentConfig {
+    /// Seed of every random generator of the run.
+    pub seed: u64,
+    /// Episodes of the collection variant before training.
+    pub collect_episodes: usize,
+    /// How collection episodes act.
+    pub collection: CollectionProtocol,
+    /// Random steps of the reference collection protocol.
+    pub reference_random_steps: usize,
+    /// Training episodes.
+    pub episodes: usize,
+    /// DDPG updates after each training episode.
+    pub iterations: usize,
+    /// Rebuild the graph from the replay buffer every this many episodes (and at the start).
+    pub graph_reconstruct_freq: usize,
+}
+
+impl Default for ExperimentConfig {
+    fn default() -> Self {
+        ExperimentConfig {
+            seed: 0,
+            collect_episodes: 3000,
+            collection: CollectionProtocol::Random,
+            reference_random_steps: 10_000,
+            episodes: 300,
+            iterations: 200,
+            graph_reconstruct_freq: 50,
+        }
+    }
+}
+
+/// Everything that decides a run, but the env and the backend.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// `hgb` (HGB-DDPG) or `hddpg` (H-DDPG).
+    pub agent: AgentKind,
+    #[serde(default)]
+    pub experiment: ExperimentConfig,
+    #[serde(default)]
+    pub ddpg: DdpgConfig,
+    #[serde(default)]
+    pub noise: NoiseConfig,
+    #[serde(default)]
+    pub sgm: SgmConfig,
+    #[serde(default)]
+    pub planner: PlannerConfig,
+}
+
+impl Config {
+    /// The SPEC's defaults for `agent`.
+    pub fn new(agent: AgentKind) -> Self {
+        Config {
+            agent,
+            experiment: ExperimentConfig::default(),
+            ddpg: DdpgConfig::default(),
+            noise: NoiseConfig::default(),
+            sgm: SgmConfig::default(),
+            planner: PlannerConfig::default(),
+        }
+    }
+
+    /// Refuses any value out of range, naming the field.
+    pub fn validate(&self) -> Result<()> {
+        let e = &self.experiment;
+        check(e.episodes >= 1, "experiment.episodes", e.episodes, "must be >= 1")?;
+        check(
+            e.graph_reconstruct_freq >= 1,
+            "experiment.graph_reconstruct_freq",
+            e.graph_reconstruct_freq,
+            "must be >= 1",
+        )?;
+        self.ddpg.validate()?;
+        self.noise.validate()?;
+        self.sgm.validate()?;
+        self.planner.validate()
+    }
+}
+
+/// The independent random generators of a run, one per purpose.
+#[derive(Debug, Clone)]
+pub struct Rngs {
+    /// Network initialisation.
+    pub init: Rng,
+    /// Starts and goals.
+    pub env: Rng,
+    /// Exploration noise.
+    pub noise: Rng,
+    /// Random actions.
+    pub policy: Rng,
+    /// Replay sampling.
+    pub replay: Rng,
+}
+
+impl Rngs {
+    /// The generators of a run seeded with `seed`.
+    pub fn new(seed: u64) -> Self {
+        Rngs {
+            init: rng_for(seed, 0),
+            env: rng_for(seed, 1),
+            noise: rng_for(seed, 2),
+            policy: rng_for(seed, 3),
+            replay: rng_for(seed, 4),
+        }
+    }
+
+    fn episode(&mut self) -> EpisodeRngs<'_> {
+        EpisodeRngs {
+            env: &mut self.env,
+            noise: &mut self.noise,
+            policy: &mut self.policy,
+        }
+    }
+}
+
+/// What the collection phase gathered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct CollectStats {
+    pub episodes: usize,
+    pub steps: usize,
+    pub successes: usize,
+}
+
+/// How a training-phase episode runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// Noisy actor, transitions stored, DDPG updates after the episode.
+    Train,
+    /// Networks frozen and acting without noise; the graph is still rebuilt, grown and
+    /// cleaned up (the thesis's zero-shot evaluation).
+    Frozen,
+}
+
+/// One row of `episodes.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    pub episode: usize,
+    /// 1 on success, else 0.
+    pub success: u8,
+    #[serde(rename = "return")]
+    pub ret: f32,
+    pub steps: usize,
+    pub graph_nodes: usize,
+    pub graph_edges: usize,
+    /// Seconds since the run started, at the end of this episode's updates.
+    pub wall_seconds: f64,
+    /// Mean critic loss of the updates after the episode (empty when none ran).
+    pub critic_loss: Option<f32>,
+    /// Mean actor loss of the updates after the episode (empty when none ran).
+    pub actor_loss: Option<f32>,
+}
+
+/// A run in progress: the agent, its generators, the schedule and the episode counter.
+#[derive(Debug)]
+pub struct Runner<B: Backend> {
+    config: Config,
+    agent: Agent<B>,
+    rngs: Rngs,
+    next_episode: usize,
+    started: Instant,
+}
+
+impl<B: Backend> Runner<B> {
+    /// A fresh run of `config` on `backend` for an env with `spec`.
+    pub fn new(backend: B, config: Config, spec: crate::env::EnvSpec) -> Result<Self> {
+        config.validate()?;
+        let mut rngs = Rngs::new(config.experiment.seed);
+        let memory = (config.agent == AgentKind::Hgb).then_some((config.sgm, config.planner));
+        let agent = Agent::new(backend, spec, config.ddpg.clone(), config.noise, memory, &mut rngs.init)?;
+        Ok(Runner {
+            config,
+            agent,
+            rngs,
+            next_episode: 0,
+            started: Instant::now(),
+        })
+    }
+
+    /// The agent.
+    pub fn agent(&self) -> &Agent<B> {
+        &self.agent
+    }
+
+    /// The agent, for loading weights or editing the graph.
+    pub fn agent_mut(&mut self) -> &mut Agent<B> {
+        &mut self.agent
+    }
+
+    /// The config of the run.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// The index of the next training episode.
+    pub fn next_episode(&self) -> usize {
+        self.next_episode
+    }
+
+    /// The collection phase on `env` (the collection variant): `collect_episodes` episodes
+    /// whose transitions go to the replay buffer, with no training.
+    pub fn collect<E: GoalEnv>(&mut self, env: &mut E) -> Result<CollectStats> {
+        let e = &self.config.experiment;
+        let mut stats = CollectStats::default();
+        for _ in 0..e.collect_episodes {
+            let reference_actor = e.collection == CollectionProtocol::Reference && stats.steps >= e.reference_random_steps;
+            let opts = EpisodeOptions {
+                policy: if reference_actor {
+                    Policy::Actor { noise: false }
+                } else {
+                    Policy::Random
+                },
+                store: true,
+                plan: false,
+                grow_graph: reference_actor,
+                cleanup: false,
+            };
+            let out = self.agent.run_episode(env, opts, &mut self.rngs.episode())?;
+            stats.episodes += 1;
+            stats.steps += out.steps;
+            stats.successes += out.success as usize;
+        }
+        Ok(stats)
+    }
+
+    /// One training-phase episode on `env`: the graph is rebuilt first when the schedule
+    /// says so, and in [`Phase::Train`] the DDPG updates follow.
+    pub fn episode<E: GoalEnv>(&mut self, env: &mut E, phase: Phase) -> Result<(EpisodeRecord, EpisodeOutcome)> {
+        let e = &self.config.experiment;
+        if self.next_episode % e.graph_reconstruct_freq == 0 {
+            let d = |a: &[f32], b: &[f32]| env.true_distance(a, b);
+            self.agent.rebuild_graph(&d);
+        }
+        let opts = match phase {
+            Phase::Train => EpisodeOptions::TRAIN,
+            Phase::Frozen => EpisodeOptions {
+                policy: Policy::Actor { noise: false },
+                ..EpisodeOptions::TRAIN
+            },
+        };
+        let out = self.agent.run_episode(env, opts, &mut self.rngs.episode())?;
+        let losses = match phase {
+            Phase::Train => self.agent.train(e.iterations, &mut self.rngs.replay)?,
+            Phase::Frozen => None,
+        };
+        let graph = self.agent.memory().map(|m| m.sgm.graph());
+        let record = EpisodeRecord {
+            episode: self.next_episode,
+            success: out.success as u8,
+            ret: out.ret,
+            steps: out.steps,
+            graph_nodes: graph.map_or(0, |g| g.node_count()),
+            graph_edges: graph.map_or(0, |g| g.edge_count()),
+            wall_seconds: self.started.elapsed().as_secs_f64(),
+            critic_loss: losses.map(|l| l.critic),
+            actor_loss: losses.map(|l| l.actor),
+        };
+        self.next_episode += 1;
+        Ok((record, out))
+    }
+}

@@ -1,0 +1,290 @@
+//! Networks and their training over any [`Backend`]: linear layers, MLPs, the actor and the
+//! critic, AdamW and soft updates. Written once; a backend only supplies the operations.
+//!
+//! # Shapes
+//!
+//! - a linear layer's weight is `[out, in]` and its bias `[1, out]` (stored `[out]` in
+//!   safetensors, as PyTorch does);
+//! - [`Mlp::forward`] maps `[batch, sizes[0]]` to `[batch, sizes.last()]`.
+
+use std::collections::HashMap;
+
+use rand::RngExt;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result, check};
+use crate::tensor::{AdamStep, Backend};
+use crate::Rng;
+
+/// What follows the last layer of an [`Mlp`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Output {
+    /// Nothing (the critic).
+    Linear,
+    /// `scale * tanh(x)` (the actor, scaled to the action bound).
+    Tanh { scale: f32 },
+}
+
+/// A fully connected network: linear layers with ReLU between them.
+#[derive(Debug, Clone)]
+pub struct Mlp<B: Backend> {
+    sizes: Vec<usize>,
+    output: Output,
+    /// `[w0, b0, w1, b1, ...]`.
+    params: Vec<B::Tensor>,
+}
+
+impl<B: Backend> Mlp<B> {
+    /// A network with layer widths `sizes` (input first), initialised as PyTorch's and
+    /// candle's `linear`: weights, then biases, layer by layer, uniform in
+    /// `±1/sqrt(fan_in)`, drawn from `rng`. Parameters are gradient leaves.
+    pub fn new(b: &B, sizes: &[usize], output: Output, rng: &mut Rng) -> Result<Self> {
+        let mut params = Vec::with_capacity(2 * sizes.len());
+        for pair in sizes.windows(2) {
+            let (fan_in, fan_out) = (pair[0], pair[1]);
+            let bound = 1.0 / (fan_in as f32).sqrt();
+            let mut uniform = |n: usize| -> Vec<f32> {
+                (0..n).map(|_| (rng.random::<f32>() * 2.0 - 1.0) * bound).collect()
+            };
+            let w = uniform(fan_out * fan_in);
+            let bias = uniform(fan_out);
+            params.push(b.require_grad(&b.from_slice(&w, fan_out, fan_in)?)?);
+            params.push(b.require_grad(&b.from_slice(&bias, 1, fan_out)?)?);
+        }
+        Ok(Mlp {
+            sizes: sizes.to_vec(),
+            output,
+            params,
+        })
+    }
+
+    /// The forward pass: `[batch, in] -> [batch, out]`.
+    pub fn forward(&self, b: &B, x: &B::Tensor) -> Result<B::Tensor> {
+        let layers = self.params.len() / 2;
+        let mut h = x.clone();
+        for i in 0..layers {
+            h = b.linear(&h, &self.params[2 * i], &self.params[2 * i + 1])?;
+            if i + 1 < layers {
+                h = b.relu(&h)?;
+            }
+        }
+        Ok(match self.output {
+            Output::Linear => h,
+            Output::Tanh { scale } => b.affine(&b.tanh(&h)?, scale, 0.0)?,
+        })
+    }
+
+    /// The layer widths, input first.
+    pub fn sizes(&self) -> &[usize] {
+        &self.sizes
+    }
+
+    /// The parameters, `[w0, b0, w1, b1, ...]`.
+    pub fn params(&self) -> &[B::Tensor] {
+        &self.params
+    }
+
+    /// The same network with every parameter cut from the gradient graph: gradients flow
+    /// through it to its input, but none are computed for its weights.
+    pub fn detached(&self, b: &B) -> Self {
+        Mlp {
+            sizes: self.sizes.clone(),
+            output: self.output,
+            params: self.params.iter().map(|p| b.detach(p)).collect(),
+        }
+    }
+
+    /// Polyak averaging towards `source`: `self <- tau * source + (1 - tau) * self`.
+    pub fn soft_update_from(&mut self, b: &B, source: &Mlp<B>, tau: f32) -> Result<()> {
+        for (t, s) in self.params.iter_mut().zip(&source.params) {
+            b.soft_update(t, s, tau)?;
+        }
+        Ok(())
+    }
+
+    /// The parameter names, `{prefix}.fc{i}.weight` / `.bias`, in [`Mlp::params`] order.
+    pub fn param_names(&self, prefix: &str) -> Vec<String> {
+        (0..self.params.len())
+            .map(|i| {
+                let kind = if i % 2 == 0 { "weight" } else { "bias" };
+                format!("{prefix}.fc{}.{kind}", i / 2)
+            })
+            .collect()
+    }
+
+    /// The parameters as safetensors bytes, named by `prefix` (`actor.fc0.weight`, ...).
+    pub fn to_safetensors(&self, b: &B, prefix: &str) -> Result<Vec<u8>> {
+        let mut tensors = Vec::with_capacity(self.params.len());
+        for (name, p) in self.param_names(prefix).into_iter().zip(&self.params) {
+            let (rows, cols) = b.shape(p);
+            let shape = if name.ends_with(".bias") { vec![cols] } else { vec![rows, cols] };
+            let bytes: Vec<u8> = b.to_vec(p)?.iter().flat_map(|x| x.to_le_bytes()).collect();
+            tensors.push((name, shape, bytes));
+        }
+        let views = tensors
+            .iter()
+            .map(|(name, shape, bytes)| {
+                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), bytes)
+                    .map(|v| (name.clone(), v))
+            })
+            .collect::<std::result::Result<Vec<_>, _>>()
+            .map_err(|e| Error::Weights(e.to_string()))?;
+        safetensors::serialize(views, None).map_err(|e| Error::Weights(e.to_string()))
+    }
+
+    /// Replaces the parameters with those in safetensors `bytes` under `prefix`; every name
+    /// must be present with this network's shape, or nothing changes.
+    pub fn load_safetensors(&mut self, b: &B, bytes: &[u8], prefix: &str) -> Result<()> {
+        let file = safetensors::SafeTensors::deserialize(bytes)
+            .map_err(|e| Error::Weights(format!("not a valid safetensors file: {e}")))?;
+        let mut loaded = Vec::with_capacity(self.params.len());
+        for (name, p) in self.param_names(prefix).into_iter().zip(&self.params) {
+            let view = file
+                .tensor(&name)
+                .map_err(|_| Error::Weights(format!("missing tensor `{name}`")))?;
+            let (rows, cols) = b.shape(p);
+            let want: &[usize] = if name.ends_with(".bias") { &[cols] } else { &[rows, cols] };
+            if view.dtype() != safetensors::Dtype::F32 || view.shape() != want {
+                return Err(Error::Weights(format!(
+                    "`{name}` is {:?} {:?}, this network needs F32 {want:?}",
+                    view.dtype(),
+                    view.shape()
+                )));
+            }
+            let values: Vec<f32> = view
+                .data()
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect();
+            if let Some(bad) = values.iter().find(|x| !x.is_finite()) {
+                return Err(Error::Weights(format!("`{name}` holds a non-finite value ({bad})")));
+            }
+            loaded.push(b.require_grad(&b.from_slice(&values, rows, cols)?)?);
+        }
+        self.params = loaded;
+        Ok(())
+    }
+}
+
+/// AdamW hyperparameters (PyTorch's `AdamW`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdamConfig {
+    /// Learning rate.
+    pub lr: f32,
+    /// Decay of the first moment estimate.
+    pub beta1: f32,
+    /// Decay of the second moment estimate.
+    pub beta2: f32,
+    /// Added to the denominator (PyTorch's default; burn's is 1e-5).
+    pub eps: f32,
+    /// Decoupled weight decay.
+    pub weight_decay: f32,
+}
+
+impl Default for AdamConfig {
+    fn default() -> Self {
+        AdamConfig {
+            lr: 3e-4,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            weight_decay: 0.01,
+        }
+    }
+}
+
+impl AdamConfig {
+    /// Refuses values out of range; `field` prefixes the names in messages.
+    pub fn validate(&self, field: &str) -> Result<()> {
+        check(self.lr > 0.0 && self.lr.is_finite(), &format!("{field}.lr"), self.lr, "must be > 0")?;
+        for (name, beta) in [("beta1", self.beta1), ("beta2", self.beta2)] {
+            check((0.0..1.0).contains(&beta), &format!("{field}.{name}"), beta, "must be in [0, 1)")?;
+        }
+        check(self.eps > 0.0, &format!("{field}.eps"), self.eps, "must be > 0")?;
+        check(
+            self.weight_decay >= 0.0 && self.weight_decay.is_finite(),
+            &format!("{field}.weight_decay"),
+            self.weight_decay,
+            "must be >= 0",
+        )
+    }
+}
+
+/// AdamW state for one network: the step count and the two moment estimates per parameter.
+#[derive(Debug, Clone)]
+pub struct AdamW<B: Backend> {
+    config: AdamConfig,
+    step: u64,
+    m: Vec<B::Tensor>,
+    v: Vec<B::Tensor>,
+}
+
+impl<B: Backend> AdamW<B> {
+    /// Zero moments shaped like `net`'s parameters.
+    pub fn new(b: &B, net: &Mlp<B>, config: AdamConfig) -> Result<Self> {
+        let zeros = || -> Result<Vec<B::Tensor>> {
+            net.params
+                .iter()
+                .map(|p| {
+                    let (r, c) = b.shape(p);
+                    Ok(b.zeros(r, c)?)
+                })
+                .collect()
+        };
+        Ok(AdamW {
+            config,
+            step: 0,
+            m: zeros()?,
+            v: zeros()?,
+        })
+    }
+
+    /// One step on every parameter of `net` with `grads` (in [`Mlp::params`] order).
+    pub fn step(&mut self, b: &B, net: &mut Mlp<B>, grads: &[B::Tensor]) -> Result<()> {
+        self.step += 1;
+        let c = &self.config;
+        let s = AdamStep {
+            lr: c.lr,
+            beta1: c.beta1,
+            beta2: c.beta2,
+            eps: c.eps,
+            weight_decay: c.weight_decay,
+            bias_correction1: 1.0 - c.beta1.powi(self.step as i32),
+            bias_correction2: 1.0 - c.beta2.powi(self.step as i32),
+        };
+        for (((p, g), m), v) in net.params.iter_mut().zip(grads).zip(&mut self.m).zip(&mut self.v) {
+            b.adamw_step(p, g, m, v, &s)?;
+        }
+        Ok(())
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+}
+
+/// Reads the single value of a `[1, 1]` tensor, refusing NaN and infinity.
+pub fn scalar<B: Backend>(b: &B, t: &B::Tensor, what: &str) -> Result<f32> {
+    let value = b.to_vec(t)?.first().copied().unwrap_or(f32::NAN);
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(Error::NonFinite {
+            what: what.to_string(),
+            value,
+        })
+    }
+}
+
+/// Named parameter values of several networks, for comparing backends.
+pub fn named_values<B: Backend>(b: &B, nets: &[(&str, &Mlp<B>)]) -> Result<HashMap<String, Vec<f32>>> {
+    let mut out = HashMap::new();
+    for (prefix, net) in nets {
+        for (name, p) in net.param_names(prefix).into_iter().zip(net.params()) {
+            out.insert(name, b.to_vec(p)?);
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,169 @@
+//! The high-level planner: localise the state and the goal on the graph, plan with Dijkstra,
+//! and keep track of the waypoint being headed for.
+
+use petgraph::stable_graph::NodeIndex;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Result, check};
+use crate::graph::{Distance, Graph};
+
+/// Planner parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerConfig {
+    /// A state is at a node (localisation, waypoint reached) within this distance.
+    pub close_enough: f32,
+    /// Steps allowed towards one waypoint; one more and the edge to it is removed.
+    pub max_tries: usize,
+    /// The reward stored for a transition that reached the waypoint it headed for.
+    pub waypoint_reward: f32,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        PlannerConfig {
+            close_enough: 0.5,
+            max_tries: 5,
+            waypoint_reward: 0.0,
+        }
+    }
+}
+
+impl PlannerConfig {
+    /// Refuses values out of range.
+    pub fn validate(&self) -> Result<()> {
+        check(
+            self.close_enough > 0.0 && self.close_enough.is_finite(),
+            "planner.close_enough",
+            self.close_enough,
+            "must be > 0",
+        )?;
+        check(self.max_tries >= 1, "planner.max_tries", self.max_tries, "must be >= 1")?;
+        check(
+            self.waypoint_reward.is_finite(),
+            "planner.waypoint_reward",
+            self.waypoint_reward,
+            "must be finite",
+        )
+    }
+}
+
+/// A chain of waypoints to a goal, and the progress along it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    waypoints: Vec<NodeIndex>,
+    next: usize,
+    tries: usize,
+}
+
+impl Plan {
+    /// Plans from `state` to `goal`: the start node is the node nearest to `state`
+    /// (`d(state, n)`), the goal node the one nearest to `goal` (`d(n, goal)`), each within
+    /// `close_enough`; then the shortest path between them. `None` when either node or the
+    /// path is missing.
+    pub fn new(graph: &Graph, state: &[f32], goal: &[f32], d: &Distance, close_enough: f32) -> Option<Plan> {
+        let start = graph.nearest(|n| d(state, n), close_enough)?;
+        let end = graph.nearest(|n| d(n, goal), close_enough)?;
+        let (_, waypoints) = graph.shortest_path(start, end)?;
+        Some(Plan {
+            waypoints,
+            next: 0,
+            tries: 0,
+        })
+    }
+
+    /// All waypoints, start node first.
+    pub fn waypoints(&self) -> &[NodeIndex] {
+        &self.waypoints
+    }
+
+    /// The waypoint being headed for; `None` once every waypoint is reached.
+    pub fn current(&self) -> Option<NodeIndex> {
+        self.waypoints.get(self.next).copied()
+    }
+
+    /// The waypoint before the current one (the source of the edge being travelled).
+    pub fn previous(&self) -> Option<NodeIndex> {
+        self.next.checked_sub(1).and_then(|i| self.waypoints.get(i).copied())
+    }
+
+    /// Steps spent heading for the current waypoint.
+    pub fn tries(&self) -> usize {
+        self.tries
+    }
+
+    /// Advances past every waypoint that `state` is within `close_enough` of
+    /// (`d(state, w)`), resetting the try counter when it advances. Returns whether it did.
+    pub fn skip_reached(&mut self, graph: &Graph, state: &[f32], d: &Distance, close_enough: f32) -> bool {
+        let start = self.next;
+        while let Some(w) = self.current().and_then(|w| graph.state(w)) {
+            if d(state, w) > close_enough {
+                break;
+            }
+            self.next += 1;
+        }
+        if self.next > start {
+            self.tries = 0;
+        }
+        self.next > start
+    }
+
+    /// Counts one more step towards the current waypoint, returning the count.
+    pub fn count_try(&mut self) -> usize {
+        self.tries += 1;
+        self.tries
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn euclid(a: &[f32], b: &[f32]) -> f32 {
+        a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f32>().sqrt()
+    }
+
+    /// Nodes on a line at x = 0, 1, 2, 3 with edges both ways between neighbours.
+    fn line() -> Graph {
+        let mut g = Graph::new();
+        let ids: Vec<_> = (0..4).map(|i| g.add_node(vec![i as f32, 0.0])).collect();
+        for w in ids.windows(2) {
+            g.set_edge(w[0], w[1], 1.0).unwrap();
+            g.set_edge(w[1], w[0], 1.0).unwrap();
+        }
+        g
+    }
+
+    #[test]
+    fn plans_between_the_nearest_nodes_and_advances_on_arrival() {
+        let g = line();
+        let mut plan = Plan::new(&g, &[0.2, 0.1], &[3.3, 0.0], &euclid, 0.5).unwrap();
+        let ids: Vec<usize> = plan.waypoints().iter().map(|n| n.index()).collect();
+        assert_eq!(ids, vec![0, 1, 2, 3]);
+        assert!(plan.skip_reached(&g, &[0.2, 0.1], &euclid, 0.5));
+        assert_eq!(plan.current().map(|n| n.index()), Some(1));
+        assert_eq!(plan.previous().map(|n| n.index()), Some(0));
+        assert_eq!(plan.count_try(), 1);
+        assert_eq!(plan.count_try(), 2);
+        // 1.4 is within 0.5 of node 1 and not of node 2: one waypoint passed, tries reset
+        assert!(plan.skip_reached(&g, &[1.4, 0.0], &euclid, 0.5));
+        assert_eq!((plan.current().map(|n| n.index()), plan.tries()), (Some(2), 0));
+        assert!(!plan.skip_reached(&g, &[1.45, 0.0], &euclid, 0.5));
+        // only the current waypoint counts: 3.0 is at node 3 but far from node 2
+        assert!(!plan.skip_reached(&g, &[3.0, 0.0], &euclid, 0.5));
+        assert!(plan.skip_reached(&g, &[2.1, 0.0], &euclid, 0.5));
+        assert_eq!(plan.current().map(|n| n.index()), Some(3));
+        assert!(plan.skip_reached(&g, &[2.9, 0.0], &euclid, 0.5));
+        assert_eq!(plan.current(), None);
+    }
+
+    #[test]
+    fn no_plan_without_a_close_node_or_a_path() {
+        let mut g = line();
+        assert!(Plan::new(&g, &[0.0, 0.6], &[3.0, 0.0], &euclid, 0.5).is_none());
+        assert!(Plan::new(&g, &[0.0, 0.0], &[4.0, 0.0], &euclid, 0.5).is_none());
+        g.remove_edge(NodeIndex::new(1), NodeIndex::new(2));
+        assert!(Plan::new(&g, &[0.0, 0.0], &[3.0, 0.0], &euclid, 0.5).is_none());
+        assert!(Plan::new(&g, &[3.0, 0.0], &[0.0, 0.0], &euclid, 0.5).is_some());
+    }
+}

@@ -1,0 +1,178 @@
+//! A ring buffer of goal-conditioned transitions, sampled uniformly with replacement.
+//!
+//! # Shapes
+//!
+//! A [`Batch`] holds `n` rows: `obs_goal` is `[n, obs_dim + goal_dim]` (the network input),
+//! `action` `[n, action_dim]`, `reward` and `not_done` `[n, 1]`, `next_obs_goal` like
+//! `obs_goal`; all row-major.
+
+use rand::RngExt;
+use serde::{Deserialize, Serialize};
+
+use crate::Rng;
+
+/// One stored transition. The goal is the one the agent was heading for (a waypoint or the
+/// episode's goal), and `reward` is the reward for that goal.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Transition {
+    pub obs: Vec<f32>,
+    pub achieved_goal: Vec<f32>,
+    pub goal: Vec<f32>,
+    pub action: Vec<f32>,
+    pub reward: f32,
+    pub next_obs: Vec<f32>,
+    pub next_achieved_goal: Vec<f32>,
+    pub terminated: bool,
+}
+
+/// A sampled batch, laid out for the networks (see the module's `# Shapes`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Batch {
+    pub len: usize,
+    pub obs_goal: Vec<f32>,
+    pub action: Vec<f32>,
+    pub reward: Vec<f32>,
+    pub next_obs_goal: Vec<f32>,
+    pub not_done: Vec<f32>,
+}
+
+/// The newest `capacity` transitions.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ReplayBuffer {
+    capacity: usize,
+    /// Index the next push overwrites once the buffer is full.
+    head: usize,
+    items: Vec<Transition>,
+}
+
+impl ReplayBuffer {
+    /// An empty buffer keeping at most `capacity` transitions.
+    pub fn new(capacity: usize) -> Self {
+        ReplayBuffer {
+            capacity,
+            head: 0,
+            items: Vec::with_capacity(capacity),
+        }
+    }
+
+    /// Stores a transition, dropping the oldest when full.
+    pub fn push(&mut self, t: Transition) {
+        if self.items.len() < self.capacity {
+            self.items.push(t);
+        } else {
+            self.items[self.head] = t;
+            self.head = (self.head + 1) % self.capacity;
+        }
+    }
+
+    /// Transitions held.
+    pub fn len(&self) -> usize {
+        self.items.len()
+    }
+
+    /// Whether nothing is held.
+    pub fn is_empty(&self) -> bool {
+        self.items.is_empty()
+    }
+
+    /// The transitions, oldest first.
+    pub fn iter(&self) -> impl Iterator<Item = &Transition> {
+        let (newer, older) = self.items.split_at(self.head);
+        older.iter().chain(newer)
+    }
+
+    /// `n` transitions drawn uniformly with replacement; `None` while fewer than `n` are held.
+    pub fn sample(&self, n: usize, rng: &mut Rng) -> Option<Batch> {
+        if self.items.len() < n || n == 0 {
+            return None;
+        }
+        let first = &self.items[0];
+        let input = first.obs.len() + first.goal.len();
+        let mut batch = Batch {
+            len: n,
+            obs_goal: Vec::with_capacity(n * input),
+            action: Vec::with_capacity(n * first.action.len()),
+            reward: Vec::with_capacity(n),
+            next_obs_goal: Vec::with_capacity(n * input),
+            not_done: Vec::with_capacity(n),
+        };
+        for _ in 0..n {
+            let t = &self.items[rng.random_range(0..self.items.len())];
+            batch.obs_goal.extend_from_slice(&t.obs);
+            batch.obs_goal.extend_from_slice(&t.goal);
+            batch.action.extend_from_slice(&t.action);
+            batch.reward.push(t.reward);
+            batch.next_obs_goal.extend_from_slice(&t.next_obs);
+            batch.next_obs_goal.extend_from_slice(&t.goal);
+            batch.not_done.push(if t.terminated { 0.0 } else { 1.0 });
+        }
+        Some(batch)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn transition(i: usize) -> Transition {
+        let x = i as f32;
+        Transition {
+            obs: vec![x, 0.0],
+            achieved_goal: vec![x, 0.0],
+            goal: vec![1.0, 2.0],
+            action: vec![0.5, -0.5],
+            reward: -1.0,
+            next_obs: vec![x + 1.0, 0.0],
+            next_achieved_goal: vec![x + 1.0, 0.0],
+            terminated: i % 2 == 0,
+        }
+    }
+
+    #[test]
+    fn keeps_the_newest_capacity_transitions_in_order() {
+        let mut buf = ReplayBuffer::new(3);
+        for i in 0..5 {
+            buf.push(transition(i));
+        }
+        assert_eq!(buf.len(), 3);
+        let xs: Vec<f32> = buf.iter().map(|t| t.obs[0]).collect();
+        assert_eq!(xs, vec![2.0, 3.0, 4.0]);
+    }
+
+    #[test]
+    fn batches_are_laid_out_for_the_networks() {
+        let mut buf = ReplayBuffer::new(10);
+        let mut rng = crate::rng_for(0, 0);
+        assert!(buf.sample(1, &mut rng).is_none());
+        buf.push(transition(4));
+        let b = buf.sample(2, &mut rng);
+        assert!(b.is_none(), "sampled more than held");
+        buf.push(transition(4));
+        let b = buf.sample(2, &mut rng).unwrap();
+        assert_eq!(b.obs_goal, vec![4.0, 0.0, 1.0, 2.0, 4.0, 0.0, 1.0, 2.0]);
+        assert_eq!(b.next_obs_goal, vec![5.0, 0.0, 1.0, 2.0, 5.0, 0.0, 1.0, 2.0]);
+        assert_eq!(b.action, vec![0.5, -0.5, 0.5, -0.5]);
+        assert_eq!(b.reward, vec![-1.0, -1.0]);
+        assert_eq!(b.not_done, vec![0.0, 0.0]);
+    }
+
+    #[test]
+    fn sampling_is_uniform_with_replacement() {
+        let mut buf = ReplayBuffer::new(4);
+        for i in 0..4 {
+            buf.push(transition(i));
+        }
+        let mut rng = crate::rng_for(1, 0);
+        let mut counts = [0usize; 4];
+        for _ in 0..2000 {
+            let b = buf.sample(4, &mut rng).unwrap();
+            for row in b.obs_goal.chunks(4) {
+                counts[row[0] as usize] += 1;
+            }
+        }
+        // 8000 draws, 2000 expected each; 5 standard deviations is about 200.
+        for c in counts {
+            assert!((1800..2200).contains(&c), "{counts:?}");
+        }
+    }
+}

@@ -1,0 +1,37 @@
+//! The errors of the `hgb` application.
+
+use std::path::PathBuf;
+
+/// What a command can refuse or fail at.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error(transparent)]
+    Core(#[from] hgb_core::Error),
+    #[error("env: {0}")]
+    Env(#[from] hgb_envs::ConfigError),
+    #[error("unknown backend `{name}`; compiled in: {compiled}")]
+    UnknownBackend { name: String, compiled: String },
+    #[error("backend `{name}` is not compiled in; rebuild with `--features {feature}`")]
+    BackendNotCompiled { name: String, feature: String },
+    #[error("config: {0}")]
+    Config(String),
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("output directory {} already exists and is not empty; choose another --out or pass --force", .0.display())]
+    OutputExists(PathBuf),
+}
+
+impl Error {
+    /// An I/O error on `path`.
+    pub fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> Error {
+        let path = path.into();
+        move |source| Error::Io { path, source }
+    }
+}
+
+/// Shorthand for results of the application.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
