@@ -5,6 +5,9 @@ use hgb_core::native::NativeBackend;
 use hgb_core::replay::{ReplayBuffer, Transition};
 use rand::RngExt;
 
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     let ftz = std::env::args().any(|a| a == "ftz");
     hgb_core::fpu::set_flush_denormals(ftz);

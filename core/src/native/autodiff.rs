@@ -16,6 +16,8 @@ pub(super) enum Op {
     /// A parameter: gradients stop and are reported here.
     Leaf,
     MatmulT(Tensor, Tensor),
+    /// `x · wᵀ + b`: input, weight, bias.
+    Linear(Tensor, Tensor, Tensor),
     AddRow(Tensor, Tensor),
     /// The input and the output values (the mask is `output > 0`).
     Relu(Tensor, Rc<Vec<f32>>),
@@ -59,6 +61,7 @@ impl Node {
             }
             Op::Relu(a, _) | Op::Tanh(a, _) | Op::Affine(a, _) | Op::Mean(a) => vec![a],
             Op::ConcatCols(parts) => parts.iter().collect(),
+            Op::Linear(x, w, b) => vec![x, w, b],
         }
     }
 }
@@ -118,6 +121,17 @@ fn propagate(op: &Op, g: &[f32], grads: &mut HashMap<u64, Vec<f32>>) {
             }
             if w.tracked() {
                 accumulate(grads, w, kernels::matmul_tn(g, x.rows, w.rows, &x.data, x.cols));
+            }
+        }
+        Op::Linear(x, w, b) => {
+            if x.tracked() {
+                accumulate(grads, x, kernels::matmul(g, x.rows, w.rows, &w.data, w.cols));
+            }
+            if w.tracked() {
+                accumulate(grads, w, kernels::matmul_tn(g, x.rows, w.rows, &x.data, x.cols));
+            }
+            if b.tracked() {
+                accumulate(grads, b, kernels::column_sums(g, b.cols));
             }
         }
         Op::AddRow(x, b) => {

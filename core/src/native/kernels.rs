@@ -17,6 +17,24 @@ pub(super) fn matmul_t(x: &[f32], n: usize, k: usize, w: &[f32], m: usize) -> Ve
     out
 }
 
+/// `x · wᵀ + b` for `x: [n, k]`, `w: [m, k]` and the row `b: [1, m]`: the bias fills the
+/// output and the product accumulates onto it, saving a pass.
+pub(super) fn linear(x: &[f32], n: usize, k: usize, w: &[f32], m: usize, b: &[f32]) -> Vec<f32> {
+    let mut out = Vec::with_capacity(n * m);
+    for _ in 0..n {
+        out.extend_from_slice(b);
+    }
+    faer_matmul(
+        MatMut::from_row_major_slice_mut(&mut out, n, m),
+        Accum::Add,
+        MatRef::from_row_major_slice(x, n, k),
+        MatRef::from_row_major_slice(w, m, k).transpose(),
+        1.0,
+        Par::Seq,
+    );
+    out
+}
+
 /// `g · w` for `g: [n, m]` and `w: [m, k]`, giving `[n, k]`.
 pub(super) fn matmul(g: &[f32], n: usize, m: usize, w: &[f32], k: usize) -> Vec<f32> {
     let mut out = vec![0.0; n * k];

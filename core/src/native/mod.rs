@@ -270,6 +270,19 @@ impl Backend for NativeBackend {
             .collect())
     }
 
+    /// Fused: the bias is the product's starting value.
+    fn linear(&self, x: &Tensor, w: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
+        if x.cols != w.cols {
+            return Err(shape_error("linear", x, w));
+        }
+        if b.rows != 1 || b.cols != w.rows {
+            return Err(shape_error("linear", w, b));
+        }
+        let out = kernels::linear(&x.data, x.rows, x.cols, &w.data, w.rows, &b.data);
+        let tracked = x.tracked() || w.tracked() || b.tracked();
+        Ok(result(x.rows, w.rows, out, tracked, || Op::Linear(x.clone(), w.clone(), b.clone())))
+    }
+
     fn zeros(&self, rows: usize, cols: usize) -> BackendResult<Tensor> {
         Ok(Tensor::new(rows, cols, vec![0.0; rows * cols], None))
     }
@@ -290,14 +303,19 @@ impl Backend for NativeBackend {
         let decay = 1.0 - s.lr * s.weight_decay;
         let inv_sqrt_bc2 = 1.0 / s.bias_correction2.sqrt();
         let step = -s.lr / s.bias_correction1;
-        let p = Rc::make_mut(&mut param.data);
-        let m = Rc::make_mut(&mut m.data);
-        let v = Rc::make_mut(&mut v.data);
-        for (((p, m), v), &g) in p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(grad.data.iter()) {
-            *m = *m * s.beta1 + g * (1.0 - s.beta1);
-            *v = *v * s.beta2 + (g * g) * (1.0 - s.beta2);
-            let denom = v.sqrt() * inv_sqrt_bc2 + s.eps;
-            *p = *p * decay + (*m / denom) * step;
+        let n = grad.data.len();
+        let (p, m, v, g) = (
+            &mut Rc::make_mut(&mut param.data)[..n],
+            &mut Rc::make_mut(&mut m.data)[..n],
+            &mut Rc::make_mut(&mut v.data)[..n],
+            &grad.data[..n],
+        );
+        // An indexed loop over equal-length slices: no bounds checks, so it vectorises.
+        for i in 0..n {
+            m[i] = m[i] * s.beta1 + g[i] * (1.0 - s.beta1);
+            v[i] = v[i] * s.beta2 + (g[i] * g[i]) * (1.0 - s.beta2);
+            let denom = v[i].sqrt() * inv_sqrt_bc2 + s.eps;
+            p[i] = p[i] * decay + (m[i] / denom) * step;
         }
         param.node = Some(Node::new(Op::Leaf));
         Ok(())
