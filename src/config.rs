@@ -83,7 +83,8 @@ impl RunConfig {
     /// The defaults with `text` (a TOML document) and then `overrides` (`dotted.key=value`)
     /// applied on top. Unknown keys are refused, naming the key.
     pub fn from_toml(text: &str, overrides: &[String]) -> Result<Self> {
-        let mut table: toml::Table = toml::from_str(text).map_err(|e| Error::Config(e.to_string()))?;
+        let mut table: toml::Table =
+            toml::from_str(text).map_err(|e| Error::Config(e.to_string()))?;
         for o in overrides {
             apply_override(&mut table, o)?;
         }
@@ -116,7 +117,8 @@ impl RunConfig {
     /// The TOML form (written as the run's `config.toml`); reading it back gives the same
     /// config.
     pub fn to_toml(&self) -> Result<String> {
-        let mut table = toml::Table::try_from(&self.algorithm).map_err(|e| Error::Config(e.to_string()))?;
+        let mut table =
+            toml::Table::try_from(&self.algorithm).map_err(|e| Error::Config(e.to_string()))?;
         let run = toml::Table::try_from(&self.run).map_err(|e| Error::Config(e.to_string()))?;
         table.insert("run".into(), toml::Value::Table(run));
         toml::to_string_pretty(&table).map_err(|e| Error::Config(e.to_string()))
@@ -126,9 +128,11 @@ impl RunConfig {
 /// Applies `dotted.key=value` to `table`; the value is read as TOML (`0.98`, `true`,
 /// `[128, 128]`, `"text"`), or taken as a string when it is not valid TOML.
 fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
-    let (key, raw) = assignment
-        .split_once('=')
-        .ok_or_else(|| Error::Config(format!("override `{assignment}` is not of the form key=value")))?;
+    let (key, raw) = assignment.split_once('=').ok_or_else(|| {
+        Error::Config(format!(
+            "override `{assignment}` is not of the form key=value"
+        ))
+    })?;
     let value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
         .ok()
         .and_then(|mut t| t.remove("v"))
@@ -144,7 +148,9 @@ fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
             .entry(part)
             .or_insert_with(|| toml::Value::Table(toml::Table::new()))
             .as_table_mut()
-            .ok_or_else(|| Error::Config(format!("override `{assignment}`: `{part}` is not a table")))?;
+            .ok_or_else(|| {
+                Error::Config(format!("override `{assignment}`: `{part}` is not a table"))
+            })?;
     }
     node.insert(last.to_string(), value);
     Ok(())
@@ -170,7 +176,15 @@ mod tests {
     #[test]
     fn file_then_overrides_apply_in_order() {
         let text = "agent = \"hddpg\"\n[ddpg]\ngamma = 0.9\n[run]\nenv = \"oneline-far\"\n";
-        let c = RunConfig::from_toml(text, &["ddpg.gamma=0.5".into(), "ddpg.hidden=[32, 16]".into(), "run.backend=native".into()]).unwrap();
+        let c = RunConfig::from_toml(
+            text,
+            &[
+                "ddpg.gamma=0.5".into(),
+                "ddpg.hidden=[32, 16]".into(),
+                "run.backend=native".into(),
+            ],
+        )
+        .unwrap();
         assert_eq!(c.algorithm.agent, AgentKind::Hddpg);
         assert_eq!(c.algorithm.ddpg.gamma, 0.5);
         assert_eq!(c.algorithm.ddpg.hidden, vec![32, 16]);
@@ -179,16 +193,23 @@ mod tests {
 
     #[test]
     fn unknown_keys_and_bad_values_are_refused_by_name() {
-        let err = RunConfig::from_toml("[ddpg]\ngama = 0.9\n", &[]).unwrap_err().to_string();
+        let err = RunConfig::from_toml("[ddpg]\ngama = 0.9\n", &[])
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("gama"), "{err}");
-        let err = RunConfig::from_toml("[run]\nbackand = \"x\"\n", &[]).unwrap_err().to_string();
+        let err = RunConfig::from_toml("[run]\nbackand = \"x\"\n", &[])
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("backand"), "{err}");
         let c = RunConfig::from_toml("[ddpg]\ngamma = 1.5\n", &[]).unwrap();
         let err = c.validate().unwrap_err().to_string();
         assert!(err.contains("ddpg.gamma") && err.contains("1.5"), "{err}");
         let c = RunConfig::from_toml("[run]\nenv = \"hooks-near\"\n", &[]).unwrap();
         let err = c.validate().unwrap_err().to_string();
-        assert!(err.contains("hooks-near") && err.contains("hooks-mid"), "{err}");
+        assert!(
+            err.contains("hooks-near") && err.contains("hooks-mid"),
+            "{err}"
+        );
         let c = RunConfig::from_toml("[run]\nbackend = \"jax\"\n", &[]).unwrap();
         let err = c.validate().unwrap_err().to_string();
         assert!(err.contains("jax") && err.contains("native"), "{err}");

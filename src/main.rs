@@ -9,7 +9,11 @@ use hgb::config::RunConfig;
 use hgb::train::{TrainOptions, default_out, train};
 
 #[derive(Parser)]
-#[command(name = "hgb", version, about = "Graph-based planning over goal-conditioned DDPG (H-DDPG, HGB-DDPG)")]
+#[command(
+    name = "hgb",
+    version,
+    about = "Graph-based planning over goal-conditioned DDPG (H-DDPG, HGB-DDPG)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -81,7 +85,9 @@ fn main() -> ExitCode {
     }
     hgb_core::fpu::set_flush_denormals(true);
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+        )
         .with_writer(std::io::stderr)
         .init();
     match run(Cli::parse()) {
@@ -122,7 +128,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             quiet,
         } => {
             let text = match &config {
-                Some(path) => std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?,
+                Some(path) => std::fs::read_to_string(path)
+                    .with_context(|| format!("reading {}", path.display()))?,
                 None => String::new(),
             };
             let mut overrides = set;
@@ -131,16 +138,29 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     overrides.push(format!("{key}={v}"));
                 }
             };
-            flag("agent", agent.map(|a| format!("\"{}\"", a.to_possible_value().map_or("hgb".into(), |v| v.get_name().to_string()))));
+            flag(
+                "agent",
+                agent.map(|a| {
+                    format!(
+                        "\"{}\"",
+                        a.to_possible_value()
+                            .map_or("hgb".into(), |v| v.get_name().to_string())
+                    )
+                }),
+            );
             flag("run.backend", backend.map(|b| format!("{b:?}")));
             flag("experiment.episodes", episodes.map(|v| v.to_string()));
-            flag("experiment.collect_episodes", collect_episodes.map(|v| v.to_string()));
+            flag(
+                "experiment.collect_episodes",
+                collect_episodes.map(|v| v.to_string()),
+            );
             flag("experiment.iterations", iterations.map(|v| v.to_string()));
             flag("experiment.seed", seed.map(|v| v.to_string()));
             let mut run_config = RunConfig::from_toml(&text, &overrides)?;
             if let Some(env) = env {
                 if env.ends_with(".toml") {
-                    let map = std::fs::read_to_string(&env).with_context(|| format!("reading {env}"))?;
+                    let map =
+                        std::fs::read_to_string(&env).with_context(|| format!("reading {env}"))?;
                     run_config.run.map = Some(hgb_envs::PointEnvConfig::from_toml_str(&map)?);
                 } else {
                     run_config.run.env = env;

@@ -14,7 +14,10 @@ use crate::error::{Error, Result};
 
 /// Writes `bytes` to `path` atomically: temporary file, fsync, rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(Error::io(dir))?;
     tmp.write_all(bytes).map_err(Error::io(path))?;
     tmp.as_file().sync_all().map_err(Error::io(path))?;
@@ -72,12 +75,10 @@ impl RunDir {
     /// Appends one row to `episodes.csv` and flushes it.
     pub fn append_episode(&mut self, record: &EpisodeRecord) -> Result<()> {
         let path = self.path.join("episodes.csv");
-        self.episodes
-            .serialize(record)
-            .map_err(|e| Error::Io {
-                path: path.clone(),
-                source: std::io::Error::other(e),
-            })?;
+        self.episodes.serialize(record).map_err(|e| Error::Io {
+            path: path.clone(),
+            source: std::io::Error::other(e),
+        })?;
         self.episodes.flush().map_err(Error::io(path))
     }
 }

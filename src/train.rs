@@ -4,8 +4,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use hgb_core::agent::AgentKind;
-use hgb_core::experiment::{CollectStats, Phase, Runner};
 use hgb_core::env::GoalEnv;
+use hgb_core::experiment::{CollectStats, Phase, Runner};
 use hgb_core::tensor::Backend;
 use hgb_envs::PointEnv;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -57,7 +57,15 @@ pub fn train(config: &RunConfig, opts: &TrainOptions) -> Result<Summary> {
     let dir = RunDir::create(&opts.out, opts.force)?;
     dir.write("config.toml", config.to_toml()?.as_bytes())?;
     hgb_core::fpu::set_flush_denormals(config.run.flush_denormals);
-    run_on(&config.run.backend, TrainJob { config, opts, env, dir })?
+    run_on(
+        &config.run.backend,
+        TrainJob {
+            config,
+            opts,
+            env,
+            dir,
+        },
+    )?
 }
 
 struct TrainJob<'a> {
@@ -72,9 +80,11 @@ fn progress_bar(opts: &TrainOptions, len: u64, what: &str) -> ProgressBar {
         return ProgressBar::hidden();
     }
     let bar = ProgressBar::new(len);
-    let style = ProgressStyle::with_template(&format!("{what} [{{bar:30}}] {{pos}}/{{len}} {{msg}} ({{elapsed}}, eta {{eta}})"))
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> ");
+    let style = ProgressStyle::with_template(&format!(
+        "{what} [{{bar:30}}] {{pos}}/{{len}} {{msg}} ({{elapsed}}, eta {{eta}})"
+    ))
+    .unwrap_or_else(|_| ProgressStyle::default_bar())
+    .progress_chars("=> ");
     bar.set_style(style);
     bar
 }
@@ -83,14 +93,22 @@ impl BackendJob for TrainJob<'_> {
     type Output = Result<Summary>;
 
     fn run<B: Backend>(self, backend: B) -> Result<Summary> {
-        let TrainJob { config, opts, mut env, mut dir } = self;
+        let TrainJob {
+            config,
+            opts,
+            mut env,
+            mut dir,
+        } = self;
         let started = Instant::now();
         let a = &config.algorithm;
         let mut runner = Runner::new(backend, a.clone(), env.spec())?;
 
         tracing::info!(episodes = a.experiment.collect_episodes, "collection phase");
         let bar = progress_bar(opts, 1, "collecting");
-        bar.set_message(format!("{} episodes of the collection variant", a.experiment.collect_episodes));
+        bar.set_message(format!(
+            "{} episodes of the collection variant",
+            a.experiment.collect_episodes
+        ));
         let mut collect_env = PointEnv::collection();
         let collected: CollectStats = runner.collect(&mut collect_env)?;
         bar.finish_and_clear();
@@ -109,9 +127,18 @@ impl BackendJob for TrainJob<'_> {
 
         let agent = runner.agent();
         let b = agent.ddpg().backend();
-        dir.write("actor.safetensors", &agent.ddpg().actor().to_safetensors(b, "actor")?)?;
-        dir.write("critic.safetensors", &agent.ddpg().critic().to_safetensors(b, "critic")?)?;
-        let graph = agent.memory().map(|m| m.sgm.graph().clone()).unwrap_or_default();
+        dir.write(
+            "actor.safetensors",
+            &agent.ddpg().actor().to_safetensors(b, "actor")?,
+        )?;
+        dir.write(
+            "critic.safetensors",
+            &agent.ddpg().critic().to_safetensors(b, "critic")?,
+        )?;
+        let graph = agent
+            .memory()
+            .map(|m| m.sgm.graph().clone())
+            .unwrap_or_default();
         dir.write_json("graph.json", &graph.to_file(config.run.env_name(), "true"))?;
         let last = &successes[successes.len().saturating_sub(50)..];
         let wall_seconds = started.elapsed().as_secs_f64();
@@ -156,5 +183,9 @@ pub fn default_out(config: &RunConfig) -> PathBuf {
         AgentKind::Hgb => "hgb",
         AgentKind::Hddpg => "hddpg",
     };
-    PathBuf::from("runs").join(format!("{agent}-{}-seed{}", config.run.env_name(), config.algorithm.experiment.seed))
+    PathBuf::from("runs").join(format!(
+        "{agent}-{}-seed{}",
+        config.run.env_name(),
+        config.algorithm.experiment.seed
+    ))
 }

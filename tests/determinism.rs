@@ -4,7 +4,11 @@ use hgb::config::RunConfig;
 use hgb::train::{TrainOptions, train};
 
 fn episodes_without_wall_time(config: &RunConfig, dir: &std::path::Path) -> Vec<String> {
-    let opts = TrainOptions { out: dir.to_path_buf(), force: false, progress: false };
+    let opts = TrainOptions {
+        out: dir.to_path_buf(),
+        force: false,
+        progress: false,
+    };
     train(config, &opts).unwrap();
     let csv = std::fs::read_to_string(dir.join("episodes.csv")).unwrap();
     csv.lines()

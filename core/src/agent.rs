@@ -189,7 +189,10 @@ impl<B: Backend> Agent<B> {
     /// losses, or `None` while the buffer holds less than a batch.
     pub fn train(&mut self, iterations: usize, rng: &mut Rng) -> Result<Option<Losses>> {
         let batch_size = self.ddpg.config().batch_size;
-        let mut sum = Losses { critic: 0.0, actor: 0.0 };
+        let mut sum = Losses {
+            critic: 0.0,
+            actor: 0.0,
+        };
         let mut done = 0;
         for _ in 0..iterations {
             let Some(batch) = self.replay.sample(batch_size, rng) else {
@@ -207,14 +210,23 @@ impl<B: Backend> Agent<B> {
     }
 
     /// The action for `obs` heading for `goal` under `policy`, clipped to the action space.
-    fn action<E: GoalEnv>(&mut self, env: &E, policy: Policy, obs: &[f32], goal: &[f32], rngs: &mut EpisodeRngs) -> Result<Vec<f32>> {
+    fn action<E: GoalEnv>(
+        &mut self,
+        env: &E,
+        policy: Policy,
+        obs: &[f32],
+        goal: &[f32],
+        rngs: &mut EpisodeRngs,
+    ) -> Result<Vec<f32>> {
         let bound = self.spec.action_bound;
         let mut a = match policy {
             Policy::Random => env.random_action(rngs.policy),
             Policy::Actor { noise } => {
                 let mut a = self.ddpg.act(obs, goal)?;
                 if noise {
-                    a.iter_mut().zip(self.noise.sample(rngs.noise)).for_each(|(a, n)| *a += n);
+                    a.iter_mut()
+                        .zip(self.noise.sample(rngs.noise))
+                        .for_each(|(a, n)| *a += n);
                 }
                 a
             }
@@ -224,7 +236,12 @@ impl<B: Backend> Agent<B> {
     }
 
     /// Runs one episode on `env`.
-    pub fn run_episode<E: GoalEnv>(&mut self, env: &mut E, opts: EpisodeOptions, rngs: &mut EpisodeRngs) -> Result<EpisodeOutcome> {
+    pub fn run_episode<E: GoalEnv>(
+        &mut self,
+        env: &mut E,
+        opts: EpisodeOptions,
+        rngs: &mut EpisodeRngs,
+    ) -> Result<EpisodeOutcome> {
         let mut obs = env.reset(rngs.env);
         self.noise.episode_start();
         let planning = opts.plan && self.memory.is_some();
@@ -243,7 +260,13 @@ impl<B: Backend> Agent<B> {
                 let d = true_distance(env);
                 let ce = memory.planner.close_enough;
                 if plan.is_none() {
-                    plan = Plan::new(memory.sgm.graph(), &obs.achieved_goal, &obs.desired_goal, &d, ce);
+                    plan = Plan::new(
+                        memory.sgm.graph(),
+                        &obs.achieved_goal,
+                        &obs.desired_goal,
+                        &d,
+                        ce,
+                    );
                     out.plans += plan.is_some() as usize;
                 }
                 if let Some(p) = &mut plan {
@@ -254,7 +277,9 @@ impl<B: Backend> Agent<B> {
                 let memory = self.memory.as_ref()?;
                 Some((w, memory.sgm.graph().state(w)?.to_vec()))
             });
-            let goal = waypoint.as_ref().map_or(obs.desired_goal.clone(), |(_, s)| s.clone());
+            let goal = waypoint
+                .as_ref()
+                .map_or(obs.desired_goal.clone(), |(_, s)| s.clone());
             let action = self.action(env, opts.policy, &obs.observation, &goal, rngs)?;
             let step = env.step(&action)?;
             if !step.reward.is_finite() || step.obs.observation.iter().any(|x| !x.is_finite()) {
@@ -268,7 +293,9 @@ impl<B: Backend> Agent<B> {
             out.success |= step.terminated;
 
             let reached = match (&waypoint, &self.memory) {
-                (Some((_, w)), Some(memory)) => Some(env.true_distance(&step.obs.achieved_goal, w) <= memory.planner.close_enough),
+                (Some((_, w)), Some(memory)) => Some(
+                    env.true_distance(&step.obs.achieved_goal, w) <= memory.planner.close_enough,
+                ),
                 _ => None,
             };
             if opts.store {

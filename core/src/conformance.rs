@@ -18,7 +18,13 @@ pub fn v<B: Backend>(b: &B, x: &B::Tensor) -> Vec<f32> {
 
 /// Asserts two slices agree elementwise within `tol` (absolute, plus `tol` relative).
 pub fn assert_close(what: &str, got: &[f32], want: &[f32], tol: f32) {
-    assert_eq!(got.len(), want.len(), "{what}: length {} vs {}", got.len(), want.len());
+    assert_eq!(
+        got.len(),
+        want.len(),
+        "{what}: length {} vs {}",
+        got.len(),
+        want.len()
+    );
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
         assert!(
             (g - w).abs() <= tol * (1.0 + w.abs()),
@@ -33,9 +39,19 @@ pub fn check_ops<B: Backend>(b: &B) {
     let a = t(b, &[1.0, -2.0, 3.0, -4.0, 5.0, -6.0], 2, 3);
     let c = t(b, &[0.5, 1.0, 1.5, 2.0, 2.5, 3.0], 2, 3);
     assert_eq!(b.shape(&a), (2, 3), "{name}: shape");
-    assert_close(&format!("{name} to_vec"), &v(b, &a), &[1.0, -2.0, 3.0, -4.0, 5.0, -6.0], 0.0);
+    assert_close(
+        &format!("{name} to_vec"),
+        &v(b, &a),
+        &[1.0, -2.0, 3.0, -4.0, 5.0, -6.0],
+        0.0,
+    );
 
-    let w = t(b, &[1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 2.0, -1.0, 0.5, -1.0, 1.0, 1.0], 4, 3);
+    let w = t(
+        b,
+        &[1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 2.0, -1.0, 0.5, -1.0, 1.0, 1.0],
+        4,
+        3,
+    );
     let mm = b.matmul_t(&a, &w).expect("matmul_t");
     assert_eq!(b.shape(&mm), (2, 4), "{name}: matmul_t shape");
     assert_close(
@@ -64,39 +80,89 @@ pub fn check_ops<B: Backend>(b: &B) {
         &[1.0, 0.0, 3.0, 0.0, 5.0, 0.0],
         0.0,
     );
-    let th: Vec<f32> = [1.0f32, -2.0, 3.0, -4.0, 5.0, -6.0].iter().map(|x| x.tanh()).collect();
-    assert_close(&format!("{name} tanh"), &v(b, &b.tanh(&a).expect("tanh")), &th, 1e-6);
+    let th: Vec<f32> = [1.0f32, -2.0, 3.0, -4.0, 5.0, -6.0]
+        .iter()
+        .map(|x| x.tanh())
+        .collect();
+    assert_close(
+        &format!("{name} tanh"),
+        &v(b, &b.tanh(&a).expect("tanh")),
+        &th,
+        1e-6,
+    );
     let narrow = t(b, &[7.0, 8.0], 2, 1);
     let cat = b.concat_cols(&[&a, &narrow, &c]).expect("concat_cols");
     assert_eq!(b.shape(&cat), (2, 7), "{name}: concat_cols shape");
     assert_close(
         &format!("{name} concat_cols"),
         &v(b, &cat),
-        &[1.0, -2.0, 3.0, 7.0, 0.5, 1.0, 1.5, -4.0, 5.0, -6.0, 8.0, 2.0, 2.5, 3.0],
+        &[
+            1.0, -2.0, 3.0, 7.0, 0.5, 1.0, 1.5, -4.0, 5.0, -6.0, 8.0, 2.0, 2.5, 3.0,
+        ],
         0.0,
     );
     let ops: [(&str, B::Tensor, [f32; 6]); 5] = [
-        ("add", b.add(&a, &c).expect("add"), [1.5, -1.0, 4.5, -2.0, 7.5, -3.0]),
-        ("sub", b.sub(&a, &c).expect("sub"), [0.5, -3.0, 1.5, -6.0, 2.5, -9.0]),
-        ("mul", b.mul(&a, &c).expect("mul"), [0.5, -2.0, 4.5, -8.0, 12.5, -18.0]),
-        ("affine", b.affine(&a, 2.0, 0.5).expect("affine"), [2.5, -3.5, 6.5, -7.5, 10.5, -11.5]),
-        ("div", b.div(&a, &c).expect("div"), [2.0, -2.0, 2.0, -2.0, 2.0, -2.0]),
+        (
+            "add",
+            b.add(&a, &c).expect("add"),
+            [1.5, -1.0, 4.5, -2.0, 7.5, -3.0],
+        ),
+        (
+            "sub",
+            b.sub(&a, &c).expect("sub"),
+            [0.5, -3.0, 1.5, -6.0, 2.5, -9.0],
+        ),
+        (
+            "mul",
+            b.mul(&a, &c).expect("mul"),
+            [0.5, -2.0, 4.5, -8.0, 12.5, -18.0],
+        ),
+        (
+            "affine",
+            b.affine(&a, 2.0, 0.5).expect("affine"),
+            [2.5, -3.5, 6.5, -7.5, 10.5, -11.5],
+        ),
+        (
+            "div",
+            b.div(&a, &c).expect("div"),
+            [2.0, -2.0, 2.0, -2.0, 2.0, -2.0],
+        ),
     ];
     for (op, got, want) in ops {
         assert_close(&format!("{name} {op}"), &v(b, &got), &want, 1e-6);
     }
     let sq = b.sqrt(&c).expect("sqrt");
-    let want: Vec<f32> = [0.5f32, 1.0, 1.5, 2.0, 2.5, 3.0].iter().map(|x| x.sqrt()).collect();
+    let want: Vec<f32> = [0.5f32, 1.0, 1.5, 2.0, 2.5, 3.0]
+        .iter()
+        .map(|x| x.sqrt())
+        .collect();
     assert_close(&format!("{name} sqrt"), &v(b, &sq), &want, 1e-6);
     let mean = b.mean(&a).expect("mean");
     assert_eq!(b.shape(&mean), (1, 1), "{name}: mean shape");
     assert_close(&format!("{name} mean"), &v(b, &mean), &[-0.5], 1e-6);
-    assert_close(&format!("{name} zeros"), &v(b, &b.zeros(2, 2).expect("zeros")), &[0.0; 4], 0.0);
+    assert_close(
+        &format!("{name} zeros"),
+        &v(b, &b.zeros(2, 2).expect("zeros")),
+        &[0.0; 4],
+        0.0,
+    );
 
-    assert!(b.matmul_t(&a, &narrow).is_err(), "{name}: matmul_t accepted [2,3]x[2,1]ᵀ");
-    assert!(b.add(&a, &narrow).is_err(), "{name}: add accepted [2,3]+[2,1]");
-    assert!(b.add_row(&a, &bias).is_err(), "{name}: add_row accepted a [1,4] bias on [2,3]");
-    assert!(b.from_slice(&[1.0, 2.0, 3.0], 2, 2).is_err(), "{name}: from_slice accepted 3 values for [2,2]");
+    assert!(
+        b.matmul_t(&a, &narrow).is_err(),
+        "{name}: matmul_t accepted [2,3]x[2,1]ᵀ"
+    );
+    assert!(
+        b.add(&a, &narrow).is_err(),
+        "{name}: add accepted [2,3]+[2,1]"
+    );
+    assert!(
+        b.add_row(&a, &bias).is_err(),
+        "{name}: add_row accepted a [1,4] bias on [2,3]"
+    );
+    assert!(
+        b.from_slice(&[1.0, 2.0, 3.0], 2, 2).is_err(),
+        "{name}: from_slice accepted 3 values for [2,2]"
+    );
 }
 
 /// The parameters and the fixed inputs of the function [`check_gradients`] differentiates.
@@ -114,9 +180,14 @@ fn composite<B: Backend>(b: &B, x: &B::Tensor, p: &[B::Tensor], cut_hidden: bool
         h = b.detach(&h);
     }
     let z = b.concat_cols(&[&h, x]).expect("concat_cols");
-    let o = b.tanh(&b.linear(&z, &p[2], &p[3]).expect("linear")).expect("tanh");
+    let o = b
+        .tanh(&b.linear(&z, &p[2], &p[3]).expect("linear"))
+        .expect("tanh");
     let e = b
-        .sub(&b.mul(&o, &p[4]).expect("mul"), &b.affine(&o, 0.5, 0.1).expect("affine"))
+        .sub(
+            &b.mul(&o, &p[4]).expect("mul"),
+            &b.affine(&o, 0.5, 0.1).expect("affine"),
+        )
         .expect("sub");
     let u = b.add(&e, &p[4]).expect("add");
     b.mean(&b.mul(&u, &u).expect("mul")).expect("mean")
@@ -127,7 +198,13 @@ fn grad_problem<B: Backend>(b: &B) -> GradProblem<B> {
     let shapes: [(usize, usize, Vec<f32>); 5] = [
         (4, 2, vec![0.8, -0.5, 0.3, 0.9, -0.6, -0.7, 0.5, 0.4]),
         (1, 4, vec![0.3, 0.3, -0.1, 0.25]),
-        (2, 6, vec![0.4, -0.3, 0.2, 0.5, -0.6, 0.1, -0.2, 0.6, 0.3, -0.4, 0.2, 0.7]),
+        (
+            2,
+            6,
+            vec![
+                0.4, -0.3, 0.2, 0.5, -0.6, 0.1, -0.2, 0.6, 0.3, -0.4, 0.2, 0.7,
+            ],
+        ),
         (1, 2, vec![0.05, -0.1]),
         (3, 2, vec![1.2, -0.8, 0.6, 1.5, -1.1, 0.9]),
     ];
@@ -146,15 +223,25 @@ pub fn check_gradients<B: Backend>(b: &B) {
     // The test is only meaningful away from the ReLU kink: the pre-activations are
     // designed to stay at least 0.05 from zero, and the step below moves them by < 0.01.
     let pre = v(b, &b.linear(&x, &params[0], &params[1]).expect("linear"));
-    assert!(pre.iter().all(|p| p.abs() > 0.05), "{name}: test inputs too close to the ReLU kink: {pre:?}");
+    assert!(
+        pre.iter().all(|p| p.abs() > 0.05),
+        "{name}: test inputs too close to the ReLU kink: {pre:?}"
+    );
 
-    let unused = b.require_grad(&t(b, &[1.0, 2.0], 1, 2)).expect("require_grad");
+    let unused = b
+        .require_grad(&t(b, &[1.0, 2.0], 1, 2))
+        .expect("require_grad");
     let loss = composite(b, &x, &params, false);
     let mut wrt: Vec<&B::Tensor> = params.iter().collect();
     wrt.push(&unused);
     let grads = b.grads(&loss, &wrt).expect("grads");
     assert_eq!(grads.len(), 6, "{name}: one gradient per leaf");
-    assert_close(&format!("{name} gradient of an unused leaf"), &v(b, &grads[5]), &[0.0, 0.0], 0.0);
+    assert_close(
+        &format!("{name} gradient of an unused leaf"),
+        &v(b, &grads[5]),
+        &[0.0, 0.0],
+        0.0,
+    );
 
     let h = 1e-2f32;
     for (i, (p, g)) in params.iter().zip(&grads).enumerate() {
@@ -172,14 +259,30 @@ pub fn check_gradients<B: Backend>(b: &B) {
             };
             fd.push((eval(h) - eval(-h)) / (2.0 * h));
         }
-        assert_close(&format!("{name} gradient of parameter {i} vs finite differences"), &v(b, g), &fd, 2e-3);
-        assert!(v(b, g).iter().any(|g| g.abs() > 1e-3), "{name}: gradient {i} is all zero");
+        assert_close(
+            &format!("{name} gradient of parameter {i} vs finite differences"),
+            &v(b, g),
+            &fd,
+            2e-3,
+        );
+        assert!(
+            v(b, g).iter().any(|g| g.abs() > 1e-3),
+            "{name}: gradient {i} is all zero"
+        );
     }
 
     let cut = composite(b, &x, &params, true);
     let cut_grads = b.grads(&cut, &[&params[0], &params[2]]).expect("grads");
-    assert!(v(b, &cut_grads[0]).iter().all(|&g| g == 0.0), "{name}: detach let a gradient through");
-    assert_close(&format!("{name} gradient past a detach"), &v(b, &cut_grads[1]), &v(b, &grads[2]), 1e-5);
+    assert!(
+        v(b, &cut_grads[0]).iter().all(|&g| g == 0.0),
+        "{name}: detach let a gradient through"
+    );
+    assert_close(
+        &format!("{name} gradient past a detach"),
+        &v(b, &cut_grads[1]),
+        &v(b, &grads[2]),
+        1e-5,
+    );
 }
 
 /// One AdamW step and one soft update against the formula computed here in `f64`.
@@ -201,7 +304,8 @@ pub fn check_optimiser<B: Backend>(b: &B) {
     let mut p = b.require_grad(&t(b, &p0, 2, 2)).expect("require_grad");
     let mut m = t(b, &m0, 2, 2);
     let mut vv = t(b, &v0, 2, 2);
-    b.adamw_step(&mut p, &t(b, &g0, 2, 2), &mut m, &mut vv, &s).expect("adamw_step");
+    b.adamw_step(&mut p, &t(b, &g0, 2, 2), &mut m, &mut vv, &s)
+        .expect("adamw_step");
     let (mut want_p, mut want_m, mut want_v) = (vec![], vec![], vec![]);
     for i in 0..4 {
         let (pp, g, mm, v2) = (p0[i] as f64, g0[i] as f64, m0[i] as f64, v0[i] as f64);
@@ -221,9 +325,20 @@ pub fn check_optimiser<B: Backend>(b: &B) {
     let loss = b.mean(&b.mul(&p, &p).expect("mul")).expect("mean");
     let g = b.grads(&loss, &[&p]).expect("grads");
     let want: Vec<f32> = want_p.iter().map(|x| x / 2.0).collect();
-    assert_close(&format!("{name} gradient of a stepped parameter"), &v(b, &g[0]), &want, 1e-5);
+    assert_close(
+        &format!("{name} gradient of a stepped parameter"),
+        &v(b, &g[0]),
+        &want,
+        1e-5,
+    );
 
     let mut target = t(b, &[1.0, 2.0, 3.0, 4.0], 2, 2);
-    b.soft_update(&mut target, &t(b, &[5.0, 6.0, 7.0, 8.0], 2, 2), 0.25).expect("soft_update");
-    assert_close(&format!("{name} soft_update"), &v(b, &target), &[2.0, 3.0, 4.0, 5.0], 1e-6);
+    b.soft_update(&mut target, &t(b, &[5.0, 6.0, 7.0, 8.0], 2, 2), 0.25)
+        .expect("soft_update");
+    assert_close(
+        &format!("{name} soft_update"),
+        &v(b, &target),
+        &[2.0, 3.0, 4.0, 5.0],
+        1e-6,
+    );
 }

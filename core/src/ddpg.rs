@@ -52,15 +52,40 @@ impl Default for DdpgConfig {
 impl DdpgConfig {
     /// Refuses values out of range.
     pub fn validate(&self) -> Result<()> {
-        check(!self.hidden.is_empty(), "ddpg.hidden", format!("{:?}", self.hidden), "needs at least one layer")?;
+        check(
+            !self.hidden.is_empty(),
+            "ddpg.hidden",
+            format!("{:?}", self.hidden),
+            "needs at least one layer",
+        )?;
         for (i, &h) in self.hidden.iter().enumerate() {
-            check((1..=65_536).contains(&h), &format!("ddpg.hidden[{i}]"), h, "must be in [1, 65536]")?;
+            check(
+                (1..=65_536).contains(&h),
+                &format!("ddpg.hidden[{i}]"),
+                h,
+                "must be in [1, 65536]",
+            )?;
         }
         self.actor_optimizer.validate("ddpg.actor_optimizer")?;
         self.critic_optimizer.validate("ddpg.critic_optimizer")?;
-        check((0.0..=1.0).contains(&self.gamma), "ddpg.gamma", self.gamma, "must be in [0, 1]")?;
-        check(self.tau > 0.0 && self.tau <= 1.0, "ddpg.tau", self.tau, "must be in (0, 1]")?;
-        check(self.batch_size >= 1, "ddpg.batch_size", self.batch_size, "must be >= 1")?;
+        check(
+            (0.0..=1.0).contains(&self.gamma),
+            "ddpg.gamma",
+            self.gamma,
+            "must be in [0, 1]",
+        )?;
+        check(
+            self.tau > 0.0 && self.tau <= 1.0,
+            "ddpg.tau",
+            self.tau,
+            "must be in (0, 1]",
+        )?;
+        check(
+            self.batch_size >= 1,
+            "ddpg.batch_size",
+            self.batch_size,
+            "must be >= 1",
+        )?;
         check(
             self.buffer_capacity >= self.batch_size,
             "ddpg.buffer_capacity",
@@ -198,7 +223,9 @@ impl<B: Backend> Ddpg<B> {
         // graph is gone, and the parameters unshared, by the time the optimiser steps.
         let (critic_loss, grads) = {
             let a2 = self.actor_target.forward(b, &s2)?;
-            let q2 = self.critic_target.forward(b, &b.concat_cols(&[&s2, &a2])?)?;
+            let q2 = self
+                .critic_target
+                .forward(b, &b.concat_cols(&[&s2, &a2])?)?;
             let discounted = b.affine(&b.mul(&not_done, &q2)?, self.config.gamma, 0.0)?;
             let y = b.detach(&b.add(&r, &discounted)?);
             let q = self.critic.forward(b, &b.concat_cols(&[&s, &a])?)?;
@@ -219,8 +246,10 @@ impl<B: Backend> Ddpg<B> {
         };
         self.actor_opt.step(b, &mut self.actor, &grads)?;
 
-        self.actor_target.soft_update_from(b, &self.actor, self.config.tau)?;
-        self.critic_target.soft_update_from(b, &self.critic, self.config.tau)?;
+        self.actor_target
+            .soft_update_from(b, &self.actor, self.config.tau)?;
+        self.critic_target
+            .soft_update_from(b, &self.critic, self.config.tau)?;
         Ok(Losses {
             critic: critic_loss,
             actor: actor_loss,

@@ -96,7 +96,12 @@ impl Config {
     /// Refuses any value out of range, naming the field.
     pub fn validate(&self) -> Result<()> {
         let e = &self.experiment;
-        check(e.episodes >= 1, "experiment.episodes", e.episodes, "must be >= 1")?;
+        check(
+            e.episodes >= 1,
+            "experiment.episodes",
+            e.episodes,
+            "must be >= 1",
+        )?;
         check(
             e.graph_reconstruct_freq >= 1,
             "experiment.graph_reconstruct_freq",
@@ -199,7 +204,14 @@ impl<B: Backend> Runner<B> {
         config.validate()?;
         let mut rngs = Rngs::new(config.experiment.seed);
         let memory = (config.agent == AgentKind::Hgb).then_some((config.sgm, config.planner));
-        let agent = Agent::new(backend, spec, config.ddpg.clone(), config.noise, memory, &mut rngs.init)?;
+        let agent = Agent::new(
+            backend,
+            spec,
+            config.ddpg.clone(),
+            config.noise,
+            memory,
+            &mut rngs.init,
+        )?;
         Ok(Runner {
             config,
             agent,
@@ -235,7 +247,8 @@ impl<B: Backend> Runner<B> {
         let e = &self.config.experiment;
         let mut stats = CollectStats::default();
         for _ in 0..e.collect_episodes {
-            let reference_actor = e.collection == CollectionProtocol::Reference && stats.steps >= e.reference_random_steps;
+            let reference_actor = e.collection == CollectionProtocol::Reference
+                && stats.steps >= e.reference_random_steps;
             let opts = EpisodeOptions {
                 policy: if reference_actor {
                     Policy::Actor { noise: false }
@@ -247,7 +260,9 @@ impl<B: Backend> Runner<B> {
                 grow_graph: reference_actor,
                 cleanup: false,
             };
-            let out = self.agent.run_episode(env, opts, &mut self.rngs.episode())?;
+            let out = self
+                .agent
+                .run_episode(env, opts, &mut self.rngs.episode())?;
             stats.episodes += 1;
             stats.steps += out.steps;
             stats.successes += out.success as usize;
@@ -257,7 +272,11 @@ impl<B: Backend> Runner<B> {
 
     /// One training-phase episode on `env`: the graph is rebuilt first when the schedule
     /// says so, and in [`Phase::Train`] the DDPG updates follow.
-    pub fn episode<E: GoalEnv>(&mut self, env: &mut E, phase: Phase) -> Result<(EpisodeRecord, EpisodeOutcome)> {
+    pub fn episode<E: GoalEnv>(
+        &mut self,
+        env: &mut E,
+        phase: Phase,
+    ) -> Result<(EpisodeRecord, EpisodeOutcome)> {
         let e = &self.config.experiment;
         if self.next_episode % e.graph_reconstruct_freq == 0 {
             let d = |a: &[f32], b: &[f32]| env.true_distance(a, b);
@@ -270,7 +289,9 @@ impl<B: Backend> Runner<B> {
                 ..EpisodeOptions::TRAIN
             },
         };
-        let out = self.agent.run_episode(env, opts, &mut self.rngs.episode())?;
+        let out = self
+            .agent
+            .run_episode(env, opts, &mut self.rngs.episode())?;
         let losses = match phase {
             Phase::Train => self.agent.train(e.iterations, &mut self.rngs.replay)?,
             Phase::Frozen => None,

@@ -34,7 +34,11 @@ mod imp {
     }
 
     pub fn set(on: bool) -> bool {
-        let csr = if on { read() | FTZ_DAZ } else { read() & !FTZ_DAZ };
+        let csr = if on {
+            read() | FTZ_DAZ
+        } else {
+            read() & !FTZ_DAZ
+        };
         // SAFETY: ldmxcsr loads MXCSR from a live u32; only the FTZ and DAZ bits differ from
         // the current value, which changes rounding of subnormals only.
         unsafe { asm!("ldmxcsr [{}]", in(reg) &csr, options(nostack, readonly)) };

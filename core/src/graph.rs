@@ -195,12 +195,18 @@ impl Graph {
         let mut graph = Graph::new();
         let Some(max_id) = file.nodes.iter().map(|n| n.id).max() else {
             if let Some(e) = file.edges.first() {
-                return Err(Error::Graph(format!("edge {} -> {} in a graph with no nodes", e.from, e.to)));
+                return Err(Error::Graph(format!(
+                    "edge {} -> {} in a graph with no nodes",
+                    e.from, e.to
+                )));
             }
             return Ok(graph);
         };
         if max_id > 10 * file.nodes.len() + 1_000_000 {
-            return Err(Error::Graph(format!("node id {max_id} is implausibly large for {} nodes", file.nodes.len())));
+            return Err(Error::Graph(format!(
+                "node id {max_id} is implausibly large for {} nodes",
+                file.nodes.len()
+            )));
         }
         let dim = file.nodes[0].state.len();
         let mut present = vec![false; max_id + 1];
@@ -217,7 +223,10 @@ impl Graph {
                 )));
             }
             if node.state.iter().any(|x| !x.is_finite()) {
-                return Err(Error::Graph(format!("node {} has a non-finite state {:?}", node.id, node.state)));
+                return Err(Error::Graph(format!(
+                    "node {} has a non-finite state {:?}",
+                    node.id, node.state
+                )));
             }
         }
         // Fill ids 0..=max_id in order, then drop the gaps, so that every id is kept.
@@ -236,7 +245,10 @@ impl Graph {
         for e in &file.edges {
             for id in [e.from, e.to] {
                 if id > max_id || !present[id] {
-                    return Err(Error::Graph(format!("edge {} -> {} names unknown node {id}", e.from, e.to)));
+                    return Err(Error::Graph(format!(
+                        "edge {} -> {} names unknown node {id}",
+                        e.from, e.to
+                    )));
                 }
             }
             graph.set_edge(NodeIndex::new(e.from), NodeIndex::new(e.to), e.weight)?;
@@ -271,7 +283,15 @@ mod tests {
         for i in 0..5 {
             g.add_node(vec![i as f32, 0.0]);
         }
-        for (a, b, w) in [(0, 1, 1.0), (1, 2, 1.0), (2, 3, 1.0), (0, 3, 2.5), (0, 4, 0.5), (4, 2, 0.5), (3, 0, 0.1)] {
+        for (a, b, w) in [
+            (0, 1, 1.0),
+            (1, 2, 1.0),
+            (2, 3, 1.0),
+            (0, 3, 2.5),
+            (0, 4, 0.5),
+            (4, 2, 0.5),
+            (3, 0, 0.1),
+        ] {
             g.set_edge(n(a), n(b), w).unwrap();
         }
         g
@@ -283,7 +303,11 @@ mod tests {
         let check = |a: usize, b: usize, cost: f32, path: &[usize]| {
             let (c, p) = g.shortest_path(n(a), n(b)).expect("a path");
             assert!((c - cost).abs() < 1e-6, "{a}->{b}: cost {c}, want {cost}");
-            assert_eq!(p, path.iter().map(|&i| n(i)).collect::<Vec<_>>(), "{a}->{b}");
+            assert_eq!(
+                p,
+                path.iter().map(|&i| n(i)).collect::<Vec<_>>(),
+                "{a}->{b}"
+            );
         };
         check(0, 3, 2.0, &[0, 4, 2, 3]);
         check(3, 2, 1.1, &[3, 0, 4, 2]);
@@ -309,10 +333,16 @@ mod tests {
         let mut g = hand_graph();
         g.remove_node(n(1));
         let file = g.to_file("empty-mid", "true");
-        assert_eq!(file.nodes.iter().map(|r| r.id).collect::<Vec<_>>(), vec![0, 2, 3, 4]);
+        assert_eq!(
+            file.nodes.iter().map(|r| r.id).collect::<Vec<_>>(),
+            vec![0, 2, 3, 4]
+        );
         let back = Graph::from_file(&file).unwrap();
         assert_eq!(back.to_file("empty-mid", "true"), file);
-        assert_eq!(back.shortest_path(n(0), n(3)), Some((2.0, vec![n(0), n(4), n(2), n(3)])));
+        assert_eq!(
+            back.shortest_path(n(0), n(3)),
+            Some((2.0, vec![n(0), n(4), n(2), n(3)]))
+        );
     }
 
     #[test]
@@ -321,7 +351,11 @@ mod tests {
         let cases: Vec<(GraphFile, &str)> = vec![
             {
                 let mut f = good.clone();
-                f.edges.push(EdgeRecord { from: 0, to: 9, weight: 1.0 });
+                f.edges.push(EdgeRecord {
+                    from: 0,
+                    to: 9,
+                    weight: 1.0,
+                });
                 (f, "unknown node 9")
             },
             {

@@ -12,9 +12,9 @@ use std::collections::HashMap;
 use rand::RngExt;
 use serde::{Deserialize, Serialize};
 
+use crate::Rng;
 use crate::error::{Error, Result, check};
 use crate::tensor::{AdamStep, Backend};
-use crate::Rng;
 
 /// What follows the last layer of an [`Mlp`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,7 +44,9 @@ impl<B: Backend> Mlp<B> {
             let (fan_in, fan_out) = (pair[0], pair[1]);
             let bound = 1.0 / (fan_in as f32).sqrt();
             let mut uniform = |n: usize| -> Vec<f32> {
-                (0..n).map(|_| (rng.random::<f32>() * 2.0 - 1.0) * bound).collect()
+                (0..n)
+                    .map(|_| (rng.random::<f32>() * 2.0 - 1.0) * bound)
+                    .collect()
             };
             let w = uniform(fan_out * fan_in);
             let bias = uniform(fan_out);
@@ -117,7 +119,11 @@ impl<B: Backend> Mlp<B> {
         let mut tensors = Vec::with_capacity(self.params.len());
         for (name, p) in self.param_names(prefix).into_iter().zip(&self.params) {
             let (rows, cols) = b.shape(p);
-            let shape = if name.ends_with(".bias") { vec![cols] } else { vec![rows, cols] };
+            let shape = if name.ends_with(".bias") {
+                vec![cols]
+            } else {
+                vec![rows, cols]
+            };
             let bytes: Vec<u8> = b.to_vec(p)?.iter().flat_map(|x| x.to_le_bytes()).collect();
             tensors.push((name, shape, bytes));
         }
@@ -143,7 +149,11 @@ impl<B: Backend> Mlp<B> {
                 .tensor(&name)
                 .map_err(|_| Error::Weights(format!("missing tensor `{name}`")))?;
             let (rows, cols) = b.shape(p);
-            let want: &[usize] = if name.ends_with(".bias") { &[cols] } else { &[rows, cols] };
+            let want: &[usize] = if name.ends_with(".bias") {
+                &[cols]
+            } else {
+                &[rows, cols]
+            };
             if view.dtype() != safetensors::Dtype::F32 || view.shape() != want {
                 return Err(Error::Weights(format!(
                     "`{name}` is {:?} {:?}, this network needs F32 {want:?}",
@@ -157,7 +167,9 @@ impl<B: Backend> Mlp<B> {
                 .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
                 .collect();
             if let Some(bad) = values.iter().find(|x| !x.is_finite()) {
-                return Err(Error::Weights(format!("`{name}` holds a non-finite value ({bad})")));
+                return Err(Error::Weights(format!(
+                    "`{name}` holds a non-finite value ({bad})"
+                )));
             }
             loaded.push(b.require_grad(&b.from_slice(&values, rows, cols)?)?);
         }
@@ -197,11 +209,26 @@ impl Default for AdamConfig {
 impl AdamConfig {
     /// Refuses values out of range; `field` prefixes the names in messages.
     pub fn validate(&self, field: &str) -> Result<()> {
-        check(self.lr > 0.0 && self.lr.is_finite(), &format!("{field}.lr"), self.lr, "must be > 0")?;
+        check(
+            self.lr > 0.0 && self.lr.is_finite(),
+            &format!("{field}.lr"),
+            self.lr,
+            "must be > 0",
+        )?;
         for (name, beta) in [("beta1", self.beta1), ("beta2", self.beta2)] {
-            check((0.0..1.0).contains(&beta), &format!("{field}.{name}"), beta, "must be in [0, 1)")?;
+            check(
+                (0.0..1.0).contains(&beta),
+                &format!("{field}.{name}"),
+                beta,
+                "must be in [0, 1)",
+            )?;
         }
-        check(self.eps > 0.0, &format!("{field}.eps"), self.eps, "must be > 0")?;
+        check(
+            self.eps > 0.0,
+            &format!("{field}.eps"),
+            self.eps,
+            "must be > 0",
+        )?;
         check(
             self.weight_decay >= 0.0 && self.weight_decay.is_finite(),
             &format!("{field}.weight_decay"),
@@ -253,7 +280,13 @@ impl<B: Backend> AdamW<B> {
             bias_correction1: 1.0 - c.beta1.powi(self.step as i32),
             bias_correction2: 1.0 - c.beta2.powi(self.step as i32),
         };
-        for (((p, g), m), v) in net.params.iter_mut().zip(grads).zip(&mut self.m).zip(&mut self.v) {
+        for (((p, g), m), v) in net
+            .params
+            .iter_mut()
+            .zip(grads)
+            .zip(&mut self.m)
+            .zip(&mut self.v)
+        {
             b.adamw_step(p, g, m, v, &s)?;
         }
         Ok(())
@@ -279,7 +312,10 @@ pub fn scalar<B: Backend>(b: &B, t: &B::Tensor, what: &str) -> Result<f32> {
 }
 
 /// Named parameter values of several networks, for comparing backends.
-pub fn named_values<B: Backend>(b: &B, nets: &[(&str, &Mlp<B>)]) -> Result<HashMap<String, Vec<f32>>> {
+pub fn named_values<B: Backend>(
+    b: &B,
+    nets: &[(&str, &Mlp<B>)],
+) -> Result<HashMap<String, Vec<f32>>> {
     let mut out = HashMap::new();
     for (prefix, net) in nets {
         for (name, p) in net.param_names(prefix).into_iter().zip(net.params()) {

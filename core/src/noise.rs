@@ -39,9 +39,24 @@ impl NoiseConfig {
     /// Refuses values out of range.
     pub fn validate(&self) -> Result<()> {
         check(self.mu.is_finite(), "noise.mu", self.mu, "must be finite")?;
-        check((0.0..=1.0).contains(&self.theta), "noise.theta", self.theta, "must be in [0, 1]")?;
-        check(self.sigma >= 0.0 && self.sigma.is_finite(), "noise.sigma", self.sigma, "must be >= 0")?;
-        check(self.initial.is_finite(), "noise.initial", self.initial, "must be finite")
+        check(
+            (0.0..=1.0).contains(&self.theta),
+            "noise.theta",
+            self.theta,
+            "must be in [0, 1]",
+        )?;
+        check(
+            self.sigma >= 0.0 && self.sigma.is_finite(),
+            "noise.sigma",
+            self.sigma,
+            "must be >= 0",
+        )?;
+        check(
+            self.initial.is_finite(),
+            "noise.initial",
+            self.initial,
+            "must be finite",
+        )
     }
 }
 

@@ -38,7 +38,12 @@ impl PlannerConfig {
             self.close_enough,
             "must be > 0",
         )?;
-        check(self.max_tries >= 1, "planner.max_tries", self.max_tries, "must be >= 1")?;
+        check(
+            self.max_tries >= 1,
+            "planner.max_tries",
+            self.max_tries,
+            "must be >= 1",
+        )?;
         check(
             self.waypoint_reward.is_finite(),
             "planner.waypoint_reward",
@@ -61,7 +66,13 @@ impl Plan {
     /// (`d(state, n)`), the goal node the one nearest to `goal` (`d(n, goal)`), each within
     /// `close_enough`; then the shortest path between them. `None` when either node or the
     /// path is missing.
-    pub fn new(graph: &Graph, state: &[f32], goal: &[f32], d: &Distance, close_enough: f32) -> Option<Plan> {
+    pub fn new(
+        graph: &Graph,
+        state: &[f32],
+        goal: &[f32],
+        d: &Distance,
+        close_enough: f32,
+    ) -> Option<Plan> {
         let start = graph.nearest(|n| d(state, n), close_enough)?;
         let end = graph.nearest(|n| d(n, goal), close_enough)?;
         let (_, waypoints) = graph.shortest_path(start, end)?;
@@ -84,7 +95,9 @@ impl Plan {
 
     /// The waypoint before the current one (the source of the edge being travelled).
     pub fn previous(&self) -> Option<NodeIndex> {
-        self.next.checked_sub(1).and_then(|i| self.waypoints.get(i).copied())
+        self.next
+            .checked_sub(1)
+            .and_then(|i| self.waypoints.get(i).copied())
     }
 
     /// Steps spent heading for the current waypoint.
@@ -94,7 +107,13 @@ impl Plan {
 
     /// Advances past every waypoint that `state` is within `close_enough` of
     /// (`d(state, w)`), resetting the try counter when it advances. Returns whether it did.
-    pub fn skip_reached(&mut self, graph: &Graph, state: &[f32], d: &Distance, close_enough: f32) -> bool {
+    pub fn skip_reached(
+        &mut self,
+        graph: &Graph,
+        state: &[f32],
+        d: &Distance,
+        close_enough: f32,
+    ) -> bool {
         let start = self.next;
         while let Some(w) = self.current().and_then(|w| graph.state(w)) {
             if d(state, w) > close_enough {
@@ -120,7 +139,11 @@ mod tests {
     use super::*;
 
     fn euclid(a: &[f32], b: &[f32]) -> f32 {
-        a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f32>().sqrt()
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).powi(2))
+            .sum::<f32>()
+            .sqrt()
     }
 
     /// Nodes on a line at x = 0, 1, 2, 3 with edges both ways between neighbours.
@@ -147,7 +170,10 @@ mod tests {
         assert_eq!(plan.count_try(), 2);
         // 1.4 is within 0.5 of node 1 and not of node 2: one waypoint passed, tries reset
         assert!(plan.skip_reached(&g, &[1.4, 0.0], &euclid, 0.5));
-        assert_eq!((plan.current().map(|n| n.index()), plan.tries()), (Some(2), 0));
+        assert_eq!(
+            (plan.current().map(|n| n.index()), plan.tries()),
+            (Some(2), 0)
+        );
         assert!(!plan.skip_reached(&g, &[1.45, 0.0], &euclid, 0.5));
         // only the current waypoint counts: 3.0 is at node 3 but far from node 2
         assert!(!plan.skip_reached(&g, &[3.0, 0.0], &euclid, 0.5));

@@ -150,7 +150,10 @@ mod tests {
         buf.push(transition(4));
         let b = buf.sample(2, &mut rng).unwrap();
         assert_eq!(b.obs_goal, vec![4.0, 0.0, 1.0, 2.0, 4.0, 0.0, 1.0, 2.0]);
-        assert_eq!(b.next_obs_goal, vec![5.0, 0.0, 1.0, 2.0, 5.0, 0.0, 1.0, 2.0]);
+        assert_eq!(
+            b.next_obs_goal,
+            vec![5.0, 0.0, 1.0, 2.0, 5.0, 0.0, 1.0, 2.0]
+        );
         assert_eq!(b.action, vec![0.5, -0.5, 0.5, -0.5]);
         assert_eq!(b.reward, vec![-1.0, -1.0]);
         assert_eq!(b.not_done, vec![0.0, 0.0]);

@@ -33,8 +33,18 @@ impl Default for SgmConfig {
 impl SgmConfig {
     /// Refuses values out of range.
     pub fn validate(&self) -> Result<()> {
-        check(self.tau >= 0.0 && self.tau.is_finite(), "sgm.tau", self.tau, "must be >= 0 and finite")?;
-        check(self.max_distance > 0.0, "sgm.max_distance", self.max_distance, "must be > 0")?;
+        check(
+            self.tau >= 0.0 && self.tau.is_finite(),
+            "sgm.tau",
+            self.tau,
+            "must be >= 0 and finite",
+        )?;
+        check(
+            self.max_distance > 0.0,
+            "sgm.max_distance",
+            self.max_distance,
+            "must be > 0",
+        )?;
         if let Some(k) = self.knn {
             check(k >= 1, "sgm.knn", k, "must be >= 1 when set")?;
         }
@@ -155,7 +165,11 @@ mod tests {
     use super::*;
 
     fn euclid(a: &[f32], b: &[f32]) -> f32 {
-        a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f32>().sqrt()
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).powi(2))
+            .sum::<f32>()
+            .sqrt()
     }
 
     #[test]
@@ -166,7 +180,10 @@ mod tests {
         let mut kept: Vec<Vec<f32>> = Vec::new();
         for _ in 0..3000 {
             let s = vec![rng.random::<f32>() * 10.0, rng.random::<f32>() * 10.0];
-            let nearest = kept.iter().map(|k| euclid(k, &s)).fold(f32::INFINITY, f32::min);
+            let nearest = kept
+                .iter()
+                .map(|k| euclid(k, &s))
+                .fold(f32::INFINITY, f32::min);
             let got = sgm.consider(&s, &euclid);
             match got {
                 Considered::Added(_) => {
@@ -174,7 +191,10 @@ mod tests {
                     kept.push(s);
                 }
                 Considered::Redundant(n) => {
-                    assert!(nearest <= 0.4, "refused {s:?} with nearest node {nearest} away");
+                    assert!(
+                        nearest <= 0.4,
+                        "refused {s:?} with nearest node {nearest} away"
+                    );
                     assert!(euclid(sgm.graph().state(n).unwrap(), &s) <= 0.4);
                 }
             }
@@ -243,7 +263,10 @@ mod tests {
         assert_eq!(sgm.graph().edge_count(), want.len());
         for (a, b, w) in want {
             let got = sgm.graph().edge_weight(node(a), node(b));
-            assert!(got.is_some_and(|g| (g - w).abs() < 1e-6), "edge {a}->{b}: {got:?}, want {w}");
+            assert!(
+                got.is_some_and(|g| (g - w).abs() < 1e-6),
+                "edge {a}->{b}: {got:?}, want {w}"
+            );
         }
     }
 
@@ -263,7 +286,12 @@ mod tests {
         }
         // node 0 keeps 1 (1.0) and 3 (3.0), not 6; node 6 keeps 3 (3.0) and 1 (5.0).
         let targets = |i: usize| {
-            let mut t: Vec<usize> = sgm.graph().out_edges(NodeIndex::new(i)).iter().map(|e| e.1.index()).collect();
+            let mut t: Vec<usize> = sgm
+                .graph()
+                .out_edges(NodeIndex::new(i))
+                .iter()
+                .map(|e| e.1.index())
+                .collect();
             t.sort();
             t
         };
@@ -278,7 +306,10 @@ mod tests {
         sgm.rebuild(states.iter().map(|s| s.as_slice()), &euclid);
         let before = sgm.graph().edge_count();
         assert_eq!(before, 4);
-        assert!(sgm.graph_mut().remove_edge(NodeIndex::new(0), NodeIndex::new(1)));
+        assert!(
+            sgm.graph_mut()
+                .remove_edge(NodeIndex::new(0), NodeIndex::new(1))
+        );
         sgm.rebuild(states.iter().map(|s| s.as_slice()), &euclid);
         assert_eq!(sgm.graph().edge_count(), before);
     }

@@ -71,7 +71,9 @@ pub trait Backend: Clone + Debug {
     /// The name users select the backend by (`native`, `candle`, ...).
     fn name(&self) -> &'static str;
 
-    /// Copies row-major `data` into a new `[rows, cols]` tensor.
+    /// Copies row-major `data` into a new `[rows, cols]` tensor. (A constructor that needs the
+    /// backend's device, named like candle's and tch's `from_slice`.)
+    #[allow(clippy::wrong_self_convention)]
     fn from_slice(&self, data: &[f32], rows: usize, cols: usize) -> BackendResult<Self::Tensor>;
     /// Copies a tensor out, row-major.
     fn to_vec(&self, t: &Self::Tensor) -> BackendResult<Vec<f32>>;
@@ -111,11 +113,8 @@ pub trait Backend: Clone + Debug {
     /// Reverse-mode gradients of the `[1, 1]` tensor `loss` with respect to each of `wrt`
     /// (leaves made by [`Backend::require_grad`]), in order; a leaf the loss does not depend
     /// on gets zeros.
-    fn grads(
-        &self,
-        loss: &Self::Tensor,
-        wrt: &[&Self::Tensor],
-    ) -> BackendResult<Vec<Self::Tensor>>;
+    fn grads(&self, loss: &Self::Tensor, wrt: &[&Self::Tensor])
+    -> BackendResult<Vec<Self::Tensor>>;
 
     /// A `[rows, cols]` tensor of zeros.
     fn zeros(&self, rows: usize, cols: usize) -> BackendResult<Self::Tensor> {
@@ -152,11 +151,7 @@ pub trait Backend: Clone + Debug {
             &self.affine(v, s.beta2, 0.0)?,
             &self.affine(&self.mul(&g, &g)?, 1.0 - s.beta2, 0.0)?,
         )?;
-        let denom = self.affine(
-            &self.sqrt(v)?,
-            1.0 / s.bias_correction2.sqrt(),
-            s.eps,
-        )?;
+        let denom = self.affine(&self.sqrt(v)?, 1.0 / s.bias_correction2.sqrt(), s.eps)?;
         let step = self.affine(&self.div(m, &denom)?, -s.lr / s.bias_correction1, 0.0)?;
         *param = self.require_grad(&self.add(&p, &step)?)?;
         Ok(())

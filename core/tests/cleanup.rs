@@ -21,7 +21,12 @@ impl GoalEnv for Stuck {
         "stuck"
     }
     fn spec(&self) -> EnvSpec {
-        EnvSpec { obs_dim: 2, goal_dim: 2, action_dim: 2, action_bound: 1.0 }
+        EnvSpec {
+            obs_dim: 2,
+            goal_dim: 2,
+            action_dim: 2,
+            action_bound: 1.0,
+        }
     }
     fn reset(&mut self, _rng: &mut Rng) -> Obs {
         self.steps = 0;
@@ -29,13 +34,22 @@ impl GoalEnv for Stuck {
     }
     fn step(&mut self, _action: &[f32]) -> Result<Step, EnvError> {
         self.steps += 1;
-        Ok(Step { obs: self.obs(), reward: -1.0, terminated: false, truncated: self.steps == 20 })
+        Ok(Step {
+            obs: self.obs(),
+            reward: -1.0,
+            terminated: false,
+            truncated: self.steps == 20,
+        })
     }
     fn compute_reward(&self, _a: &[f32], _d: &[f32]) -> f32 {
         -1.0
     }
     fn true_distance(&self, a: &[f32], b: &[f32]) -> f32 {
-        a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f32>().sqrt()
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).powi(2))
+            .sum::<f32>()
+            .sqrt()
     }
     fn random_action(&self, _rng: &mut Rng) -> Vec<f32> {
         vec![0.0, 0.0]
@@ -44,13 +58,20 @@ impl GoalEnv for Stuck {
 
 impl Stuck {
     fn obs(&self) -> Obs {
-        Obs { observation: vec![0.0, 0.0], achieved_goal: vec![0.0, 0.0], desired_goal: vec![2.2, 0.0] }
+        Obs {
+            observation: vec![0.0, 0.0],
+            achieved_goal: vec![0.0, 0.0],
+            desired_goal: vec![2.2, 0.0],
+        }
     }
 }
 
 #[test]
 fn cleanup_removes_exactly_the_failed_edges_and_replans() {
-    let config = DdpgConfig { hidden: vec![8], ..DdpgConfig::default() };
+    let config = DdpgConfig {
+        hidden: vec![8],
+        ..DdpgConfig::default()
+    };
     let mut agent = Agent::new(
         NativeBackend,
         Stuck { steps: 0 }.spec(),
@@ -62,15 +83,36 @@ fn cleanup_removes_exactly_the_failed_edges_and_replans() {
     .unwrap();
     // A (0,0) -> B (1,0) -> C (2,0), plus a direct A -> C that costs more, and D off the way.
     let graph = agent.memory_mut().unwrap().sgm.graph_mut();
-    let [a, b, c, d] = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [0.0, 3.0]].map(|s| graph.add_node(s.to_vec()));
-    for (x, y, w) in [(a, b, 1.0), (b, a, 1.0), (b, c, 1.0), (c, b, 1.0), (a, c, 2.5), (c, a, 2.5), (a, d, 3.0), (d, a, 3.0)] {
+    let [a, b, c, d] =
+        [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [0.0, 3.0]].map(|s| graph.add_node(s.to_vec()));
+    for (x, y, w) in [
+        (a, b, 1.0),
+        (b, a, 1.0),
+        (b, c, 1.0),
+        (c, b, 1.0),
+        (a, c, 2.5),
+        (c, a, 2.5),
+        (a, d, 3.0),
+        (d, a, 3.0),
+    ] {
         graph.set_edge(x, y, w).unwrap();
     }
     let mut env = Stuck { steps: 0 };
     let (mut r1, mut r2, mut r3) = (rng_for(1, 0), rng_for(1, 1), rng_for(1, 2));
-    let opts = EpisodeOptions { grow_graph: false, ..EpisodeOptions::TRAIN };
+    let opts = EpisodeOptions {
+        grow_graph: false,
+        ..EpisodeOptions::TRAIN
+    };
     let out = agent
-        .run_episode(&mut env, opts, &mut EpisodeRngs { env: &mut r1, noise: &mut r2, policy: &mut r3 })
+        .run_episode(
+            &mut env,
+            opts,
+            &mut EpisodeRngs {
+                env: &mut r1,
+                noise: &mut r2,
+                policy: &mut r3,
+            },
+        )
         .unwrap();
 
     // Plan 1: A, B, C. A is reached at once; B fails for 6 steps (> max_tries = 5): A<->B go.
@@ -80,10 +122,18 @@ fn cleanup_removes_exactly_the_failed_edges_and_replans() {
     assert_eq!(out.plans, 2);
     assert_eq!(out.removed_edges, 4);
     let graph = agent.memory().unwrap().sgm.graph();
-    let mut left: Vec<(usize, usize)> = graph.edges().map(|(x, y, _)| (x.index(), y.index())).collect();
+    let mut left: Vec<(usize, usize)> = graph
+        .edges()
+        .map(|(x, y, _)| (x.index(), y.index()))
+        .collect();
     left.sort();
     let id = |n: NodeIndex| n.index();
-    let mut want = vec![(id(b), id(c)), (id(c), id(b)), (id(a), id(d)), (id(d), id(a))];
+    let mut want = vec![
+        (id(b), id(c)),
+        (id(c), id(b)),
+        (id(a), id(d)),
+        (id(d), id(a)),
+    ];
     want.sort();
     assert_eq!(left, want);
     // the transitions heading for B and C were stored with those waypoints as goals

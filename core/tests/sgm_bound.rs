@@ -9,7 +9,11 @@ use proptest::prelude::*;
 use hgb_core::sgm::{Considered, Sgm, SgmConfig};
 
 fn euclid(a: &[f32], b: &[f32]) -> f32 {
-    a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f32>().sqrt()
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f32>()
+        .sqrt()
 }
 
 /// The complete graph over `points` with an edge wherever `d < cutoff`.

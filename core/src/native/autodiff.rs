@@ -56,7 +56,11 @@ impl Node {
     fn inputs(&self) -> Vec<&Tensor> {
         match &self.op {
             Op::Leaf => vec![],
-            Op::MatmulT(a, b) | Op::AddRow(a, b) | Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) => {
+            Op::MatmulT(a, b)
+            | Op::AddRow(a, b)
+            | Op::Add(a, b)
+            | Op::Sub(a, b)
+            | Op::Mul(a, b) => {
                 vec![a, b]
             }
             Op::Relu(a, _) | Op::Tanh(a, _) | Op::Affine(a, _) | Op::Mean(a) => vec![a],
@@ -117,18 +121,34 @@ fn propagate(op: &Op, g: &[f32], grads: &mut HashMap<u64, Vec<f32>>) {
         Op::MatmulT(x, w) => {
             // out = x·wᵀ: dx = g·w, dw = gᵀ·x
             if x.tracked() {
-                accumulate(grads, x, kernels::matmul(g, x.rows, w.rows, &w.data, w.cols));
+                accumulate(
+                    grads,
+                    x,
+                    kernels::matmul(g, x.rows, w.rows, &w.data, w.cols),
+                );
             }
             if w.tracked() {
-                accumulate(grads, w, kernels::matmul_tn(g, x.rows, w.rows, &x.data, x.cols));
+                accumulate(
+                    grads,
+                    w,
+                    kernels::matmul_tn(g, x.rows, w.rows, &x.data, x.cols),
+                );
             }
         }
         Op::Linear(x, w, b) => {
             if x.tracked() {
-                accumulate(grads, x, kernels::matmul(g, x.rows, w.rows, &w.data, w.cols));
+                accumulate(
+                    grads,
+                    x,
+                    kernels::matmul(g, x.rows, w.rows, &w.data, w.cols),
+                );
             }
             if w.tracked() {
-                accumulate(grads, w, kernels::matmul_tn(g, x.rows, w.rows, &x.data, x.cols));
+                accumulate(
+                    grads,
+                    w,
+                    kernels::matmul_tn(g, x.rows, w.rows, &x.data, x.cols),
+                );
             }
             if b.tracked() {
                 accumulate(grads, b, kernels::column_sums(g, b.cols));
@@ -141,7 +161,10 @@ fn propagate(op: &Op, g: &[f32], grads: &mut HashMap<u64, Vec<f32>>) {
             accumulate(grads, x, g.to_vec());
         }
         Op::Relu(x, out) => {
-            let dx = g.iter().zip(out.iter()).map(|(&g, &y)| if y > 0.0 { g } else { 0.0 });
+            let dx = g
+                .iter()
+                .zip(out.iter())
+                .map(|(&g, &y)| if y > 0.0 { g } else { 0.0 });
             accumulate(grads, x, dx.collect());
         }
         Op::Tanh(x, out) => {
@@ -172,10 +195,18 @@ fn propagate(op: &Op, g: &[f32], grads: &mut HashMap<u64, Vec<f32>>) {
         }
         Op::Mul(a, b) => {
             if a.tracked() {
-                accumulate(grads, a, g.iter().zip(b.data.iter()).map(|(g, y)| g * y).collect());
+                accumulate(
+                    grads,
+                    a,
+                    g.iter().zip(b.data.iter()).map(|(g, y)| g * y).collect(),
+                );
             }
             if b.tracked() {
-                accumulate(grads, b, g.iter().zip(a.data.iter()).map(|(g, x)| g * x).collect());
+                accumulate(
+                    grads,
+                    b,
+                    g.iter().zip(a.data.iter()).map(|(g, x)| g * x).collect(),
+                );
             }
         }
         Op::Affine(a, scale) => {

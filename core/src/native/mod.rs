@@ -78,7 +78,13 @@ fn same_shape(op: &'static str, a: &Tensor, b: &Tensor) -> BackendResult<()> {
 }
 
 /// Builds the result of an operation, recording `op` when any input is tracked.
-fn result(rows: usize, cols: usize, data: Vec<f32>, tracked: bool, op: impl FnOnce() -> Op) -> Tensor {
+fn result(
+    rows: usize,
+    cols: usize,
+    data: Vec<f32>,
+    tracked: bool,
+    op: impl FnOnce() -> Op,
+) -> Tensor {
     let node = tracked.then(|| Node::new(op()));
     Tensor::new(rows, cols, data, node)
 }
@@ -88,7 +94,11 @@ fn map(a: &Tensor, f: impl Fn(f32) -> f32) -> Vec<f32> {
 }
 
 fn zip(a: &Tensor, b: &Tensor, f: impl Fn(f32, f32) -> f32) -> Vec<f32> {
-    a.data.iter().zip(b.data.iter()).map(|(&x, &y)| f(x, y)).collect()
+    a.data
+        .iter()
+        .zip(b.data.iter())
+        .map(|(&x, &y)| f(x, y))
+        .collect()
 }
 
 impl Backend for NativeBackend {
@@ -121,9 +131,13 @@ impl Backend for NativeBackend {
             return Err(shape_error("matmul_t", x, w));
         }
         let out = kernels::matmul_t(&x.data, x.rows, x.cols, &w.data, w.rows);
-        Ok(result(x.rows, w.rows, out, x.tracked() || w.tracked(), || {
-            Op::MatmulT(x.clone(), w.clone())
-        }))
+        Ok(result(
+            x.rows,
+            w.rows,
+            out,
+            x.tracked() || w.tracked(),
+            || Op::MatmulT(x.clone(), w.clone()),
+        ))
     }
 
     fn add_row(&self, x: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
@@ -132,9 +146,13 @@ impl Backend for NativeBackend {
         }
         let mut out = x.data.to_vec();
         kernels::add_row_in_place(&mut out, &b.data);
-        Ok(result(x.rows, x.cols, out, x.tracked() || b.tracked(), || {
-            Op::AddRow(x.clone(), b.clone())
-        }))
+        Ok(result(
+            x.rows,
+            x.cols,
+            out,
+            x.tracked() || b.tracked(),
+            || Op::AddRow(x.clone(), b.clone()),
+        ))
     }
 
     fn relu(&self, x: &Tensor) -> BackendResult<Tensor> {
@@ -189,29 +207,45 @@ impl Backend for NativeBackend {
 
     fn add(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
         same_shape("add", a, b)?;
-        Ok(result(a.rows, a.cols, zip(a, b, |x, y| x + y), a.tracked() || b.tracked(), || {
-            Op::Add(a.clone(), b.clone())
-        }))
+        Ok(result(
+            a.rows,
+            a.cols,
+            zip(a, b, |x, y| x + y),
+            a.tracked() || b.tracked(),
+            || Op::Add(a.clone(), b.clone()),
+        ))
     }
 
     fn sub(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
         same_shape("sub", a, b)?;
-        Ok(result(a.rows, a.cols, zip(a, b, |x, y| x - y), a.tracked() || b.tracked(), || {
-            Op::Sub(a.clone(), b.clone())
-        }))
+        Ok(result(
+            a.rows,
+            a.cols,
+            zip(a, b, |x, y| x - y),
+            a.tracked() || b.tracked(),
+            || Op::Sub(a.clone(), b.clone()),
+        ))
     }
 
     fn mul(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
         same_shape("mul", a, b)?;
-        Ok(result(a.rows, a.cols, zip(a, b, |x, y| x * y), a.tracked() || b.tracked(), || {
-            Op::Mul(a.clone(), b.clone())
-        }))
+        Ok(result(
+            a.rows,
+            a.cols,
+            zip(a, b, |x, y| x * y),
+            a.tracked() || b.tracked(),
+            || Op::Mul(a.clone(), b.clone()),
+        ))
     }
 
     fn affine(&self, a: &Tensor, scale: f32, shift: f32) -> BackendResult<Tensor> {
-        Ok(result(a.rows, a.cols, map(a, |x| x * scale + shift), a.tracked(), || {
-            Op::Affine(a.clone(), scale)
-        }))
+        Ok(result(
+            a.rows,
+            a.cols,
+            map(a, |x| x * scale + shift),
+            a.tracked(),
+            || Op::Affine(a.clone(), scale),
+        ))
     }
 
     fn mean(&self, a: &Tensor) -> BackendResult<Tensor> {
@@ -223,7 +257,9 @@ impl Backend for NativeBackend {
             });
         }
         let sum: f32 = a.data.iter().sum();
-        Ok(result(1, 1, vec![sum / n as f32], a.tracked(), || Op::Mean(a.clone())))
+        Ok(result(1, 1, vec![sum / n as f32], a.tracked(), || {
+            Op::Mean(a.clone())
+        }))
     }
 
     fn sqrt(&self, a: &Tensor) -> BackendResult<Tensor> {
@@ -280,7 +316,9 @@ impl Backend for NativeBackend {
         }
         let out = kernels::linear(&x.data, x.rows, x.cols, &w.data, w.rows, &b.data);
         let tracked = x.tracked() || w.tracked() || b.tracked();
-        Ok(result(x.rows, w.rows, out, tracked, || Op::Linear(x.clone(), w.clone(), b.clone())))
+        Ok(result(x.rows, w.rows, out, tracked, || {
+            Op::Linear(x.clone(), w.clone(), b.clone())
+        }))
     }
 
     fn zeros(&self, rows: usize, cols: usize) -> BackendResult<Tensor> {
