@@ -35,7 +35,7 @@ pub fn describe() -> Vec<String> {
     #[cfg(feature = "candle")]
     lines.push(format!(
         "candle  candle-core {} on CPU, {} thread(s) (RAYON_NUM_THREADS / CANDLE_NUM_THREADS)",
-        hgb_candle::CANDLE_VERSION,
+        env!("HGB_CANDLE_CORE_VERSION"),
         hgb_candle::CandleBackend::threads()
     ));
     lines

@@ -140,12 +140,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             };
             flag(
                 "agent",
-                agent.map(|a| {
-                    format!(
-                        "\"{}\"",
-                        a.to_possible_value()
-                            .map_or("hgb".into(), |v| v.get_name().to_string())
-                    )
+                agent.map(|a| match a {
+                    Agent::Hgb => "\"hgb\"".to_string(),
+                    Agent::Hddpg => "\"hddpg\"".to_string(),
                 }),
             );
             flag("run.backend", backend.map(|b| format!("{b:?}")));

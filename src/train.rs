@@ -3,7 +3,6 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use hgb_core::agent::AgentKind;
 use hgb_core::env::GoalEnv;
 use hgb_core::experiment::{CollectStats, Phase, Runner};
 use hgb_core::tensor::Backend;
@@ -125,6 +124,7 @@ impl BackendJob for TrainJob<'_> {
         }
         bar.finish_and_clear();
 
+        let updates = runner.updates();
         let agent = runner.agent();
         let b = agent.ddpg().backend();
         dir.write(
@@ -156,18 +156,12 @@ impl BackendJob for TrainJob<'_> {
             collect_seconds,
             train_seconds: wall_seconds - collect_seconds,
             wall_seconds,
-            updates: runner_updates(a),
+            updates,
         };
         dir.write_json("summary.json", &summary)?;
         tracing::info!(dir = %dir.path().display(), success_rate = summary.success_rate, "run finished");
         Ok(summary)
     }
-}
-
-/// The DDPG updates a training run of `a` performs (the buffer always holds a batch after
-/// the collection phase of the protocol; a run without one updates less).
-fn runner_updates(a: &hgb_core::experiment::Config) -> usize {
-    a.experiment.episodes * a.experiment.iterations
 }
 
 fn rate(successes: &[u8]) -> f64 {
@@ -179,12 +173,9 @@ fn rate(successes: &[u8]) -> f64 {
 
 /// The default run directory for a config: `runs/{agent}-{env}-seed{seed}`.
 pub fn default_out(config: &RunConfig) -> PathBuf {
-    let agent = match config.algorithm.agent {
-        AgentKind::Hgb => "hgb",
-        AgentKind::Hddpg => "hddpg",
-    };
     PathBuf::from("runs").join(format!(
-        "{agent}-{}-seed{}",
+        "{}-{}-seed{}",
+        config.algorithm.agent.name(),
         config.run.env_name(),
         config.algorithm.experiment.seed
     ))

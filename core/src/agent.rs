@@ -101,6 +101,15 @@ pub struct EpisodeOutcome {
     pub removed_edges: usize,
 }
 
+/// What [`Agent::train`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrainStats {
+    /// Updates that ran.
+    pub updates: usize,
+    /// Their mean losses (`None` when none ran).
+    pub mean: Option<Losses>,
+}
+
 /// An H-DDPG or HGB-DDPG agent.
 #[derive(Debug, Clone)]
 pub struct Agent<B: Backend> {
@@ -185,9 +194,9 @@ impl<B: Backend> Agent<B> {
         }
     }
 
-    /// `iterations` DDPG updates on batches from the replay buffer; returns their mean
-    /// losses, or `None` while the buffer holds less than a batch.
-    pub fn train(&mut self, iterations: usize, rng: &mut Rng) -> Result<Option<Losses>> {
+    /// Up to `iterations` DDPG updates on batches from the replay buffer (none while it holds
+    /// less than a batch); returns how many ran and their mean losses.
+    pub fn train(&mut self, iterations: usize, rng: &mut Rng) -> Result<TrainStats> {
         let batch_size = self.ddpg.config().batch_size;
         let mut sum = Losses {
             critic: 0.0,
@@ -203,10 +212,13 @@ impl<B: Backend> Agent<B> {
             sum.actor += l.actor;
             done += 1;
         }
-        Ok((done > 0).then(|| Losses {
-            critic: sum.critic / done as f32,
-            actor: sum.actor / done as f32,
-        }))
+        Ok(TrainStats {
+            updates: done,
+            mean: (done > 0).then(|| Losses {
+                critic: sum.critic / done as f32,
+                actor: sum.actor / done as f32,
+            }),
+        })
     }
 
     /// The action for `obs` heading for `goal` under `policy`, clipped to the action space.

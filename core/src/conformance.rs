@@ -342,3 +342,141 @@ pub fn check_optimiser<B: Backend>(b: &B) {
         1e-6,
     );
 }
+
+/// A replay buffer of `n` synthetic PointEnv-like transitions (positions in the 10 x 10
+/// arena, actions in the unit disk, rewards 0 or -1), the same for every backend.
+pub fn synthetic_replay(n: usize, seed: u64) -> crate::replay::ReplayBuffer {
+    use rand::RngExt;
+    let mut rng = crate::rng_for(seed, 99);
+    let mut buf = crate::replay::ReplayBuffer::new(n);
+    for _ in 0..n {
+        let mut point = || vec![rng.random::<f32>() * 10.0, rng.random::<f32>() * 10.0];
+        let (s, g) = (point(), point());
+        let a = vec![
+            rng.random::<f32>() * 2.0 - 1.0,
+            rng.random::<f32>() * 2.0 - 1.0,
+        ];
+        let s2: Vec<f32> = s
+            .iter()
+            .zip(&a)
+            .map(|(x, d)| (x + d * 0.7).clamp(0.0, 10.0))
+            .collect();
+        let done = rng.random::<f32>() < 0.1;
+        buf.push(crate::replay::Transition {
+            achieved_goal: s.clone(),
+            next_achieved_goal: s2.clone(),
+            obs: s,
+            goal: g,
+            action: a,
+            reward: if done { 0.0 } else { -1.0 },
+            next_obs: s2,
+            terminated: done,
+        });
+    }
+    buf
+}
+
+/// The losses of `updates` DDPG updates from seed `seed` on the synthetic replay buffer,
+/// with the SPEC's default networks, and the initial parameters by name.
+pub fn ddpg_run<B: Backend>(
+    b: &B,
+    seed: u64,
+    updates: usize,
+) -> (
+    std::collections::HashMap<String, Vec<f32>>,
+    Vec<crate::ddpg::Losses>,
+) {
+    use crate::ddpg::{Ddpg, DdpgConfig};
+    use crate::env::EnvSpec;
+    let spec = EnvSpec {
+        obs_dim: 2,
+        goal_dim: 2,
+        action_dim: 2,
+        action_bound: 1.0,
+    };
+    let mut ddpg = Ddpg::new(
+        b.clone(),
+        DdpgConfig::default(),
+        spec,
+        &mut crate::rng_for(seed, 0),
+    )
+    .unwrap_or_else(|e| panic!("{}: Ddpg::new: {e}", b.name()));
+    let initial = crate::nn::named_values(b, &[("actor", ddpg.actor()), ("critic", ddpg.critic())])
+        .unwrap_or_else(|e| panic!("{}: reading weights: {e}", b.name()));
+    let replay = synthetic_replay(2_000, seed);
+    let mut rng = crate::rng_for(seed, 4);
+    let losses = (0..updates)
+        .map(|i| {
+            let batch = replay
+                .sample(64, &mut rng)
+                .expect("the buffer holds a batch");
+            ddpg.update(&batch)
+                .unwrap_or_else(|e| panic!("{}: update {i}: {e}", b.name()))
+        })
+        .collect();
+    (initial, losses)
+}
+
+/// The same seed gives bit-identical initial weights on `b` and on the native backend, and
+/// the first 20 updates' critic and actor losses agree within 1e-4 relative.
+pub fn check_ddpg_matches_native<B: Backend>(b: &B) {
+    let name = b.name();
+    let (init_b, losses_b) = ddpg_run(b, 42, 20);
+    let (init_n, losses_n) = ddpg_run(&crate::native::NativeBackend, 42, 20);
+    assert_eq!(init_b.len(), init_n.len());
+    for (param, values) in &init_n {
+        let got = &init_b[param];
+        assert!(
+            got.iter()
+                .zip(values)
+                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            "{name}: initial `{param}` differs from native"
+        );
+    }
+    for (i, (lb, ln)) in losses_b.iter().zip(&losses_n).enumerate() {
+        for (what, x, y) in [
+            ("critic", lb.critic, ln.critic),
+            ("actor", lb.actor, ln.actor),
+        ] {
+            let rel = (x - y).abs() / y.abs().max(1e-6);
+            assert!(
+                rel <= 1e-4,
+                "{name}: update {i} {what} loss {x} vs native {y} (relative {rel:.2e})"
+            );
+        }
+    }
+}
+
+/// Defines the conformance tests of a backend, one `#[test]` per check, each named
+/// `conformance_<check>`; call it inside a module named after the backend, so that the tests
+/// read `candle::conformance_ops` and `cargo test conformance` runs exactly them:
+///
+/// ```text
+/// mod candle {
+///     hgb_core::conformance_tests!(hgb_candle::CandleBackend::cpu());
+/// }
+/// ```
+#[macro_export]
+macro_rules! conformance_tests {
+    ($backend:expr) => {
+        #[test]
+        fn conformance_ops() {
+            $crate::conformance::check_ops(&$backend);
+        }
+
+        #[test]
+        fn conformance_gradients() {
+            $crate::conformance::check_gradients(&$backend);
+        }
+
+        #[test]
+        fn conformance_optimiser() {
+            $crate::conformance::check_optimiser(&$backend);
+        }
+
+        #[test]
+        fn conformance_ddpg_losses_match_native() {
+            $crate::conformance::check_ddpg_matches_native(&$backend);
+        }
+    };
+}

@@ -195,6 +195,7 @@ pub struct Runner<B: Backend> {
     agent: Agent<B>,
     rngs: Rngs,
     next_episode: usize,
+    updates: usize,
     started: Instant,
 }
 
@@ -217,6 +218,7 @@ impl<B: Backend> Runner<B> {
             agent,
             rngs,
             next_episode: 0,
+            updates: 0,
             started: Instant::now(),
         })
     }
@@ -234,6 +236,11 @@ impl<B: Backend> Runner<B> {
     /// The config of the run.
     pub fn config(&self) -> &Config {
         &self.config
+    }
+
+    /// DDPG updates run so far.
+    pub fn updates(&self) -> usize {
+        self.updates
     }
 
     /// The index of the next training episode.
@@ -293,7 +300,11 @@ impl<B: Backend> Runner<B> {
             .agent
             .run_episode(env, opts, &mut self.rngs.episode())?;
         let losses = match phase {
-            Phase::Train => self.agent.train(e.iterations, &mut self.rngs.replay)?,
+            Phase::Train => {
+                let stats = self.agent.train(e.iterations, &mut self.rngs.replay)?;
+                self.updates += stats.updates;
+                stats.mean
+            }
             Phase::Frozen => None,
         };
         let graph = self.agent.memory().map(|m| m.sgm.graph());

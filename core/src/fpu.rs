@@ -93,10 +93,17 @@ mod tests {
 
     #[test]
     fn flushing_turns_subnormal_results_into_zero() {
-        use std::hint::black_box;
-        // Each product goes through black_box so the compiler, which does not know that the
-        // mode changed, cannot reuse the first product for the second.
-        let product = || black_box(f32::MIN_POSITIVE) * black_box(0.5f32);
+        // The compiler does not know that the mode changes float results, so the product is
+        // pinned between the mode switches by volatile loads and a volatile store.
+        fn product() -> f32 {
+            let (a, b) = (f32::MIN_POSITIVE, 0.5f32);
+            // SAFETY: volatile access to live locals.
+            let (a, b) = unsafe { (std::ptr::read_volatile(&a), std::ptr::read_volatile(&b)) };
+            let mut out = 0.0f32;
+            // SAFETY: as above.
+            unsafe { std::ptr::write_volatile(&mut out, a * b) };
+            out
+        }
         let handle = std::thread::spawn(move || {
             set_flush_denormals(false);
             let kept = product();

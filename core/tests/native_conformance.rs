@@ -1,19 +1,16 @@
 //! The native backend against the conformance checks every backend must pass.
 
-use hgb_core::conformance;
-use hgb_core::native::NativeBackend;
+mod native {
+    hgb_core::conformance_tests!(hgb_core::native::NativeBackend);
 
-#[test]
-fn conformance_ops_native() {
-    conformance::check_ops(&NativeBackend);
-}
-
-#[test]
-fn conformance_gradients_native() {
-    conformance::check_gradients(&NativeBackend);
-}
-
-#[test]
-fn conformance_optimiser_native() {
-    conformance::check_optimiser(&NativeBackend);
+    #[test]
+    fn conformance_ddpg_losses_are_finite_and_move() {
+        let (_, losses) = hgb_core::conformance::ddpg_run(&hgb_core::native::NativeBackend, 42, 20);
+        assert!(
+            losses
+                .iter()
+                .all(|l| l.critic.is_finite() && l.actor.is_finite())
+        );
+        assert_ne!(losses[0].critic, losses[19].critic);
+    }
 }

@@ -3,9 +3,48 @@
 use faer::linalg::matmul::matmul as faer_matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 
+use crate::tensor::AdamStep;
+
+/// Products with an output side this narrow (the networks' last layers, of 1 or 2 units, and
+/// the actor at batch 1) run as plain dot products and axpys: faer's micro-kernels pad such
+/// a side to 32 rows.
+const NARROW: usize = 8;
+
+/// The dot product of two equal-length slices, with 16 independent partial sums so that it
+/// vectorises.
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 16];
+    let (ca, cb) = (a.chunks_exact(16), b.chunks_exact(16));
+    let tail: f32 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for l in 0..16 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    acc.iter().sum::<f32>() + tail
+}
+
+/// `x · wᵀ` into `out` (which holds the starting values) for a narrow `w: [m, k]`.
+fn narrow_matmul_t_add(out: &mut [f32], x: &[f32], k: usize, w: &[f32], m: usize) {
+    for (row, o) in x.chunks_exact(k).zip(out.chunks_exact_mut(m)) {
+        for (j, o) in o.iter_mut().enumerate() {
+            *o += dot(row, &w[j * k..(j + 1) * k]);
+        }
+    }
+}
+
 /// `x · wᵀ` for `x: [n, k]` and `w: [m, k]`, giving `[n, m]`.
 pub(super) fn matmul_t(x: &[f32], n: usize, k: usize, w: &[f32], m: usize) -> Vec<f32> {
     let mut out = vec![0.0; n * m];
+    if m <= NARROW || n <= NARROW {
+        narrow_matmul_t_add(&mut out, x, k, w, m);
+        return out;
+    }
     faer_matmul(
         MatMut::from_row_major_slice_mut(&mut out, n, m),
         Accum::Replace,
@@ -23,6 +62,10 @@ pub(super) fn linear(x: &[f32], n: usize, k: usize, w: &[f32], m: usize, b: &[f3
     let mut out = Vec::with_capacity(n * m);
     for _ in 0..n {
         out.extend_from_slice(b);
+    }
+    if m <= NARROW || n <= NARROW {
+        narrow_matmul_t_add(&mut out, x, k, w, m);
+        return out;
     }
     faer_matmul(
         MatMut::from_row_major_slice_mut(&mut out, n, m),
@@ -52,6 +95,16 @@ pub(super) fn matmul(g: &[f32], n: usize, m: usize, w: &[f32], k: usize) -> Vec<
 /// `gᵀ · x` for `g: [n, m]` and `x: [n, k]`, giving `[m, k]`.
 pub(super) fn matmul_tn(g: &[f32], n: usize, m: usize, x: &[f32], k: usize) -> Vec<f32> {
     let mut out = vec![0.0; m * k];
+    if m <= NARROW {
+        // out[j, :] = sum over rows r of g[r, j] * x[r, :]
+        for (gr, xr) in g.chunks_exact(m).zip(x.chunks_exact(k)) {
+            for (j, o) in out.chunks_exact_mut(k).enumerate() {
+                let gj = gr[j];
+                o.iter_mut().zip(xr).for_each(|(o, x)| *o += gj * x);
+            }
+        }
+        return out;
+    }
     faer_matmul(
         MatMut::from_row_major_slice_mut(&mut out, m, k),
         Accum::Replace,
@@ -77,4 +130,22 @@ pub(super) fn column_sums(g: &[f32], cols: usize) -> Vec<f32> {
         out.iter_mut().zip(row).for_each(|(o, v)| *o += v);
     }
     out
+}
+
+/// One AdamW step in place, element by element, with the arithmetic of the trait's default
+/// (`Backend::adamw_step`) in the same order. Scalars are hoisted into locals and the slices
+/// walked in lockstep so that the loop vectorises.
+pub(super) fn adamw(p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32], s: &AdamStep) {
+    let (b1, b2, eps) = (s.beta1, s.beta2, s.eps);
+    let (c1, c2) = (1.0 - b1, 1.0 - b2);
+    let decay = 1.0 - s.lr * s.weight_decay;
+    let inv_sqrt_bc2 = 1.0 / s.bias_correction2.sqrt();
+    let step = -s.lr / s.bias_correction1;
+    for (((p, m), v), &g) in p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(g) {
+        let m1 = *m * b1 + g * c1;
+        let v1 = *v * b2 + (g * g) * c2;
+        *m = m1;
+        *v = v1;
+        *p = *p * decay + (m1 / (v1.sqrt() * inv_sqrt_bc2 + eps)) * step;
+    }
 }

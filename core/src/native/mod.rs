@@ -338,23 +338,14 @@ impl Backend for NativeBackend {
         same_shape("adamw_step", param, grad)?;
         same_shape("adamw_step", param, m)?;
         same_shape("adamw_step", param, v)?;
-        let decay = 1.0 - s.lr * s.weight_decay;
-        let inv_sqrt_bc2 = 1.0 / s.bias_correction2.sqrt();
-        let step = -s.lr / s.bias_correction1;
         let n = grad.data.len();
-        let (p, m, v, g) = (
+        kernels::adamw(
             &mut Rc::make_mut(&mut param.data)[..n],
             &mut Rc::make_mut(&mut m.data)[..n],
             &mut Rc::make_mut(&mut v.data)[..n],
             &grad.data[..n],
+            s,
         );
-        // An indexed loop over equal-length slices: no bounds checks, so it vectorises.
-        for i in 0..n {
-            m[i] = m[i] * s.beta1 + g[i] * (1.0 - s.beta1);
-            v[i] = v[i] * s.beta2 + (g[i] * g[i]) * (1.0 - s.beta2);
-            let denom = v[i].sqrt() * inv_sqrt_bc2 + s.eps;
-            p[i] = p[i] * decay + (m[i] / denom) * step;
-        }
         param.node = Some(Node::new(Op::Leaf));
         Ok(())
     }

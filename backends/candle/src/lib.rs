@@ -1,0 +1,325 @@
+//! hgb-candle: the [`hgb_core::tensor::Backend`] of hgb for
+//! [candle](https://github.com/huggingface/candle) (`candle-core`), on the CPU.
+//!
+//! [`CandleBackend`] maps the core's few rank-2 `f32` operations onto candle tensors and
+//! candle's reverse-mode autodiff: a parameter made by
+//! [`require_grad`](hgb_core::tensor::Backend::require_grad) is a candle variable
+//! ([`candle_core::Var`]) and [`grads`](hgb_core::tensor::Backend::grads) runs
+//! `Tensor::backward`. The tensor type is [`candle_core::Tensor`] itself, so a caller can
+//! hand the tensors to the rest of candle (safetensors, `candle-nn`) without copying.
+//!
+//! A few operations are candle custom ops or fused loops rather than candle's own ops, for
+//! speed: one `Ddpg::update` (batch 64, 256 x 256 networks, one thread) ran about 1.5x as
+//! fast as with candle's own `relu` and `broadcast_add` and the core's provided optimiser
+//! (about 250 against 170 updates per CPU-second on the 2-core development machine).
+//!
+//! - `relu` gives the gradient `grad * (out > 0)`, zero at exactly zero input as in PyTorch
+//!   and the core's native backend; candle's own `relu` passes the gradient at zero and
+//!   builds four tensors to do so.
+//! - `add_row` sums the rows of its gradient for the bias directly; candle's broadcast
+//!   backward spends two integer divisions per element on it.
+//! - `adamw_step` and `soft_update` are single passes over each parameter, with the same
+//!   `f32` operations in the same order as the core's provided versions (so the same bits),
+//!   instead of a dozen temporary tensors. `soft_update` leaves an untracked tensor.
+//!
+//! # Threads
+//!
+//! candle sizes its CPU thread pools from the environment when it first uses them:
+//! `RAYON_NUM_THREADS` sets the threads of the matrix products (the `gemm` crate, on
+//! rayon's global pool; [`CandleBackend::threads`] reports it), and `CANDLE_NUM_THREADS`
+//! (falling back to `RAYON_NUM_THREADS`) candle's own spin-waiting pool, which runs the
+//! larger elementwise operations. Unset, both are the number of physical cores. For the small
+//! networks of hgb, 1 is the fast setting: with more threads the spinning workers fight each
+//! other and the program's own rayon work for the cores (31 DDPG updates per second on a
+//! 2-core machine against about 190 with `RAYON_NUM_THREADS=1`). The `hgb` binary sets these
+//! variables, and the global allocator, before candle starts; a library embedding this
+//! backend should do the same.
+//!
+//! # Shapes
+//!
+//! Every tensor the backend makes is `[rows, cols]`, `f32`, on the CPU, and every operation
+//! checks the shapes of its operands before calling candle, answering
+//! [`BackendError::Shape`] when they do not fit; what candle itself refuses comes back as
+//! [`BackendError::Framework`] with `backend: "candle"`.
+
+mod fused;
+
+use candle_core::{DType, Device, Tensor, Var};
+use hgb_core::tensor::{AdamStep, Backend, BackendError, BackendResult};
+
+/// The name of this backend, as users select it.
+pub const NAME: &str = "candle";
+
+/// Maps a candle error into the core's error type.
+pub(crate) fn framework(e: candle_core::Error) -> BackendError {
+    BackendError::Framework {
+        backend: NAME,
+        message: e.to_string(),
+    }
+}
+
+/// `?` for candle results inside the backend.
+pub(crate) trait OrFramework<T> {
+    fn fw(self) -> BackendResult<T>;
+}
+
+impl<T> OrFramework<T> for candle_core::Result<T> {
+    fn fw(self) -> BackendResult<T> {
+        self.map_err(framework)
+    }
+}
+
+/// The candle backend, on the CPU.
+///
+/// Cloning is cheap (the device is a handle).
+#[derive(Debug, Clone)]
+pub struct CandleBackend {
+    device: Device,
+}
+
+impl Default for CandleBackend {
+    fn default() -> Self {
+        Self::cpu()
+    }
+}
+
+impl CandleBackend {
+    /// The backend on candle's CPU device.
+    pub fn cpu() -> Self {
+        Self {
+            device: Device::Cpu,
+        }
+    }
+
+    /// The candle device the tensors live on.
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// How many threads candle's CPU matrix products use: `RAYON_NUM_THREADS`, else the
+    /// number of physical cores (see the crate docs; 1 is the fast setting for hgb).
+    pub fn threads() -> usize {
+        candle_core::utils::get_num_threads()
+    }
+}
+
+/// The `[rows, cols]` of a tensor for operation `op`, refusing other ranks.
+fn dims(op: &'static str, t: &Tensor) -> BackendResult<(usize, usize)> {
+    match *t.dims() {
+        [r, c] => Ok((r, c)),
+        ref d => Err(BackendError::Shape {
+            op,
+            detail: format!("expected a rank-2 tensor, got shape {d:?}"),
+        }),
+    }
+}
+
+/// Refuses operands of different shapes for the elementwise operation `op`.
+fn same_shape(op: &'static str, a: &Tensor, b: &Tensor) -> BackendResult<(usize, usize)> {
+    let da = dims(op, a)?;
+    let db = dims(op, b)?;
+    if da != db {
+        return Err(BackendError::Shape {
+            op,
+            detail: format!("{da:?} vs {db:?}"),
+        });
+    }
+    Ok(da)
+}
+
+impl Backend for CandleBackend {
+    type Tensor = Tensor;
+
+    fn name(&self) -> &'static str {
+        NAME
+    }
+
+    fn from_slice(&self, data: &[f32], rows: usize, cols: usize) -> BackendResult<Tensor> {
+        if data.len() != rows * cols {
+            return Err(BackendError::Shape {
+                op: "from_slice",
+                detail: format!(
+                    "{} values for a [{rows}, {cols}] tensor ({} expected)",
+                    data.len(),
+                    rows * cols
+                ),
+            });
+        }
+        Tensor::from_slice(data, (rows, cols), &self.device).fw()
+    }
+
+    fn to_vec(&self, t: &Tensor) -> BackendResult<Vec<f32>> {
+        dims("to_vec", t)?;
+        t.flatten_all().fw()?.to_vec1::<f32>().fw()
+    }
+
+    /// `[rows, cols]`; a tensor of another rank (made outside this backend) reports its first
+    /// dimension as the rows and the rest as the columns, a scalar `(1, 1)`.
+    fn shape(&self, t: &Tensor) -> (usize, usize) {
+        match *t.dims() {
+            [r, c] => (r, c),
+            [] => (1, 1),
+            [c] => (1, c),
+            [r, ref rest @ ..] => (r, rest.iter().product()),
+        }
+    }
+
+    fn matmul_t(&self, x: &Tensor, w: &Tensor) -> BackendResult<Tensor> {
+        let (_, k) = dims("matmul_t", x)?;
+        let (_, kw) = dims("matmul_t", w)?;
+        if k != kw {
+            return Err(BackendError::Shape {
+                op: "matmul_t",
+                detail: format!(
+                    "x is {:?}, w is {:?}: inner sizes differ",
+                    x.dims(),
+                    w.dims()
+                ),
+            });
+        }
+        x.matmul(&w.t().fw()?).fw()
+    }
+
+    fn add_row(&self, x: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
+        let (_, m) = dims("add_row", x)?;
+        let db = dims("add_row", b)?;
+        if db != (1, m) {
+            return Err(BackendError::Shape {
+                op: "add_row",
+                detail: format!("x is {:?}, b is {db:?}, expected [1, {m}]", x.dims()),
+            });
+        }
+        fused::add_row(x, b).fw()
+    }
+
+    fn relu(&self, x: &Tensor) -> BackendResult<Tensor> {
+        dims("relu", x)?;
+        fused::relu(x).fw()
+    }
+
+    fn tanh(&self, x: &Tensor) -> BackendResult<Tensor> {
+        dims("tanh", x)?;
+        x.tanh().fw()
+    }
+
+    fn concat_cols(&self, parts: &[&Tensor]) -> BackendResult<Tensor> {
+        let Some(first) = parts.first() else {
+            return Err(BackendError::Shape {
+                op: "concat_cols",
+                detail: "no tensors to concatenate".into(),
+            });
+        };
+        let (rows, _) = dims("concat_cols", first)?;
+        for p in parts {
+            let (r, _) = dims("concat_cols", p)?;
+            if r != rows {
+                return Err(BackendError::Shape {
+                    op: "concat_cols",
+                    detail: format!(
+                        "row counts differ: {:?}",
+                        parts.iter().map(|p| p.dims().to_vec()).collect::<Vec<_>>()
+                    ),
+                });
+            }
+        }
+        Tensor::cat(parts, 1).fw()
+    }
+
+    fn add(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
+        same_shape("add", a, b)?;
+        a.add(b).fw()
+    }
+
+    fn sub(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
+        same_shape("sub", a, b)?;
+        a.sub(b).fw()
+    }
+
+    fn mul(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
+        same_shape("mul", a, b)?;
+        a.mul(b).fw()
+    }
+
+    fn affine(&self, a: &Tensor, scale: f32, shift: f32) -> BackendResult<Tensor> {
+        dims("affine", a)?;
+        a.affine(f64::from(scale), f64::from(shift)).fw()
+    }
+
+    fn mean(&self, a: &Tensor) -> BackendResult<Tensor> {
+        let (r, c) = dims("mean", a)?;
+        if r * c == 0 {
+            return Err(BackendError::Shape {
+                op: "mean",
+                detail: format!("the mean of an empty [{r}, {c}] tensor"),
+            });
+        }
+        a.mean_all().fw()?.reshape((1, 1)).fw()
+    }
+
+    fn sqrt(&self, a: &Tensor) -> BackendResult<Tensor> {
+        dims("sqrt", a)?;
+        a.sqrt().fw()
+    }
+
+    fn div(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
+        same_shape("div", a, b)?;
+        a.div(b).fw()
+    }
+
+    fn detach(&self, t: &Tensor) -> Tensor {
+        t.detach()
+    }
+
+    fn require_grad(&self, t: &Tensor) -> BackendResult<Tensor> {
+        dims("require_grad", t)?;
+        // `detach` first: a tensor that already is a variable would come back as itself,
+        // and the fresh leaf must not keep an old graph alive.
+        Ok(Var::from_tensor(&t.detach()).fw()?.into_inner())
+    }
+
+    fn grads(&self, loss: &Tensor, wrt: &[&Tensor]) -> BackendResult<Vec<Tensor>> {
+        let d = dims("grads", loss)?;
+        if d != (1, 1) {
+            return Err(BackendError::Shape {
+                op: "grads",
+                detail: format!("the loss must be [1, 1], got {d:?}"),
+            });
+        }
+        let store = loss.backward().fw()?;
+        wrt.iter()
+            .map(|w| match store.get(w) {
+                Some(g) => g.contiguous().fw(),
+                None => Tensor::zeros(w.shape(), DType::F32, &self.device).fw(),
+            })
+            .collect()
+    }
+
+    fn zeros(&self, rows: usize, cols: usize) -> BackendResult<Tensor> {
+        Tensor::zeros((rows, cols), DType::F32, &self.device).fw()
+    }
+
+    fn adamw_step(
+        &self,
+        param: &mut Tensor,
+        grad: &Tensor,
+        m: &mut Tensor,
+        v: &mut Tensor,
+        s: &AdamStep,
+    ) -> BackendResult<()> {
+        let shape = same_shape("adamw_step", param, grad)?;
+        same_shape("adamw_step", param, m)?;
+        same_shape("adamw_step", param, v)?;
+        let (p, new_m, new_v) = fused::adamw(param, grad, m, v, s)?;
+        *m = Tensor::from_vec(new_m, shape, &self.device).fw()?;
+        *v = Tensor::from_vec(new_v, shape, &self.device).fw()?;
+        *param = Var::from_vec(p, shape, &self.device).fw()?.into_inner();
+        Ok(())
+    }
+
+    fn soft_update(&self, target: &mut Tensor, source: &Tensor, tau: f32) -> BackendResult<()> {
+        let shape = same_shape("soft_update", target, source)?;
+        let t = fused::soft_update(target, source, tau)?;
+        *target = Tensor::from_vec(t, shape, &self.device).fw()?;
+        Ok(())
+    }
+}

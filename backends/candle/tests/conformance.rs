@@ -1,0 +1,7 @@
+//! The candle backend against the conformance checks every backend must pass: the same
+//! operations, gradients and optimiser numbers as the native backend, and the same DDPG
+//! losses from the same seed.
+
+mod candle {
+    hgb_core::conformance_tests!(hgb_candle::CandleBackend::cpu());
+}
