@@ -2,7 +2,7 @@
 //! tests (`conformance_*` test names). Each check panics with a message naming the backend,
 //! the operation and the numbers when the backend is wrong.
 
-use crate::tensor::{AdamStep, Backend};
+use crate::tensor::{AdamStep, Backend, BackendResult};
 
 /// Uploads a `[rows, cols]` tensor, panicking on failure (test helper).
 pub fn t<B: Backend>(b: &B, data: &[f32], rows: usize, cols: usize) -> B::Tensor {
@@ -447,6 +447,152 @@ pub fn check_ddpg_matches_native<B: Backend>(b: &B) {
     }
 }
 
+/// `B` with every provided method at its default: what a backend's overrides must equal.
+#[derive(Debug, Clone)]
+pub struct Defaults<B>(pub B);
+
+impl<B: Backend> Backend for Defaults<B> {
+    type Tensor = B::Tensor;
+    fn name(&self) -> &'static str {
+        self.0.name()
+    }
+    fn from_slice(&self, data: &[f32], rows: usize, cols: usize) -> BackendResult<B::Tensor> {
+        self.0.from_slice(data, rows, cols)
+    }
+    fn to_vec(&self, t: &B::Tensor) -> BackendResult<Vec<f32>> {
+        self.0.to_vec(t)
+    }
+    fn shape(&self, t: &B::Tensor) -> (usize, usize) {
+        self.0.shape(t)
+    }
+    fn matmul_t(&self, x: &B::Tensor, w: &B::Tensor) -> BackendResult<B::Tensor> {
+        self.0.matmul_t(x, w)
+    }
+    fn add_row(&self, x: &B::Tensor, b: &B::Tensor) -> BackendResult<B::Tensor> {
+        self.0.add_row(x, b)
+    }
+    fn relu(&self, x: &B::Tensor) -> BackendResult<B::Tensor> {
+        self.0.relu(x)
+    }
+    fn tanh(&self, x: &B::Tensor) -> BackendResult<B::Tensor> {
+        self.0.tanh(x)
+    }
+    fn concat_cols(&self, parts: &[&B::Tensor]) -> BackendResult<B::Tensor> {
+        self.0.concat_cols(parts)
+    }
+    fn add(&self, a: &B::Tensor, b: &B::Tensor) -> BackendResult<B::Tensor> {
+        self.0.add(a, b)
+    }
+    fn sub(&self, a: &B::Tensor, b: &B::Tensor) -> BackendResult<B::Tensor> {
+        self.0.sub(a, b)
+    }
+    fn mul(&self, a: &B::Tensor, b: &B::Tensor) -> BackendResult<B::Tensor> {
+        self.0.mul(a, b)
+    }
+    fn affine(&self, a: &B::Tensor, scale: f32, shift: f32) -> BackendResult<B::Tensor> {
+        self.0.affine(a, scale, shift)
+    }
+    fn mean(&self, a: &B::Tensor) -> BackendResult<B::Tensor> {
+        self.0.mean(a)
+    }
+    fn sqrt(&self, a: &B::Tensor) -> BackendResult<B::Tensor> {
+        self.0.sqrt(a)
+    }
+    fn div(&self, a: &B::Tensor, b: &B::Tensor) -> BackendResult<B::Tensor> {
+        self.0.div(a, b)
+    }
+    fn detach(&self, t: &B::Tensor) -> B::Tensor {
+        self.0.detach(t)
+    }
+    fn require_grad(&self, t: &B::Tensor) -> BackendResult<B::Tensor> {
+        self.0.require_grad(t)
+    }
+    fn grads(&self, loss: &B::Tensor, wrt: &[&B::Tensor]) -> BackendResult<Vec<B::Tensor>> {
+        self.0.grads(loss, wrt)
+    }
+}
+
+/// The backend's `linear`, `adamw_step` and `soft_update` (overridden or not) against the
+/// provided versions over its own primitives: `linear` within rounding, the optimiser steps
+/// bit for bit over five steps with moments that go through zero.
+pub fn check_overrides_match_defaults<B: Backend>(b: &B) {
+    let name = b.name();
+    let plain = Defaults(b.clone());
+    let (r, c) = (7, 13);
+    let values = |seed: u64, scale: f32| -> Vec<f32> {
+        use rand::RngExt;
+        let mut rng = crate::rng_for(seed, 7);
+        (0..r * c)
+            .map(|i| {
+                if i % 11 == 3 {
+                    0.0
+                } else {
+                    (rng.random::<f32>() * 2.0 - 1.0) * scale
+                }
+            })
+            .collect()
+    };
+    let x = t(b, &values(1, 1.0)[..5 * c], 5, c);
+    let w = t(b, &values(2, 0.5), r, c);
+    let bias = t(b, &values(3, 0.5)[..r], 1, r);
+    assert_close(
+        &format!("{name} linear"),
+        &v(b, &b.linear(&x, &w, &bias).expect("linear")),
+        &v(b, &plain.linear(&x, &w, &bias).expect("linear")),
+        1e-6,
+    );
+    let bits = |x: &B::Tensor| -> Vec<u32> { v(b, x).iter().map(|x| x.to_bits()).collect() };
+    let mut p_o = b
+        .require_grad(&t(b, &values(4, 1.5), r, c))
+        .expect("require_grad");
+    let mut p_d = p_o.clone();
+    let (mut m_o, mut v_o) = (b.zeros(r, c).expect("zeros"), b.zeros(r, c).expect("zeros"));
+    let (mut m_d, mut v_d) = (m_o.clone(), v_o.clone());
+    let mut tgt_o = t(b, &values(5, 1.0), r, c);
+    let mut tgt_d = tgt_o.clone();
+    for step in 1..=5 {
+        let g = t(b, &values(10 + step as u64, 0.01 * step as f32), r, c);
+        let s = AdamStep {
+            lr: 3e-3,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            weight_decay: 0.01,
+            bias_correction1: 1.0 - 0.9f32.powi(step),
+            bias_correction2: 1.0 - 0.999f32.powi(step),
+        };
+        b.adamw_step(&mut p_o, &g, &mut m_o, &mut v_o, &s)
+            .expect("adamw_step");
+        plain
+            .adamw_step(&mut p_d, &g, &mut m_d, &mut v_d, &s)
+            .expect("adamw_step");
+        assert_eq!(
+            bits(&p_o),
+            bits(&p_d),
+            "{name}: parameter after AdamW step {step}"
+        );
+        assert_eq!(
+            bits(&m_o),
+            bits(&m_d),
+            "{name}: first moment after step {step}"
+        );
+        assert_eq!(
+            bits(&v_o),
+            bits(&v_d),
+            "{name}: second moment after step {step}"
+        );
+        b.soft_update(&mut tgt_o, &p_o, 0.005).expect("soft_update");
+        plain
+            .soft_update(&mut tgt_d, &p_d, 0.005)
+            .expect("soft_update");
+        assert_eq!(
+            bits(&tgt_o),
+            bits(&tgt_d),
+            "{name}: target after step {step}"
+        );
+    }
+}
+
 /// Defines the conformance tests of a backend, one `#[test]` per check, each named
 /// `conformance_<check>`; call it inside a module named after the backend, so that the tests
 /// read `candle::conformance_ops` and `cargo test conformance` runs exactly them:
@@ -472,6 +618,11 @@ macro_rules! conformance_tests {
         #[test]
         fn conformance_optimiser() {
             $crate::conformance::check_optimiser(&$backend);
+        }
+
+        #[test]
+        fn conformance_overrides_match_defaults() {
+            $crate::conformance::check_overrides_match_defaults(&$backend);
         }
 
         #[test]

@@ -13,6 +13,15 @@ use crate::error::{Error, Result};
 /// A distance between two states, `d(from, to)`; it may be asymmetric.
 pub type Distance<'a> = dyn Fn(&[f32], &[f32]) -> f32 + 'a;
 
+/// The euclidean distance between two states of the same dimension.
+pub fn euclidean(a: &[f32], b: &[f32]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f32>()
+        .sqrt()
+}
+
 /// A weighted directed graph over states.
 #[derive(Debug, Clone, Default)]
 pub struct Graph {

@@ -137,14 +137,7 @@ impl Plan {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn euclid(a: &[f32], b: &[f32]) -> f32 {
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).powi(2))
-            .sum::<f32>()
-            .sqrt()
-    }
+    use crate::graph::euclidean as euclid;
 
     /// Nodes on a line at x = 0, 1, 2, 3 with edges both ways between neighbours.
     fn line() -> Graph {

@@ -163,14 +163,7 @@ impl Sgm {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn euclid(a: &[f32], b: &[f32]) -> f32 {
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).powi(2))
-            .sum::<f32>()
-            .sqrt()
-    }
+    use crate::graph::euclidean as euclid;
 
     #[test]
     fn twc_with_euclidean_distance_is_the_tau_net_rule() {

@@ -171,3 +171,32 @@ pub trait Backend: Clone + Debug {
         Ok(())
     }
 }
+
+/// The provided [`Backend::adamw_step`] as one in-place pass over raw values, for backends
+/// that can reach their tensors' memory: the same `f32` operations in the same order
+/// (including `affine`'s `+ 0.0`), so the results are bit for bit the provided ones.
+pub fn adamw_in_place(p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32], s: &AdamStep) {
+    let (b1, c1) = (s.beta1, 1.0 - s.beta1);
+    let (b2, c2) = (s.beta2, 1.0 - s.beta2);
+    let decay = 1.0 - s.lr * s.weight_decay;
+    let inv_sqrt_bc2 = 1.0 / s.bias_correction2.sqrt();
+    let step = -s.lr / s.bias_correction1;
+    let eps = s.eps;
+    // Scalars in locals and the slices walked in lockstep, so that the loop vectorises.
+    for (((p, m), v), &g) in p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(g) {
+        let m1 = (*m * b1 + 0.0) + (g * c1 + 0.0);
+        let v1 = (*v * b2 + 0.0) + ((g * g) * c2 + 0.0);
+        *m = m1;
+        *v = v1;
+        let denom = v1.sqrt() * inv_sqrt_bc2 + eps;
+        *p = (*p * decay + 0.0) + ((m1 / denom) * step + 0.0);
+    }
+}
+
+/// The provided [`Backend::soft_update`] as one in-place pass over raw values, bit for bit.
+pub fn soft_update_in_place(target: &mut [f32], source: &[f32], tau: f32) {
+    let keep = 1.0 - tau;
+    for (t, &s) in target.iter_mut().zip(source) {
+        *t = (s * tau + 0.0) + (*t * keep + 0.0);
+    }
+}

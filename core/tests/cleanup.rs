@@ -45,11 +45,7 @@ impl GoalEnv for Stuck {
         -1.0
     }
     fn true_distance(&self, a: &[f32], b: &[f32]) -> f32 {
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).powi(2))
-            .sum::<f32>()
-            .sqrt()
+        hgb_core::graph::euclidean(a, b)
     }
     fn random_action(&self, _rng: &mut Rng) -> Vec<f32> {
         vec![0.0, 0.0]

@@ -6,15 +6,8 @@ use petgraph::algo::{astar, dijkstra};
 use petgraph::graph::{DiGraph, NodeIndex};
 use proptest::prelude::*;
 
+use hgb_core::graph::euclidean as euclid;
 use hgb_core::sgm::{Considered, Sgm, SgmConfig};
-
-fn euclid(a: &[f32], b: &[f32]) -> f32 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).powi(2))
-        .sum::<f32>()
-        .sqrt()
-}
 
 /// The complete graph over `points` with an edge wherever `d < cutoff`.
 fn threshold_graph(points: &[Vec<f32>], cutoff: f32) -> DiGraph<(), f32> {

@@ -1,14 +1,6 @@
-//! Fused CPU kernels: ReLU and the bias add as candle custom ops (with their own backward
-//! passes), and the AdamW step and soft update as single passes over the parameters.
-//!
-//! The optimiser kernels perform exactly the `f32` operations of the core's provided
-//! `adamw_step` and `soft_update` (candle's `affine(a, mul, add)` is `a * mul + add` in `f32`,
-//! the `+ 0.0` included), in the same order, so they give the same bits.
+//! ReLU and the bias add as candle custom ops, with their own backward passes.
 
-use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Shape, Storage, Tensor};
-use hgb_core::tensor::{AdamStep, BackendError, BackendResult};
-
-use crate::{NAME, OrFramework};
+use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Shape, Tensor};
 
 /// The contiguous `f32` values a CPU storage holds under `layout`.
 fn contiguous<'a>(
@@ -157,87 +149,4 @@ impl CustomOp1 for ColumnSum {
 /// `x + b` for a row `b` through [`AddRow`].
 pub(crate) fn add_row(x: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
     x.contiguous()?.apply_op2(&b.contiguous()?, AddRow)
-}
-
-/// Runs `f` on the row-major `f32` values of `t`.
-fn with_values<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> BackendResult<R>) -> BackendResult<R> {
-    let t = t.contiguous().fw()?;
-    let (storage, layout) = t.storage_and_layout();
-    match &*storage {
-        Storage::Cpu(cpu) => f(contiguous("fused", cpu, layout).fw()?),
-        _ => Err(BackendError::Framework {
-            backend: NAME,
-            message: format!("expected a CPU tensor, got one on {:?}", t.device()),
-        }),
-    }
-}
-
-/// One AdamW step (see [`AdamStep`]): the new parameter, first and second moments.
-pub(crate) fn adamw(
-    param: &Tensor,
-    grad: &Tensor,
-    m: &Tensor,
-    v: &Tensor,
-    s: &AdamStep,
-) -> BackendResult<(Vec<f32>, Vec<f32>, Vec<f32>)> {
-    let decay = 1.0 - s.lr * s.weight_decay;
-    let (b1, c1) = (s.beta1, 1.0 - s.beta1);
-    let (b2, c2) = (s.beta2, 1.0 - s.beta2);
-    let inv_sqrt_bc2 = 1.0 / s.bias_correction2.sqrt();
-    let step_scale = -s.lr / s.bias_correction1;
-    let eps = s.eps;
-    with_values(param, |p| {
-        with_values(grad, |g| {
-            with_values(m, |m| {
-                with_values(v, |v| {
-                    let n = p.len();
-                    if [g.len(), m.len(), v.len()] != [n; 3] {
-                        return Err(BackendError::Shape {
-                            op: "adamw_step",
-                            detail: format!(
-                                "{n} parameters, {} gradients, {} and {} moments",
-                                g.len(),
-                                m.len(),
-                                v.len()
-                            ),
-                        });
-                    }
-                    // Three collecting passes: each vectorises (which also matters for
-                    // subnormal moments, slow per instruction on x86) and none zero-fills.
-                    let mo: Vec<f32> = m
-                        .iter()
-                        .zip(g)
-                        .map(|(&m, &g)| (m * b1 + 0.0) + (g * c1 + 0.0))
-                        .collect();
-                    let vo: Vec<f32> = v
-                        .iter()
-                        .zip(g)
-                        .map(|(&v, &g)| (v * b2 + 0.0) + ((g * g) * c2 + 0.0))
-                        .collect();
-                    let po: Vec<f32> = p
-                        .iter()
-                        .zip(mo.iter().zip(&vo))
-                        .map(|(&p, (&m, &v))| {
-                            let denom = v.sqrt() * inv_sqrt_bc2 + eps;
-                            (p * decay + 0.0) + ((m / denom) * step_scale + 0.0)
-                        })
-                        .collect();
-                    Ok((po, mo, vo))
-                })
-            })
-        })
-    })
-}
-
-/// `tau * source + (1 - tau) * target`, elementwise.
-pub(crate) fn soft_update(target: &Tensor, source: &Tensor, tau: f32) -> BackendResult<Vec<f32>> {
-    let keep = 1.0 - tau;
-    with_values(target, |t| {
-        with_values(source, |s| {
-            Ok(s.iter()
-                .zip(t)
-                .map(|(&s, &t)| (s * tau + 0.0) + (t * keep + 0.0))
-                .collect())
-        })
-    })
 }

@@ -18,9 +18,9 @@
 //!   builds four tensors to do so.
 //! - `add_row` sums the rows of its gradient for the bias directly; candle's broadcast
 //!   backward spends two integer divisions per element on it.
-//! - `adamw_step` and `soft_update` are single passes over each parameter, with the same
-//!   `f32` operations in the same order as the core's provided versions (so the same bits),
-//!   instead of a dozen temporary tensors. `soft_update` leaves an untracked tensor.
+//! - `adamw_step` and `soft_update` copy each parameter out once and run the core's in-place
+//!   kernels (`hgb_core::tensor::adamw_in_place`, `soft_update_in_place`), bit for bit the
+//!   provided versions, instead of building a dozen temporary tensors.
 //!
 //! # Threads
 //!
@@ -45,7 +45,9 @@
 mod fused;
 
 use candle_core::{DType, Device, Tensor, Var};
-use hgb_core::tensor::{AdamStep, Backend, BackendError, BackendResult};
+use hgb_core::tensor::{
+    AdamStep, Backend, BackendError, BackendResult, adamw_in_place, soft_update_in_place,
+};
 
 /// The name of this backend, as users select it.
 pub const NAME: &str = "candle";
@@ -309,7 +311,9 @@ impl Backend for CandleBackend {
         let shape = same_shape("adamw_step", param, grad)?;
         same_shape("adamw_step", param, m)?;
         same_shape("adamw_step", param, v)?;
-        let (p, new_m, new_v) = fused::adamw(param, grad, m, v, s)?;
+        let values = |t: &Tensor| t.flatten_all().and_then(|t| t.to_vec1::<f32>()).fw();
+        let (mut p, mut new_m, mut new_v) = (values(param)?, values(m)?, values(v)?);
+        adamw_in_place(&mut p, &mut new_m, &mut new_v, &values(grad)?, s);
         *m = Tensor::from_vec(new_m, shape, &self.device).fw()?;
         *v = Tensor::from_vec(new_v, shape, &self.device).fw()?;
         *param = Var::from_vec(p, shape, &self.device).fw()?.into_inner();
@@ -318,7 +322,9 @@ impl Backend for CandleBackend {
 
     fn soft_update(&self, target: &mut Tensor, source: &Tensor, tau: f32) -> BackendResult<()> {
         let shape = same_shape("soft_update", target, source)?;
-        let t = fused::soft_update(target, source, tau)?;
+        let values = |t: &Tensor| t.flatten_all().and_then(|t| t.to_vec1::<f32>()).fw();
+        let mut t = values(target)?;
+        soft_update_in_place(&mut t, &values(source)?, tau);
         *target = Tensor::from_vec(t, shape, &self.device).fw()?;
         Ok(())
     }

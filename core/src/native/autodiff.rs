@@ -114,50 +114,36 @@ fn accumulate(grads: &mut HashMap<u64, Vec<f32>>, t: &Tensor, g: Vec<f32>) {
     }
 }
 
+/// For `out = x·wᵀ`: `dx = g·w`, `dw = gᵀ·x`.
+fn matmul_t_backward(x: &Tensor, w: &Tensor, g: &[f32], grads: &mut HashMap<u64, Vec<f32>>) {
+    if x.tracked() {
+        let dx = kernels::matmul(g, x.rows, w.rows, &w.data, w.cols);
+        accumulate(grads, x, dx);
+    }
+    if w.tracked() {
+        let dw = kernels::matmul_tn(g, x.rows, w.rows, &x.data, x.cols);
+        accumulate(grads, w, dw);
+    }
+}
+
+/// For a row `b` broadcast over the rows of the output: the column sums of `g`.
+fn bias_backward(b: &Tensor, g: &[f32], grads: &mut HashMap<u64, Vec<f32>>) {
+    if b.tracked() {
+        accumulate(grads, b, kernels::column_sums(g, b.cols));
+    }
+}
+
 /// The vector-Jacobian products of one operation for the output gradient `g`.
 fn propagate(op: &Op, g: &[f32], grads: &mut HashMap<u64, Vec<f32>>) {
     match op {
         Op::Leaf => {}
-        Op::MatmulT(x, w) => {
-            // out = x·wᵀ: dx = g·w, dw = gᵀ·x
-            if x.tracked() {
-                accumulate(
-                    grads,
-                    x,
-                    kernels::matmul(g, x.rows, w.rows, &w.data, w.cols),
-                );
-            }
-            if w.tracked() {
-                accumulate(
-                    grads,
-                    w,
-                    kernels::matmul_tn(g, x.rows, w.rows, &x.data, x.cols),
-                );
-            }
-        }
+        Op::MatmulT(x, w) => matmul_t_backward(x, w, g, grads),
         Op::Linear(x, w, b) => {
-            if x.tracked() {
-                accumulate(
-                    grads,
-                    x,
-                    kernels::matmul(g, x.rows, w.rows, &w.data, w.cols),
-                );
-            }
-            if w.tracked() {
-                accumulate(
-                    grads,
-                    w,
-                    kernels::matmul_tn(g, x.rows, w.rows, &x.data, x.cols),
-                );
-            }
-            if b.tracked() {
-                accumulate(grads, b, kernels::column_sums(g, b.cols));
-            }
+            matmul_t_backward(x, w, g, grads);
+            bias_backward(b, g, grads);
         }
         Op::AddRow(x, b) => {
-            if b.tracked() {
-                accumulate(grads, b, kernels::column_sums(g, b.cols));
-            }
+            bias_backward(b, g, grads);
             accumulate(grads, x, g.to_vec());
         }
         Op::Relu(x, out) => {

@@ -3,8 +3,6 @@
 use faer::linalg::matmul::matmul as faer_matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 
-use crate::tensor::AdamStep;
-
 /// Products with an output side this narrow (the networks' last layers, of 1 or 2 units, and
 /// the actor at batch 1) run as plain dot products and axpys: faer's micro-kernels pad such
 /// a side to 32 rows.
@@ -130,22 +128,4 @@ pub(super) fn column_sums(g: &[f32], cols: usize) -> Vec<f32> {
         out.iter_mut().zip(row).for_each(|(o, v)| *o += v);
     }
     out
-}
-
-/// One AdamW step in place, element by element, with the arithmetic of the trait's default
-/// (`Backend::adamw_step`) in the same order. Scalars are hoisted into locals and the slices
-/// walked in lockstep so that the loop vectorises.
-pub(super) fn adamw(p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32], s: &AdamStep) {
-    let (b1, b2, eps) = (s.beta1, s.beta2, s.eps);
-    let (c1, c2) = (1.0 - b1, 1.0 - b2);
-    let decay = 1.0 - s.lr * s.weight_decay;
-    let inv_sqrt_bc2 = 1.0 / s.bias_correction2.sqrt();
-    let step = -s.lr / s.bias_correction1;
-    for (((p, m), v), &g) in p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(g) {
-        let m1 = *m * b1 + g * c1;
-        let v1 = *v * b2 + (g * g) * c2;
-        *m = m1;
-        *v = v1;
-        *p = *p * decay + (m1 / (v1.sqrt() * inv_sqrt_bc2 + eps)) * step;
-    }
 }

@@ -15,7 +15,9 @@ mod kernels;
 
 use std::rc::Rc;
 
-use crate::tensor::{AdamStep, Backend, BackendError, BackendResult};
+use crate::tensor::{
+    AdamStep, Backend, BackendError, BackendResult, adamw_in_place, soft_update_in_place,
+};
 use autodiff::{Node, Op};
 
 /// The native backend. Stateless: every tensor carries its own data and gradient record.
@@ -325,8 +327,7 @@ impl Backend for NativeBackend {
         Ok(Tensor::new(rows, cols, vec![0.0; rows * cols], None))
     }
 
-    /// Fused and in place (when nothing else holds the buffers): the same arithmetic, in the
-    /// same order, as the trait's default.
+    /// In place (when nothing else holds the buffers), bit for bit the provided version.
     fn adamw_step(
         &self,
         param: &mut Tensor,
@@ -338,12 +339,11 @@ impl Backend for NativeBackend {
         same_shape("adamw_step", param, grad)?;
         same_shape("adamw_step", param, m)?;
         same_shape("adamw_step", param, v)?;
-        let n = grad.data.len();
-        kernels::adamw(
-            &mut Rc::make_mut(&mut param.data)[..n],
-            &mut Rc::make_mut(&mut m.data)[..n],
-            &mut Rc::make_mut(&mut v.data)[..n],
-            &grad.data[..n],
+        adamw_in_place(
+            Rc::make_mut(&mut param.data).as_mut_slice(),
+            Rc::make_mut(&mut m.data).as_mut_slice(),
+            Rc::make_mut(&mut v.data).as_mut_slice(),
+            &grad.data,
             s,
         );
         param.node = Some(Node::new(Op::Leaf));
@@ -352,10 +352,11 @@ impl Backend for NativeBackend {
 
     fn soft_update(&self, target: &mut Tensor, source: &Tensor, tau: f32) -> BackendResult<()> {
         same_shape("soft_update", target, source)?;
-        let t = Rc::make_mut(&mut target.data);
-        for (t, &s) in t.iter_mut().zip(source.data.iter()) {
-            *t = s * tau + *t * (1.0 - tau);
-        }
+        soft_update_in_place(
+            Rc::make_mut(&mut target.data).as_mut_slice(),
+            &source.data,
+            tau,
+        );
         target.node = None;
         Ok(())
     }
