@@ -10,6 +10,9 @@ use hgb_core::ddpg::{Ddpg, DdpgConfig};
 use hgb_core::env::EnvSpec;
 use hgb_core::tensor::Backend;
 
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 const SPEC: EnvSpec = EnvSpec {
     obs_dim: 2,
     goal_dim: 2,

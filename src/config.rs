@@ -33,6 +33,8 @@ pub struct RunSection {
     pub backend: String,
     /// Flush subnormal floats to zero (much faster DDPG updates, same losses).
     pub flush_denormals: bool,
+    /// Write a checkpoint every this many training episodes (and at the end).
+    pub checkpoint_every: usize,
 }
 
 impl Default for RunSection {
@@ -42,6 +44,7 @@ impl Default for RunSection {
             map: None,
             backend: "native".into(),
             flush_denormals: true,
+            checkpoint_every: 25,
         }
     }
 }
@@ -110,6 +113,11 @@ impl RunConfig {
     /// Refuses any value out of range, an unknown env and an unknown or missing backend.
     pub fn validate(&self) -> Result<()> {
         self.algorithm.validate()?;
+        if self.run.checkpoint_every == 0 {
+            return Err(Error::Config(
+                "config field `run.checkpoint_every` = 0: must be >= 1".into(),
+            ));
+        }
         self.run.env_config()?;
         crate::backends::check(&self.run.backend)
     }

@@ -21,8 +21,15 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
-    #[error("output directory {} already exists and is not empty; choose another --out or pass --force", .0.display())]
+    #[error("output directory {} already exists and is not empty; choose another --out, pass --force, or --resume it", .0.display())]
     OutputExists(PathBuf),
+    /// Training failed part way; what was written before stays as it was.
+    #[error("training stopped in episode {episode}: {source}; the last good checkpoint is {} (continue with `hgb train --resume {}`)", checkpoint.display(), checkpoint.parent().unwrap_or(checkpoint).display())]
+    Stopped {
+        episode: usize,
+        source: Box<Error>,
+        checkpoint: PathBuf,
+    },
 }
 
 impl Error {

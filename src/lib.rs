@@ -7,11 +7,6 @@
 //!
 //! The algorithms live in [`hgb_core`], the environments in [`hgb_envs`].
 
-// mimalloc: glibc's malloc maps and unmaps the large temporaries of each update (candle's
-// AdamW allocates ~256 KB buffers per parameter), which cost more than the arithmetic.
-#[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
 pub mod backends;
 pub mod config;
 pub mod error;

@@ -4,9 +4,13 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use hgb::config::RunConfig;
-use hgb::train::{TrainOptions, default_out, train};
+use std::sync::Arc;
+use std::sync::atomic::AtomicUsize;
+
+use hgb::train::{Outcome, TrainOptions, default_out, train};
+use signal_hook::consts::{SIGINT, SIGTERM};
 
 #[derive(Parser)]
 #[command(
@@ -27,51 +31,72 @@ enum Agent {
     Hddpg,
 }
 
+/// `hgb train`'s flags.
+#[derive(Args)]
+struct TrainArgs {
+    /// The agent.
+    #[arg(long, value_enum)]
+    agent: Option<Agent>,
+    /// The env variant (see `hgb envs`), or a custom map file (`.toml`).
+    #[arg(long)]
+    env: Option<String>,
+    /// The backend (see `hgb backends`); native by default.
+    #[arg(long)]
+    backend: Option<String>,
+    /// Training episodes (300).
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// Collection-phase episodes (3000).
+    #[arg(long)]
+    collect_episodes: Option<usize>,
+    /// DDPG updates after each episode (200).
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Seed of every random generator (0).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// A TOML config; flags override it.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Any config field, as `dotted.key=value` (e.g. `ddpg.gamma=0.98`); repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// The run directory (runs/{agent}-{env}-seed{seed}).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Overwrite a run directory that is not empty.
+    #[arg(long, conflicts_with = "resume")]
+    force: bool,
+    /// Continue the run in this directory from its last checkpoint, with its own
+    /// config.toml (other run flags are refused).
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = [
+        "agent", "env", "backend", "episodes", "collect_episodes", "iterations", "seed",
+        "config", "set", "out",
+    ])]
+    resume: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Collect with the random policy, then train; writes a run directory.
-    Train {
-        /// The agent.
-        #[arg(long, value_enum)]
-        agent: Option<Agent>,
-        /// The env variant (see `hgb envs`), or a custom map file (`.toml`).
-        #[arg(long)]
-        env: Option<String>,
-        /// The backend (see `hgb backends`); native by default.
-        #[arg(long)]
-        backend: Option<String>,
-        /// Training episodes (300).
-        #[arg(long)]
-        episodes: Option<usize>,
-        /// Collection-phase episodes (3000).
-        #[arg(long)]
-        collect_episodes: Option<usize>,
-        /// DDPG updates after each episode (200).
-        #[arg(long)]
-        iterations: Option<usize>,
-        /// Seed of every random generator (0).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// A TOML config; flags override it.
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// Any config field, as `dotted.key=value` (e.g. `ddpg.gamma=0.98`); repeatable.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// The run directory (runs/{agent}-{env}-seed{seed}).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Overwrite a run directory that is not empty.
-        #[arg(long)]
-        force: bool,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-    },
+    Train(Box<TrainArgs>),
     /// List the env variants.
     Envs,
     /// List the compiled backends with their versions and thread settings.
     Backends,
+}
+
+// mimalloc: glibc's malloc maps and unmaps the large temporaries of each update (candle's
+// autodiff allocates ~256 KB buffers per parameter), which costs more than the arithmetic.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+/// Exit statuses of a run stopped by a signal: 128 + the signal number, as shells report.
+fn signal_status(signal: usize) -> u8 {
+    (128 + signal).min(255) as u8
 }
 
 fn main() -> ExitCode {
@@ -91,7 +116,7 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
@@ -99,79 +124,20 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(cli: Cli) -> anyhow::Result<()> {
-    match cli.command {
-        Command::Envs => {
-            for name in hgb_envs::variant_names() {
-                println!("{name}");
-            }
-            Ok(())
-        }
-        Command::Backends => {
-            for line in hgb::backends::describe() {
-                println!("{line}");
-            }
-            Ok(())
-        }
-        Command::Train {
-            agent,
-            env,
-            backend,
-            episodes,
-            collect_episodes,
-            iterations,
-            seed,
-            config,
-            set,
-            out,
-            force,
-            quiet,
-        } => {
-            let text = match &config {
-                Some(path) => std::fs::read_to_string(path)
-                    .with_context(|| format!("reading {}", path.display()))?,
-                None => String::new(),
-            };
-            let mut overrides = set;
-            let mut flag = |key: &str, value: Option<String>| {
-                if let Some(v) = value {
-                    overrides.push(format!("{key}={v}"));
-                }
-            };
-            flag(
-                "agent",
-                agent.map(|a| match a {
-                    Agent::Hgb => "\"hgb\"".to_string(),
-                    Agent::Hddpg => "\"hddpg\"".to_string(),
-                }),
-            );
-            flag("run.backend", backend.map(|b| format!("{b:?}")));
-            flag("experiment.episodes", episodes.map(|v| v.to_string()));
-            flag(
-                "experiment.collect_episodes",
-                collect_episodes.map(|v| v.to_string()),
-            );
-            flag("experiment.iterations", iterations.map(|v| v.to_string()));
-            flag("experiment.seed", seed.map(|v| v.to_string()));
-            let mut run_config = RunConfig::from_toml(&text, &overrides)?;
-            if let Some(env) = env {
-                if env.ends_with(".toml") {
-                    let map =
-                        std::fs::read_to_string(&env).with_context(|| format!("reading {env}"))?;
-                    run_config.run.map = Some(hgb_envs::PointEnvConfig::from_toml_str(&map)?);
-                } else {
-                    run_config.run.env = env;
-                    run_config.run.map = None;
-                }
-            }
-            run_config.validate()?;
-            let out = out.unwrap_or_else(|| default_out(&run_config));
-            let opts = TrainOptions {
-                out: out.clone(),
-                force,
-                progress: !quiet,
-            };
-            let s = train(&run_config, &opts)?;
+/// A flag that SIGINT and SIGTERM set to their signal number; the run checks it between
+/// episodes.
+fn stop_flag() -> anyhow::Result<Arc<AtomicUsize>> {
+    let flag = Arc::new(AtomicUsize::new(0));
+    for signal in [SIGINT, SIGTERM] {
+        signal_hook::flag::register_usize(signal, flag.clone(), signal as usize)
+            .context("installing the signal handler")?;
+    }
+    Ok(flag)
+}
+
+fn report(outcome: Outcome, out: &std::path::Path) -> ExitCode {
+    match outcome {
+        Outcome::Finished(s) => {
             println!(
                 "{} on {} ({} backend, seed {}): success rate {:.3} over {} episodes ({:.3} over the last 50); {:.1} s; files in {}",
                 s.agent,
@@ -184,7 +150,101 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 s.wall_seconds,
                 out.display()
             );
-            Ok(())
+            ExitCode::SUCCESS
+        }
+        Outcome::Interrupted { signal, episodes } => {
+            eprintln!(
+                "stopped by signal {signal} after {episodes} episodes; checkpoint and files written to {}; continue with: hgb train --resume {}",
+                out.display(),
+                out.display()
+            );
+            ExitCode::from(signal_status(signal))
         }
     }
+}
+
+fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Command::Envs => {
+            for name in hgb_envs::variant_names() {
+                println!("{name}");
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Backends => {
+            for line in hgb::backends::describe() {
+                println!("{line}");
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Train(args) => train_command(*args),
+    }
+}
+
+/// The resolved config of `hgb train`: defaults, `--config`, `--set`, then the named flags.
+fn run_config(args: &TrainArgs) -> anyhow::Result<RunConfig> {
+    let text = match &args.config {
+        Some(path) => {
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?
+        }
+        None => String::new(),
+    };
+    let mut overrides = args.set.clone();
+    let agent = args.agent.map(|a| match a {
+        Agent::Hgb => "\"hgb\"",
+        Agent::Hddpg => "\"hddpg\"",
+    });
+    let flags = [
+        ("agent", agent.map(str::to_string)),
+        (
+            "run.backend",
+            args.backend.as_ref().map(|b| format!("{b:?}")),
+        ),
+        ("experiment.episodes", args.episodes.map(|v| v.to_string())),
+        (
+            "experiment.collect_episodes",
+            args.collect_episodes.map(|v| v.to_string()),
+        ),
+        (
+            "experiment.iterations",
+            args.iterations.map(|v| v.to_string()),
+        ),
+        ("experiment.seed", args.seed.map(|v| v.to_string())),
+    ];
+    for (key, value) in flags {
+        if let Some(v) = value {
+            overrides.push(format!("{key}={v}"));
+        }
+    }
+    let mut config = RunConfig::from_toml(&text, &overrides)?;
+    match &args.env {
+        Some(map) if map.ends_with(".toml") => {
+            let text = std::fs::read_to_string(map).with_context(|| format!("reading {map}"))?;
+            config.run.map = Some(hgb_envs::PointEnvConfig::from_toml_str(&text)?);
+        }
+        Some(name) => {
+            config.run.env = name.clone();
+            config.run.map = None;
+        }
+        None => {}
+    }
+    config.validate()?;
+    Ok(config)
+}
+
+fn train_command(args: TrainArgs) -> anyhow::Result<ExitCode> {
+    let mut opts = TrainOptions {
+        out: PathBuf::new(),
+        force: args.force,
+        progress: !args.quiet,
+        stop: Some(stop_flag()?),
+    };
+    if let Some(dir) = &args.resume {
+        let outcome = hgb::train::resume(dir, &opts)?;
+        return Ok(report(outcome, dir));
+    }
+    let config = run_config(&args)?;
+    opts.out = args.out.clone().unwrap_or_else(|| default_out(&config));
+    let outcome = train(&config, &opts)?;
+    Ok(report(outcome, &opts.out))
 }

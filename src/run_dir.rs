@@ -14,12 +14,21 @@ use crate::error::{Error, Result};
 
 /// Writes `bytes` to `path` atomically: temporary file, fsync, rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_atomic_with(path, |f| f.write_all(bytes))
+}
+
+/// Writes to `path` atomically what `write` writes into a temporary file beside it; if
+/// `write` or the sync fails, the temporary file is removed and `path` keeps its old content.
+pub fn write_atomic_with(
+    path: &Path,
+    write: impl FnOnce(&mut File) -> std::io::Result<()>,
+) -> Result<()> {
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(Error::io(dir))?;
-    tmp.write_all(bytes).map_err(Error::io(path))?;
+    write(tmp.as_file_mut()).map_err(Error::io(path))?;
     tmp.as_file().sync_all().map_err(Error::io(path))?;
     tmp.persist(path).map_err(|e| Error::Io {
         path: path.to_path_buf(),
@@ -53,8 +62,40 @@ impl RunDir {
         let file = File::create(&csv_path).map_err(Error::io(&csv_path))?;
         Ok(RunDir {
             path: path.to_path_buf(),
-            episodes: csv::Writer::from_writer(file),
+            episodes: rows_writer(file, &csv_path)?,
         })
+    }
+
+    /// Opens an existing run directory to continue it; `episodes.csv` is appended to.
+    pub fn open(path: &Path) -> Result<Self> {
+        let csv_path = path.join("episodes.csv");
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&csv_path)
+            .map_err(Error::io(&csv_path))?;
+        Ok(RunDir {
+            path: path.to_path_buf(),
+            episodes: csv::WriterBuilder::new()
+                .has_headers(false)
+                .from_writer(file),
+        })
+    }
+
+    /// Replaces `episodes.csv` (atomically) with the header and `records`, then appends
+    /// after them: rows written after the checkpoint a run resumes from are dropped.
+    pub fn rewrite_episodes(&mut self, records: &[EpisodeRecord]) -> Result<()> {
+        let csv_path = self.path.join("episodes.csv");
+        let mut text = rows_writer(Vec::new(), &csv_path)?;
+        for r in records {
+            text.serialize(r).map_err(|e| csv_error(&csv_path, e))?;
+        }
+        let bytes = text.into_inner().map_err(|e| Error::Io {
+            path: csv_path.clone(),
+            source: std::io::Error::other(e.to_string()),
+        })?;
+        write_atomic(&csv_path, &bytes)?;
+        *self = RunDir::open(&self.path)?;
+        Ok(())
     }
 
     /// The directory.
@@ -75,10 +116,61 @@ impl RunDir {
     /// Appends one row to `episodes.csv` and flushes it.
     pub fn append_episode(&mut self, record: &EpisodeRecord) -> Result<()> {
         let path = self.path.join("episodes.csv");
-        self.episodes.serialize(record).map_err(|e| Error::Io {
-            path: path.clone(),
-            source: std::io::Error::other(e),
-        })?;
+        self.episodes
+            .serialize(record)
+            .map_err(|e| csv_error(&path, e))?;
         self.episodes.flush().map_err(Error::io(path))
+    }
+}
+
+/// The columns of `episodes.csv`, in the order of [`EpisodeRecord`]'s fields.
+pub const EPISODE_COLUMNS: [&str; 9] = [
+    "episode",
+    "success",
+    "return",
+    "steps",
+    "graph_nodes",
+    "graph_edges",
+    "wall_seconds",
+    "critic_loss",
+    "actor_loss",
+];
+
+/// A CSV writer for episode rows into `w`, the header already written.
+fn rows_writer<W: Write>(w: W, path: &Path) -> Result<csv::Writer<W>> {
+    let mut writer = csv::WriterBuilder::new().has_headers(false).from_writer(w);
+    writer
+        .write_record(EPISODE_COLUMNS)
+        .map_err(|e| csv_error(path, e))?;
+    Ok(writer)
+}
+
+fn csv_error(path: &Path, e: csv::Error) -> Error {
+    Error::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(e),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_write_that_fails_midway_leaves_the_old_file_and_no_debris() {
+        let tmp = tempfile::tempdir().unwrap();
+        let path = tmp.path().join("checkpoint.safetensors");
+        write_atomic(&path, b"the good checkpoint").unwrap();
+        let err = write_atomic_with(&path, |f| {
+            f.write_all(b"half of a new one")?;
+            Err(std::io::Error::other("injected: disk full"))
+        })
+        .unwrap_err();
+        assert!(err.to_string().contains("injected"), "{err}");
+        assert_eq!(std::fs::read(&path).unwrap(), b"the good checkpoint");
+        let files: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().collect();
+        assert_eq!(files.len(), 1, "a temporary file was left behind");
+        write_atomic(&path, b"the next one").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"the next one");
     }
 }

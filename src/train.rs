@@ -1,10 +1,12 @@
-//! `hgb train`: a collection phase, then a training run, written to a run directory.
+//! `hgb train`: a collection phase, then a training run, written to a run directory;
+//! checkpointed every few episodes, resumable, and stoppable by a signal.
 
-use std::path::PathBuf;
-use std::time::Instant;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use hgb_core::env::GoalEnv;
-use hgb_core::experiment::{CollectStats, Phase, Runner};
+use hgb_core::experiment::{EpisodeRecord, Phase, Runner};
 use hgb_core::tensor::Backend;
 use hgb_envs::PointEnv;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -12,11 +14,14 @@ use serde::Serialize;
 
 use crate::backends::{BackendJob, run_on};
 use crate::config::RunConfig;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::run_dir::RunDir;
 
-/// Where a training run writes, and how it reports progress.
-#[derive(Debug, Clone)]
+/// The checkpoint's file name in a run directory.
+pub const CHECKPOINT: &str = "checkpoint.safetensors";
+
+/// Where a training run writes, and how it reports progress and learns to stop.
+#[derive(Debug, Clone, Default)]
 pub struct TrainOptions {
     /// The run directory.
     pub out: PathBuf,
@@ -24,6 +29,9 @@ pub struct TrainOptions {
     pub force: bool,
     /// Show a progress bar (on a terminal).
     pub progress: bool,
+    /// Set to a signal number (by the binary's signal handler) to stop after the current
+    /// episode, with a checkpoint.
+    pub stop: Option<Arc<AtomicUsize>>,
 }
 
 /// `summary.json`: what a run achieved and how long it took.
@@ -41,20 +49,56 @@ pub struct Summary {
     pub collect_episodes: usize,
     pub collect_steps: usize,
     pub collect_successes: usize,
-    pub collect_seconds: f64,
-    pub train_seconds: f64,
+    /// Seconds from the start of the run to the end of its last episode.
     pub wall_seconds: f64,
     /// DDPG updates run in training.
     pub updates: usize,
 }
 
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    /// Every episode ran; every file is written.
+    Finished(Summary),
+    /// A signal stopped the run after `episodes` episodes; the checkpoint and the files so
+    /// far are written, and `hgb train --resume` continues it.
+    Interrupted { signal: usize, episodes: usize },
+}
+
 /// Validates `config`, then runs it and writes every file of the run into `opts.out`.
 /// Nothing is written when the config, env or backend is refused.
-pub fn train(config: &RunConfig, opts: &TrainOptions) -> Result<Summary> {
+pub fn train(config: &RunConfig, opts: &TrainOptions) -> Result<Outcome> {
     config.validate()?;
     let env = PointEnv::new(config.run.env_config()?)?;
     let dir = RunDir::create(&opts.out, opts.force)?;
     dir.write("config.toml", config.to_toml()?.as_bytes())?;
+    start(config, opts, env, dir, None)
+}
+
+/// Continues the run in `dir` from its checkpoint, with the run's own `config.toml`.
+pub fn resume(dir: &Path, opts: &TrainOptions) -> Result<Outcome> {
+    let text = std::fs::read_to_string(dir.join("config.toml"))
+        .map_err(Error::io(dir.join("config.toml")))?;
+    let config = RunConfig::from_toml(&text, &[])?;
+    config.validate()?;
+    let env = PointEnv::new(config.run.env_config()?)?;
+    let path = dir.join(CHECKPOINT);
+    let checkpoint = std::fs::read(&path).map_err(Error::io(&path))?;
+    let run_dir = RunDir::open(dir)?;
+    let opts = TrainOptions {
+        out: dir.to_path_buf(),
+        ..opts.clone()
+    };
+    start(&config, &opts, env, run_dir, Some(checkpoint))
+}
+
+fn start(
+    config: &RunConfig,
+    opts: &TrainOptions,
+    env: PointEnv,
+    dir: RunDir,
+    checkpoint: Option<Vec<u8>>,
+) -> Result<Outcome> {
     hgb_core::fpu::set_flush_denormals(config.run.flush_denormals);
     run_on(
         &config.run.backend,
@@ -63,6 +107,7 @@ pub fn train(config: &RunConfig, opts: &TrainOptions) -> Result<Summary> {
             opts,
             env,
             dir,
+            checkpoint,
         },
     )?
 }
@@ -72,6 +117,7 @@ struct TrainJob<'a> {
     opts: &'a TrainOptions,
     env: PointEnv,
     dir: RunDir,
+    checkpoint: Option<Vec<u8>>,
 }
 
 fn progress_bar(opts: &TrainOptions, len: u64, what: &str) -> ProgressBar {
@@ -79,96 +125,141 @@ fn progress_bar(opts: &TrainOptions, len: u64, what: &str) -> ProgressBar {
         return ProgressBar::hidden();
     }
     let bar = ProgressBar::new(len);
-    let style = ProgressStyle::with_template(&format!(
-        "{what} [{{bar:30}}] {{pos}}/{{len}} {{msg}} ({{elapsed}}, eta {{eta}})"
-    ))
-    .unwrap_or_else(|_| ProgressStyle::default_bar())
-    .progress_chars("=> ");
+    let template =
+        format!("{what} [{{bar:30}}] {{pos}}/{{len}} {{msg}} ({{elapsed}}, eta {{eta}})");
+    let style = ProgressStyle::with_template(&template)
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> ");
     bar.set_style(style);
     bar
 }
 
 impl BackendJob for TrainJob<'_> {
-    type Output = Result<Summary>;
+    type Output = Result<Outcome>;
 
-    fn run<B: Backend>(self, backend: B) -> Result<Summary> {
+    fn run<B: Backend>(self, backend: B) -> Result<Outcome> {
         let TrainJob {
             config,
             opts,
             mut env,
             mut dir,
+            checkpoint,
         } = self;
-        let started = Instant::now();
         let a = &config.algorithm;
-        let mut runner = Runner::new(backend, a.clone(), env.spec())?;
+        let mut runner = match &checkpoint {
+            Some(bytes) => {
+                let runner = Runner::resume(backend, a.clone(), env.spec(), bytes)?;
+                dir.rewrite_episodes(runner.records())?;
+                tracing::info!(episode = runner.next_episode(), "resuming");
+                runner
+            }
+            None => Runner::new(backend, a.clone(), env.spec())?,
+        };
+        let save = |runner: &Runner<B>, dir: &RunDir| -> Result<()> {
+            dir.write(CHECKPOINT, &runner.checkpoint()?)
+        };
+        if runner.collected().is_none() {
+            tracing::info!(episodes = a.experiment.collect_episodes, "collection phase");
+            let bar = progress_bar(opts, 1, "collecting");
+            bar.set_message(format!(
+                "{} episodes of the collection variant",
+                a.experiment.collect_episodes
+            ));
+            runner.collect(&mut PointEnv::collection())?;
+            bar.finish_and_clear();
+            save(&runner, &dir)?;
+        }
 
-        tracing::info!(episodes = a.experiment.collect_episodes, "collection phase");
-        let bar = progress_bar(opts, 1, "collecting");
-        bar.set_message(format!(
-            "{} episodes of the collection variant",
-            a.experiment.collect_episodes
-        ));
-        let mut collect_env = PointEnv::collection();
-        let collected: CollectStats = runner.collect(&mut collect_env)?;
-        bar.finish_and_clear();
-        let collect_seconds = started.elapsed().as_secs_f64();
-
-        let bar = progress_bar(opts, a.experiment.episodes as u64, "training");
-        let mut successes = Vec::with_capacity(a.experiment.episodes);
-        for _ in 0..a.experiment.episodes {
-            let (record, _) = runner.episode(&mut env, Phase::Train)?;
+        let total = a.experiment.episodes;
+        let bar = progress_bar(opts, total as u64, "training");
+        bar.set_position(runner.next_episode() as u64);
+        let every = config.run.checkpoint_every;
+        while runner.next_episode() < total {
+            if let Some(signal) = opts
+                .stop
+                .as_ref()
+                .map(|s| s.load(Ordering::SeqCst))
+                .filter(|&s| s != 0)
+            {
+                bar.finish_and_clear();
+                save(&runner, &dir)?;
+                write_results(config, &runner, &dir)?;
+                return Ok(Outcome::Interrupted {
+                    signal,
+                    episodes: runner.next_episode(),
+                });
+            }
+            let episode = runner.next_episode();
+            let (record, _) =
+                runner
+                    .episode(&mut env, Phase::Train)
+                    .map_err(|e| Error::Stopped {
+                        episode,
+                        source: Box::new(e.into()),
+                        checkpoint: dir.path().join(CHECKPOINT),
+                    })?;
             dir.append_episode(&record)?;
-            successes.push(record.success);
+            if runner.next_episode() % every == 0 {
+                save(&runner, &dir)?;
+            }
             bar.inc(1);
-            bar.set_message(format!("success {:.2}", rate(&successes)));
+            bar.set_message(format!("success {:.2}", rate(runner.records())));
         }
         bar.finish_and_clear();
-
-        let updates = runner.updates();
-        let agent = runner.agent();
-        let b = agent.ddpg().backend();
-        dir.write(
-            "actor.safetensors",
-            &agent.ddpg().actor().to_safetensors(b, "actor")?,
-        )?;
-        dir.write(
-            "critic.safetensors",
-            &agent.ddpg().critic().to_safetensors(b, "critic")?,
-        )?;
-        let graph = agent
-            .memory()
-            .map(|m| m.sgm.graph().clone())
-            .unwrap_or_default();
-        dir.write_json("graph.json", &graph.to_file(config.run.env_name(), "true"))?;
-        let last = &successes[successes.len().saturating_sub(50)..];
-        let wall_seconds = started.elapsed().as_secs_f64();
-        let summary = Summary {
-            agent: a.agent.name().into(),
-            env: config.run.env_name().into(),
-            backend: config.run.backend.clone(),
-            seed: a.experiment.seed,
-            episodes: successes.len(),
-            success_rate: rate(&successes),
-            success_rate_last_50: rate(last),
-            collect_episodes: collected.episodes,
-            collect_steps: collected.steps,
-            collect_successes: collected.successes,
-            collect_seconds,
-            train_seconds: wall_seconds - collect_seconds,
-            wall_seconds,
-            updates,
-        };
-        dir.write_json("summary.json", &summary)?;
+        save(&runner, &dir)?;
+        let summary = write_results(config, &runner, &dir)?;
         tracing::info!(dir = %dir.path().display(), success_rate = summary.success_rate, "run finished");
-        Ok(summary)
+        Ok(Outcome::Finished(summary))
     }
 }
 
-fn rate(successes: &[u8]) -> f64 {
-    if successes.is_empty() {
+/// Writes the weights, the graph and `summary.json` for the episodes run so far.
+fn write_results<B: Backend>(
+    config: &RunConfig,
+    runner: &Runner<B>,
+    dir: &RunDir,
+) -> Result<Summary> {
+    let a = &config.algorithm;
+    let agent = runner.agent();
+    let b = agent.ddpg().backend();
+    dir.write(
+        "actor.safetensors",
+        &agent.ddpg().actor().to_safetensors(b, "actor")?,
+    )?;
+    dir.write(
+        "critic.safetensors",
+        &agent.ddpg().critic().to_safetensors(b, "critic")?,
+    )?;
+    let graph = agent
+        .memory()
+        .map(|m| m.sgm.graph().clone())
+        .unwrap_or_default();
+    dir.write_json("graph.json", &graph.to_file(config.run.env_name(), "true"))?;
+    let records = runner.records();
+    let collected = runner.collected().unwrap_or_default();
+    let summary = Summary {
+        agent: a.agent.name().into(),
+        env: config.run.env_name().into(),
+        backend: config.run.backend.clone(),
+        seed: a.experiment.seed,
+        episodes: records.len(),
+        success_rate: rate(records),
+        success_rate_last_50: rate(&records[records.len().saturating_sub(50)..]),
+        collect_episodes: collected.episodes,
+        collect_steps: collected.steps,
+        collect_successes: collected.successes,
+        wall_seconds: records.last().map_or(0.0, |r| r.wall_seconds),
+        updates: runner.updates(),
+    };
+    dir.write_json("summary.json", &summary)?;
+    Ok(summary)
+}
+
+fn rate(records: &[EpisodeRecord]) -> f64 {
+    if records.is_empty() {
         return 0.0;
     }
-    successes.iter().map(|&s| s as f64).sum::<f64>() / successes.len() as f64
+    records.iter().map(|r| r.success as f64).sum::<f64>() / records.len() as f64
 }
 
 /// The default run directory for a config: `runs/{agent}-{env}-seed{seed}`.

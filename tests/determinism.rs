@@ -6,8 +6,7 @@ use hgb::train::{TrainOptions, train};
 fn episodes_without_wall_time(config: &RunConfig, dir: &std::path::Path) -> Vec<String> {
     let opts = TrainOptions {
         out: dir.to_path_buf(),
-        force: false,
-        progress: false,
+        ..Default::default()
     };
     train(config, &opts).unwrap();
     let csv = std::fs::read_to_string(dir.join("episodes.csv")).unwrap();

@@ -2,7 +2,7 @@
 //! the random policy, both measured here on the same env.
 
 use hgb::config::RunConfig;
-use hgb::train::{TrainOptions, train};
+use hgb::train::{Outcome, TrainOptions, train};
 use hgb_core::agent::{Agent, EpisodeOptions, EpisodeRngs, Policy};
 use hgb_core::ddpg::DdpgConfig;
 use hgb_core::env::GoalEnv;
@@ -67,10 +67,11 @@ fn hgb_ddpg_learns_empty_mid_far_above_the_random_policy() {
     let tmp = tempfile::tempdir().unwrap();
     let opts = TrainOptions {
         out: tmp.path().join("run"),
-        force: false,
-        progress: false,
+        ..Default::default()
     };
-    let summary = train(&config, &opts).unwrap();
+    let Outcome::Finished(summary) = train(&config, &opts).unwrap() else {
+        panic!("the run was interrupted");
+    };
     let random = random_policy_success_rate();
     println!(
         "HGB-DDPG {:.3} (last 50: {:.3}) vs random policy {random:.3}",

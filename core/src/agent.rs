@@ -5,15 +5,16 @@
 use serde::{Deserialize, Serialize};
 
 use crate::Rng;
-use crate::ddpg::{Ddpg, DdpgConfig, Losses};
+use crate::ddpg::{Ddpg, DdpgConfig, Losses, OptimiserSteps};
 use crate::env::{EnvSpec, GoalEnv};
 use crate::error::{Error, Result};
-use crate::graph::Distance;
+use crate::graph::{Distance, Graph, GraphFile};
 use crate::noise::{NoiseConfig, OuNoise};
 use crate::planner::{Plan, PlannerConfig};
 use crate::replay::{ReplayBuffer, Transition};
 use crate::sgm::{Sgm, SgmConfig};
 use crate::tensor::Backend;
+use crate::tensor_file::TensorFile;
 
 /// Which agent to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -101,6 +102,16 @@ pub struct EpisodeOutcome {
     pub removed_edges: usize,
 }
 
+/// The agent's state besides its tensors: everything a checkpoint needs to continue exactly.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct AgentState {
+    pub noise: OuNoise,
+    pub replay: ReplayBuffer,
+    /// The graph, removed edges gone (HGB-DDPG only).
+    pub graph: Option<GraphFile>,
+    pub optimiser_steps: OptimiserSteps,
+}
+
 /// What [`Agent::train`] did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrainStats {
@@ -146,6 +157,45 @@ impl<B: Backend> Agent<B> {
             }),
             spec,
         })
+    }
+
+    /// Adds the networks and optimiser moments to `file` and returns the rest of the state.
+    pub fn save(&self, file: &mut TensorFile) -> Result<AgentState> {
+        Ok(AgentState {
+            optimiser_steps: self.ddpg.save_into(file)?,
+            noise: self.noise.clone(),
+            replay: self.replay.clone(),
+            graph: self
+                .memory
+                .as_ref()
+                .map(|m| m.sgm.graph().to_file("checkpoint", "true")),
+        })
+    }
+
+    /// Restores what [`Agent::save`] saved; nothing changes unless all of it loads.
+    pub fn restore(&mut self, state: AgentState, file: &TensorFile) -> Result<()> {
+        let graph = match (&self.memory, &state.graph) {
+            (Some(_), Some(g)) => Some(Graph::from_file(g)?),
+            (None, None) => None,
+            _ => {
+                return Err(Error::Graph(
+                    "the checkpoint's agent kind (graph or none) differs from the config's".into(),
+                ));
+            }
+        };
+        state
+            .replay
+            .validate(self.ddpg.config().buffer_capacity, &self.spec)?;
+        state
+            .noise
+            .validate(&self.noise.config(), self.spec.action_dim)?;
+        self.ddpg.load_from(file, state.optimiser_steps)?;
+        self.noise = state.noise;
+        self.replay = state.replay;
+        if let (Some(memory), Some(graph)) = (&mut self.memory, graph) {
+            *memory.sgm.graph_mut() = graph;
+        }
+        Ok(())
     }
 
     /// Which agent this is.

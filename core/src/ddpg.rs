@@ -14,6 +14,7 @@ use crate::error::{Result, check};
 use crate::nn::{AdamConfig, AdamW, Mlp, Output, scalar};
 use crate::replay::Batch;
 use crate::tensor::Backend;
+use crate::tensor_file::TensorFile;
 
 /// DDPG hyperparameters (thesis Table 3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -93,6 +94,13 @@ impl DdpgConfig {
             "must be >= ddpg.batch_size",
         )
     }
+}
+
+/// The step counts of the two optimisers (they set Adam's bias corrections).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct OptimiserSteps {
+    pub actor: u64,
+    pub critic: u64,
 }
 
 /// The losses of one update.
@@ -175,6 +183,54 @@ impl<B: Backend> Ddpg<B> {
     /// [`Ddpg::sync_targets`].
     pub fn networks_mut(&mut self) -> (&mut Mlp<B>, &mut Mlp<B>) {
         (&mut self.actor, &mut self.critic)
+    }
+
+    /// Adds every network, target network and optimiser moment to `file` (`actor.*`,
+    /// `critic.*`, `actor_target.*`, `critic_target.*`, `actor_opt.m.*`, ...); returns the
+    /// optimisers' step counts.
+    pub fn save_into(&self, file: &mut TensorFile) -> Result<OptimiserSteps> {
+        let b = &self.backend;
+        for (prefix, net) in self.networks() {
+            net.save_into(b, prefix, file)?;
+        }
+        self.actor_opt
+            .save_into(b, &self.actor, "actor_opt", file)?;
+        self.critic_opt
+            .save_into(b, &self.critic, "critic_opt", file)?;
+        Ok(OptimiserSteps {
+            actor: self.actor_opt.steps(),
+            critic: self.critic_opt.steps(),
+        })
+    }
+
+    /// Restores what [`Ddpg::save_into`] wrote; nothing changes unless all of it loads.
+    pub fn load_from(&mut self, file: &TensorFile, steps: OptimiserSteps) -> Result<()> {
+        let b = &self.backend;
+        let mut restored = self.clone();
+        restored.actor.load_from(b, "actor", file)?;
+        restored.critic.load_from(b, "critic", file)?;
+        restored.actor_target.load_from(b, "actor_target", file)?;
+        restored.critic_target.load_from(b, "critic_target", file)?;
+        restored.actor_target = restored.actor_target.detached(b);
+        restored.critic_target = restored.critic_target.detached(b);
+        let (actor, critic) = (&restored.actor, &restored.critic);
+        restored
+            .actor_opt
+            .load_from(b, actor, "actor_opt", file, steps.actor)?;
+        restored
+            .critic_opt
+            .load_from(b, critic, "critic_opt", file, steps.critic)?;
+        *self = restored;
+        Ok(())
+    }
+
+    fn networks(&self) -> [(&'static str, &Mlp<B>); 4] {
+        [
+            ("actor", &self.actor),
+            ("critic", &self.critic),
+            ("actor_target", &self.actor_target),
+            ("critic_target", &self.critic_target),
+        ]
     }
 
     /// Makes the target networks exact copies of the networks.

@@ -23,6 +23,9 @@ pub enum Error {
     /// A weights file that cannot be read or does not fit the network.
     #[error("weights: {0}")]
     Weights(String),
+    /// A checkpoint that cannot be read or does not fit the run.
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
     /// A graph file or graph edit that is invalid.
     #[error("graph: {0}")]
     Graph(String),

@@ -6,14 +6,17 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::agent::{Agent, AgentKind, EpisodeOptions, EpisodeOutcome, EpisodeRngs, Policy};
+use crate::agent::{
+    Agent, AgentKind, AgentState, EpisodeOptions, EpisodeOutcome, EpisodeRngs, Policy,
+};
 use crate::ddpg::DdpgConfig;
 use crate::env::GoalEnv;
-use crate::error::{Result, check};
+use crate::error::{Error, Result, check};
 use crate::noise::NoiseConfig;
 use crate::planner::PlannerConfig;
 use crate::sgm::SgmConfig;
 use crate::tensor::Backend;
+use crate::tensor_file::TensorFile;
 use crate::{Rng, rng_for};
 
 /// How the collection phase acts.
@@ -116,7 +119,7 @@ impl Config {
 }
 
 /// The independent random generators of a run, one per purpose.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Rngs {
     /// Network initialisation.
     pub init: Rng,
@@ -152,7 +155,7 @@ impl Rngs {
 }
 
 /// What the collection phase gathered.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct CollectStats {
     pub episodes: usize,
     pub steps: usize,
@@ -188,7 +191,8 @@ pub struct EpisodeRecord {
     pub actor_loss: Option<f32>,
 }
 
-/// A run in progress: the agent, its generators, the schedule and the episode counter.
+/// A run in progress: the agent, its generators, the schedule, the counters and the records
+/// of the episodes so far.
 #[derive(Debug)]
 pub struct Runner<B: Backend> {
     config: Config,
@@ -196,8 +200,26 @@ pub struct Runner<B: Backend> {
     rngs: Rngs,
     next_episode: usize,
     updates: usize,
+    collected: Option<CollectStats>,
+    records: Vec<EpisodeRecord>,
     started: Instant,
 }
+
+/// Everything of a run but its tensors, as a checkpoint stores it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct RunState {
+    config: Config,
+    next_episode: usize,
+    updates: usize,
+    elapsed_seconds: f64,
+    collected: Option<CollectStats>,
+    records: Vec<EpisodeRecord>,
+    rngs: Rngs,
+    agent: AgentState,
+}
+
+/// The metadata key under which a checkpoint holds its [`RunState`] as JSON.
+const STATE_KEY: &str = "hgb.run_state";
 
 impl<B: Backend> Runner<B> {
     /// A fresh run of `config` on `backend` for an env with `spec`.
@@ -219,8 +241,91 @@ impl<B: Backend> Runner<B> {
             rngs,
             next_episode: 0,
             updates: 0,
+            collected: None,
+            records: Vec::new(),
             started: Instant::now(),
         })
+    }
+
+    /// Everything that decides the rest of the run, as safetensors bytes: the networks, the
+    /// target networks and the optimiser moments as tensors; the config, counters, records,
+    /// random generators, noise, replay buffer and graph as JSON metadata.
+    pub fn checkpoint(&self) -> Result<Vec<u8>> {
+        let mut file = TensorFile::new();
+        let state = RunState {
+            config: self.config.clone(),
+            next_episode: self.next_episode,
+            updates: self.updates,
+            elapsed_seconds: self.started.elapsed().as_secs_f64(),
+            collected: self.collected,
+            records: self.records.clone(),
+            rngs: self.rngs.clone(),
+            agent: self.agent.save(&mut file)?,
+        };
+        let json = serde_json::to_string(&state).map_err(|e| Error::Checkpoint(e.to_string()))?;
+        file.set_metadata(STATE_KEY, json);
+        file.to_bytes()
+    }
+
+    /// Continues a run from [`Runner::checkpoint`] bytes, on `backend`, for an env with
+    /// `spec`. Refuses a checkpoint that is damaged or does not fit `config`.
+    pub fn resume(
+        backend: B,
+        config: Config,
+        spec: crate::env::EnvSpec,
+        checkpoint: &[u8],
+    ) -> Result<Self> {
+        let file =
+            TensorFile::from_bytes(checkpoint).map_err(|e| Error::Checkpoint(e.to_string()))?;
+        let json = file.metadata(STATE_KEY).ok_or_else(|| {
+            Error::Checkpoint(format!("no `{STATE_KEY}` entry: not an hgb checkpoint"))
+        })?;
+        let state: RunState =
+            serde_json::from_str(json).map_err(|e| Error::Checkpoint(e.to_string()))?;
+        if state.config != config {
+            return Err(Error::Checkpoint(
+                "the checkpoint was written with a different config than the run's config.toml"
+                    .into(),
+            ));
+        }
+        let sequential = state
+            .records
+            .iter()
+            .enumerate()
+            .all(|(i, r)| r.episode == i);
+        if state.records.len() != state.next_episode || !sequential {
+            return Err(Error::Checkpoint(format!(
+                "{} episode records for {} episodes",
+                state.records.len(),
+                state.next_episode
+            )));
+        }
+        let mut runner = Runner::new(backend, config, spec)?;
+        runner
+            .agent
+            .restore(state.agent, &file)
+            .map_err(|e| Error::Checkpoint(e.to_string()))?;
+        runner.rngs = state.rngs;
+        runner.next_episode = state.next_episode;
+        runner.updates = state.updates;
+        runner.collected = state.collected;
+        runner.records = state.records;
+        runner.started = Instant::now()
+            .checked_sub(std::time::Duration::from_secs_f64(
+                state.elapsed_seconds.max(0.0),
+            ))
+            .unwrap_or_else(Instant::now);
+        Ok(runner)
+    }
+
+    /// The collection phase's statistics, once it has run.
+    pub fn collected(&self) -> Option<CollectStats> {
+        self.collected
+    }
+
+    /// The records of the training episodes so far.
+    pub fn records(&self) -> &[EpisodeRecord] {
+        &self.records
     }
 
     /// The agent.
@@ -274,6 +379,7 @@ impl<B: Backend> Runner<B> {
             stats.steps += out.steps;
             stats.successes += out.success as usize;
         }
+        self.collected = Some(stats);
         Ok(stats)
     }
 
@@ -320,6 +426,7 @@ impl<B: Backend> Runner<B> {
             actor_loss: losses.map(|l| l.actor),
         };
         self.next_episode += 1;
+        self.records.push(record.clone());
         Ok((record, out))
     }
 }

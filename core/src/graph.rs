@@ -57,7 +57,26 @@ pub struct GraphFile {
     pub edges: Vec<EdgeRecord>,
 }
 
+impl GraphFile {
+    /// Parses `graph.json` text (structure only; [`Graph::from_file`] checks the content).
+    pub fn from_json(text: &str) -> Result<Self> {
+        serde_json::from_str(text).map_err(|e| Error::Graph(format!("not a valid graph file: {e}")))
+    }
+
+    /// The pretty JSON text of the file.
+    pub fn to_json(&self) -> String {
+        // A GraphFile is plain data (strings, integers, floats, lists): serialising it
+        // cannot fail, and serde_json writes non-finite floats as null.
+        serde_json::to_string_pretty(self).unwrap_or_default()
+    }
+}
+
 impl Graph {
+    /// Reads and validates `graph.json` text.
+    pub fn from_json(text: &str) -> Result<Self> {
+        Graph::from_file(&GraphFile::from_json(text)?)
+    }
+
     /// An empty graph.
     pub fn new() -> Self {
         Self::default()
@@ -352,6 +371,24 @@ mod tests {
             back.shortest_path(n(0), n(3)),
             Some((2.0, vec![n(0), n(4), n(2), n(3)]))
         );
+    }
+
+    #[test]
+    fn truncated_or_malformed_json_is_refused() {
+        let text = hand_graph().to_file("e", "true").to_json();
+        assert!(Graph::from_json(&text).is_ok());
+        for cut in [0, 1, text.len() / 2, text.len() - 2] {
+            let err = Graph::from_json(&text[..cut]).unwrap_err().to_string();
+            assert!(err.contains("not a valid graph file"), "{err}");
+        }
+        let err = Graph::from_json(&text.replace("\"weight\"", "\"cost\""))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("cost"), "{err}");
+        let err = Graph::from_json(&text.replacen("0.5", "null", 1))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("not a valid graph file"), "{err}");
     }
 
     #[test]

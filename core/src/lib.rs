@@ -23,6 +23,7 @@ pub mod planner;
 pub mod replay;
 pub mod sgm;
 pub mod tensor;
+pub mod tensor_file;
 
 pub use error::{Error, Result};
 

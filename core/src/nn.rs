@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 use crate::Rng;
 use crate::error::{Error, Result, check};
 use crate::tensor::{AdamStep, Backend};
+use crate::tensor_file::TensorFile;
 
 /// What follows the last layer of an [`Mlp`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -114,67 +115,63 @@ impl<B: Backend> Mlp<B> {
             .collect()
     }
 
-    /// The parameters as safetensors bytes, named by `prefix` (`actor.fc0.weight`, ...).
-    pub fn to_safetensors(&self, b: &B, prefix: &str) -> Result<Vec<u8>> {
-        let mut tensors = Vec::with_capacity(self.params.len());
-        for (name, p) in self.param_names(prefix).into_iter().zip(&self.params) {
-            let (rows, cols) = b.shape(p);
-            let shape = if name.ends_with(".bias") {
-                vec![cols]
-            } else {
-                vec![rows, cols]
-            };
-            let bytes: Vec<u8> = b.to_vec(p)?.iter().flat_map(|x| x.to_le_bytes()).collect();
-            tensors.push((name, shape, bytes));
-        }
-        let views = tensors
+    /// The shapes of the parameters as files store them: weights `[out, in]`, biases `[out]`.
+    fn file_shapes(&self, b: &B) -> Vec<(usize, usize, Vec<usize>)> {
+        self.params
             .iter()
-            .map(|(name, shape, bytes)| {
-                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), bytes)
-                    .map(|v| (name.clone(), v))
+            .enumerate()
+            .map(|(i, p)| {
+                let (rows, cols) = b.shape(p);
+                let shape = if i % 2 == 1 {
+                    vec![cols]
+                } else {
+                    vec![rows, cols]
+                };
+                (rows, cols, shape)
             })
-            .collect::<std::result::Result<Vec<_>, _>>()
-            .map_err(|e| Error::Weights(e.to_string()))?;
-        safetensors::serialize(views, None).map_err(|e| Error::Weights(e.to_string()))
+            .collect()
     }
 
-    /// Replaces the parameters with those in safetensors `bytes` under `prefix`; every name
-    /// must be present with this network's shape, or nothing changes.
-    pub fn load_safetensors(&mut self, b: &B, bytes: &[u8], prefix: &str) -> Result<()> {
-        let file = safetensors::SafeTensors::deserialize(bytes)
-            .map_err(|e| Error::Weights(format!("not a valid safetensors file: {e}")))?;
+    /// Adds the parameters to `file`, named by `prefix` (`actor.fc0.weight`, ...).
+    pub fn save_into(&self, b: &B, prefix: &str, file: &mut TensorFile) -> Result<()> {
+        let shapes = self.file_shapes(b);
+        for ((name, p), (_, _, shape)) in self
+            .param_names(prefix)
+            .into_iter()
+            .zip(&self.params)
+            .zip(shapes)
+        {
+            file.insert(name, shape, b.to_vec(p)?);
+        }
+        Ok(())
+    }
+
+    /// Replaces the parameters with those in `file` under `prefix`; every name must be
+    /// present with this network's shape and finite values, or nothing changes.
+    pub fn load_from(&mut self, b: &B, prefix: &str, file: &TensorFile) -> Result<()> {
         let mut loaded = Vec::with_capacity(self.params.len());
-        for (name, p) in self.param_names(prefix).into_iter().zip(&self.params) {
-            let view = file
-                .tensor(&name)
-                .map_err(|_| Error::Weights(format!("missing tensor `{name}`")))?;
-            let (rows, cols) = b.shape(p);
-            let want: &[usize] = if name.ends_with(".bias") {
-                &[cols]
-            } else {
-                &[rows, cols]
-            };
-            if view.dtype() != safetensors::Dtype::F32 || view.shape() != want {
-                return Err(Error::Weights(format!(
-                    "`{name}` is {:?} {:?}, this network needs F32 {want:?}",
-                    view.dtype(),
-                    view.shape()
-                )));
-            }
-            let values: Vec<f32> = view
-                .data()
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect();
-            if let Some(bad) = values.iter().find(|x| !x.is_finite()) {
-                return Err(Error::Weights(format!(
-                    "`{name}` holds a non-finite value ({bad})"
-                )));
-            }
-            loaded.push(b.require_grad(&b.from_slice(&values, rows, cols)?)?);
+        for (name, (rows, cols, shape)) in self
+            .param_names(prefix)
+            .into_iter()
+            .zip(self.file_shapes(b))
+        {
+            let values = file.get(&name, &shape)?;
+            loaded.push(b.require_grad(&b.from_slice(values, rows, cols)?)?);
         }
         self.params = loaded;
         Ok(())
+    }
+
+    /// The parameters as safetensors bytes, named by `prefix`.
+    pub fn to_safetensors(&self, b: &B, prefix: &str) -> Result<Vec<u8>> {
+        let mut file = TensorFile::new();
+        self.save_into(b, prefix, &mut file)?;
+        file.to_bytes()
+    }
+
+    /// Replaces the parameters with those in safetensors `bytes` under `prefix`.
+    pub fn load_safetensors(&mut self, b: &B, bytes: &[u8], prefix: &str) -> Result<()> {
+        self.load_from(b, prefix, &TensorFile::from_bytes(bytes)?)
     }
 }
 
@@ -295,6 +292,51 @@ impl<B: Backend> AdamW<B> {
     /// Steps taken so far.
     pub fn steps(&self) -> u64 {
         self.step
+    }
+
+    /// Adds the moment estimates to `file` as `{prefix}.m.*` and `{prefix}.v.*`, shaped like
+    /// `net`'s parameters.
+    pub fn save_into(
+        &self,
+        b: &B,
+        net: &Mlp<B>,
+        prefix: &str,
+        file: &mut TensorFile,
+    ) -> Result<()> {
+        for (kind, moments) in [("m", &self.m), ("v", &self.v)] {
+            let names = net.param_names(&format!("{prefix}.{kind}"));
+            for ((name, t), (_, _, shape)) in names.into_iter().zip(moments).zip(net.file_shapes(b))
+            {
+                file.insert(name, shape, b.to_vec(t)?);
+            }
+        }
+        Ok(())
+    }
+
+    /// Restores the moment estimates saved by [`AdamW::save_into`] and the step count.
+    pub fn load_from(
+        &mut self,
+        b: &B,
+        net: &Mlp<B>,
+        prefix: &str,
+        file: &TensorFile,
+        step: u64,
+    ) -> Result<()> {
+        let load = |kind: &str| -> Result<Vec<B::Tensor>> {
+            let names = net.param_names(&format!("{prefix}.{kind}"));
+            names
+                .into_iter()
+                .zip(net.file_shapes(b))
+                .map(|(name, (rows, cols, shape))| {
+                    Ok(b.from_slice(file.get(&name, &shape)?, rows, cols)?)
+                })
+                .collect()
+        };
+        let (m, v) = (load("m")?, load("v")?);
+        self.m = m;
+        self.v = v;
+        self.step = step;
+        Ok(())
     }
 }
 

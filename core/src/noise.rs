@@ -76,6 +76,26 @@ impl OuNoise {
         }
     }
 
+    /// Checks a process read from a file: one finite value per action dimension and the
+    /// configured parameters.
+    pub fn validate(&self, config: &NoiseConfig, dim: usize) -> Result<()> {
+        if self.config != *config
+            || self.state.len() != dim
+            || self.state.iter().any(|x| !x.is_finite())
+        {
+            return Err(crate::error::Error::Checkpoint(format!(
+                "noise state {:?} does not fit {dim} action dimensions and the config",
+                self.state
+            )));
+        }
+        Ok(())
+    }
+
+    /// The parameters.
+    pub fn config(&self) -> NoiseConfig {
+        self.config
+    }
+
     /// Called at each episode start: resets the state when the config says so.
     pub fn episode_start(&mut self) {
         if self.config.reset_each_episode {

@@ -10,6 +10,8 @@ use rand::RngExt;
 use serde::{Deserialize, Serialize};
 
 use crate::Rng;
+use crate::env::EnvSpec;
+use crate::error::{Error, Result};
 
 /// One stored transition. The goal is the one the agent was heading for (a waypoint or the
 /// episode's goal), and `reward` is the reward for that goal.
@@ -53,6 +55,55 @@ impl ReplayBuffer {
             head: 0,
             items: Vec::with_capacity(capacity),
         }
+    }
+
+    /// Checks a buffer read from a file: `capacity` as configured, the ring position
+    /// consistent, and every transition of the env's dimensions with finite values.
+    pub fn validate(&self, capacity: usize, spec: &EnvSpec) -> Result<()> {
+        let bad = |what: String| Err(Error::Checkpoint(format!("replay buffer: {what}")));
+        if self.capacity != capacity {
+            return bad(format!(
+                "capacity {} but the config says {capacity}",
+                self.capacity
+            ));
+        }
+        if self.items.len() > capacity
+            || (self.head != 0 && (self.items.len() < capacity || self.head >= capacity))
+        {
+            return bad(format!(
+                "{} items with the ring at {} for capacity {capacity}",
+                self.items.len(),
+                self.head
+            ));
+        }
+        for (i, t) in self.items.iter().enumerate() {
+            let dims = [
+                (t.obs.len(), spec.obs_dim),
+                (t.next_obs.len(), spec.obs_dim),
+                (t.achieved_goal.len(), spec.goal_dim),
+                (t.next_achieved_goal.len(), spec.goal_dim),
+                (t.goal.len(), spec.goal_dim),
+                (t.action.len(), spec.action_dim),
+            ];
+            if dims.iter().any(|(have, want)| have != want) {
+                return bad(format!("transition {i} has the wrong dimensions"));
+            }
+            let values = t
+                .obs
+                .iter()
+                .chain(&t.next_obs)
+                .chain(&t.achieved_goal)
+                .chain(&t.next_achieved_goal);
+            if values
+                .chain(&t.goal)
+                .chain(&t.action)
+                .any(|x| !x.is_finite())
+                || !t.reward.is_finite()
+            {
+                return bad(format!("transition {i} holds a non-finite value"));
+            }
+        }
+        Ok(())
     }
 
     /// Stores a transition, dropping the oldest when full.

@@ -1,0 +1,503 @@
+//! hgb-tch: the [`hgb_core::tensor::Backend`] of hgb for [tch](https://github.com/LaurentMazare/tch-rs)
+//! (Rust bindings to libtorch, the C++ core of PyTorch), on the CPU.
+//!
+//! [`TchBackend`] maps the core's few rank-2 `f32` operations onto libtorch tensors and
+//! libtorch's reverse-mode autograd: a parameter made by
+//! [`require_grad`](hgb_core::tensor::Backend::require_grad) is a detached tensor with
+//! `requires_grad` set, and [`grads`](hgb_core::tensor::Backend::grads) runs the autograd engine
+//! for exactly the leaves asked about (`torch.autograd.grad`, not `backward`: nothing is
+//! accumulated into `.grad`). The tensor type [`TchTensor`] wraps a [`tch::Tensor`]; cloning it
+//! is a shallow clone (a reference count), and [`TchTensor::tensor`] hands the libtorch tensor
+//! to the rest of tch.
+//!
+//! Three of the provided methods are overridden:
+//!
+//! - `linear` is libtorch's `linear` (one `addmm`, the bias as the product's starting value,
+//!   and a fused backward), within rounding of the provided `matmul_t` + `add_row`;
+//! - `adamw_step` and `soft_update` run the core's in-place kernels
+//!   ([`hgb_core::tensor::adamw_in_place`], [`hgb_core::tensor::soft_update_in_place`]) over the
+//!   tensors' memory, writing fresh tensors (so every clone keeps its values): bit for bit the
+//!   provided versions, in one pass instead of a dozen temporary tensors.
+//!
+//! # Building
+//!
+//! tch 0.26 needs libtorch 2.13.0, which `scripts/setup-tch.sh` takes from PyTorch's wheel on
+//! PyPI (`eval "$(scripts/setup-tch.sh)"` sets `LIBTORCH`). The build script gives this crate's
+//! tests and benches an rpath to libtorch and passes the directory on to dependents as
+//! `DEP_HGB_TCH_LIBTORCH_LIB`, so that their build scripts can do the same (see `build.rs`).
+//!
+//! # Threads
+//!
+//! libtorch runs its CPU operations on an OpenMP pool of [`TchBackend::threads`] threads (the
+//! number of physical cores unless `OMP_NUM_THREADS` or [`TchBackend::set_threads`] says
+//! otherwise), and the setting is process-wide. For the small networks of hgb, 1 is the fast
+//! setting: the pool's fork and join on every operation of a 64 x 256 batch costs more than it
+//! saves. Call `TchBackend::set_threads(1)` at start-up (the `hgb` binary does).
+//!
+//! # Shapes
+//!
+//! Every tensor the backend makes is `[rows, cols]`, `f32`, on the CPU. Every operation checks
+//! the shapes of its operands before calling libtorch (which would broadcast `[2, 3] + [2, 1]`
+//! where the trait asks for equal shapes), answering [`BackendError::Shape`] when they do not
+//! fit; what libtorch itself refuses comes back as [`BackendError::Framework`] with
+//! `backend: "tch"`.
+
+mod host;
+
+use hgb_core::tensor::{
+    AdamStep, Backend, BackendError, BackendResult, adamw_in_place, soft_update_in_place,
+};
+use tch::{Device, Kind, Tensor};
+
+/// The name of this backend, as users select it.
+pub const NAME: &str = "tch";
+
+/// Maps a tch error into the core's error type.
+pub(crate) fn framework(e: tch::TchError) -> BackendError {
+    BackendError::Framework {
+        backend: NAME,
+        message: e.to_string(),
+    }
+}
+
+/// `?` for tch results inside the backend.
+pub(crate) trait OrFramework<T> {
+    fn fw(self) -> BackendResult<T>;
+}
+
+impl<T> OrFramework<T> for Result<T, tch::TchError> {
+    fn fw(self) -> BackendResult<T> {
+        self.map_err(framework)
+    }
+}
+
+/// A rank-2 `f32` libtorch tensor, as the [`TchBackend`] makes them.
+///
+/// Cloning is a shallow clone: the clone shares the storage and the autograd history. The
+/// backend never writes into a tensor it has handed out, so clones behave as values; code that
+/// takes the libtorch tensor out ([`TchTensor::into_inner`]) must not write into it in place
+/// either while the backend may still read it.
+pub struct TchTensor(Tensor);
+
+impl TchTensor {
+    /// The libtorch tensor.
+    pub fn tensor(&self) -> &Tensor {
+        &self.0
+    }
+
+    /// The libtorch tensor, by value.
+    pub fn into_inner(self) -> Tensor {
+        self.0
+    }
+}
+
+impl From<Tensor> for TchTensor {
+    /// Wraps a libtorch tensor; the backend's operations check its rank, kind and device.
+    fn from(t: Tensor) -> Self {
+        Self(t)
+    }
+}
+
+impl Clone for TchTensor {
+    fn clone(&self) -> Self {
+        Self(self.0.shallow_clone())
+    }
+}
+
+impl std::fmt::Debug for TchTensor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if !self.0.defined() {
+            return write!(f, "TchTensor(undefined)");
+        }
+        write!(f, "TchTensor({:?}", self.0.size())?;
+        if self.0.requires_grad() {
+            write!(f, ", requires_grad")?;
+        }
+        write!(f, ")")
+    }
+}
+
+/// The tch backend, on the CPU.
+///
+/// Cloning is cheap (the device is a value). Only the CPU is supported: the fused optimiser
+/// steps work on host memory.
+#[derive(Debug, Clone)]
+pub struct TchBackend {
+    device: Device,
+}
+
+impl Default for TchBackend {
+    fn default() -> Self {
+        Self::cpu()
+    }
+}
+
+impl TchBackend {
+    /// The backend on libtorch's CPU device.
+    pub fn cpu() -> Self {
+        Self {
+            device: Device::Cpu,
+        }
+    }
+
+    /// The libtorch device the tensors live on.
+    pub fn device(&self) -> Device {
+        self.device
+    }
+
+    /// How many threads libtorch's CPU operations use (process-wide; see the crate docs).
+    pub fn threads() -> usize {
+        usize::try_from(tch::get_num_threads()).unwrap_or(1)
+    }
+
+    /// Sets how many threads libtorch's CPU operations use, for the whole process; 1 is the
+    /// fast setting for hgb's networks (see the crate docs). Refuses 0.
+    pub fn set_threads(n: usize) -> BackendResult<()> {
+        match i32::try_from(n) {
+            Ok(n) if n >= 1 => {
+                tch::set_num_threads(n);
+                Ok(())
+            }
+            _ => Err(BackendError::Framework {
+                backend: NAME,
+                message: format!("cannot run libtorch on {n} threads: expected 1 to {}", i32::MAX),
+            }),
+        }
+    }
+
+    /// The options of every tensor the backend makes.
+    fn options(&self) -> (Kind, Device) {
+        (Kind::Float, self.device)
+    }
+}
+
+/// `rows * cols` as libtorch's `i64` sizes.
+fn size(op: &'static str, rows: usize, cols: usize) -> BackendResult<[i64; 2]> {
+    match (i64::try_from(rows), i64::try_from(cols)) {
+        (Ok(r), Ok(c)) => Ok([r, c]),
+        _ => Err(BackendError::Shape {
+            op,
+            detail: format!("[{rows}, {cols}] is too large for libtorch"),
+        }),
+    }
+}
+
+/// The `[rows, cols]` of a tensor for operation `op`, refusing other ranks.
+fn dims(op: &'static str, t: &TchTensor) -> BackendResult<(usize, usize)> {
+    if !t.0.defined() {
+        return Err(BackendError::Shape {
+            op,
+            detail: "an undefined tensor".into(),
+        });
+    }
+    match *t.0.size() {
+        [r, c] => match (usize::try_from(r), usize::try_from(c)) {
+            (Ok(r), Ok(c)) => Ok((r, c)),
+            _ => Err(BackendError::Shape {
+                op,
+                detail: format!("negative sizes [{r}, {c}]"),
+            }),
+        },
+        ref d => Err(BackendError::Shape {
+            op,
+            detail: format!("expected a rank-2 tensor, got shape {d:?}"),
+        }),
+    }
+}
+
+/// Refuses operands of different shapes for the elementwise operation `op`.
+fn same_shape(op: &'static str, a: &TchTensor, b: &TchTensor) -> BackendResult<(usize, usize)> {
+    let da = dims(op, a)?;
+    let db = dims(op, b)?;
+    if da != db {
+        return Err(BackendError::Shape {
+            op,
+            detail: format!("{da:?} vs {db:?}"),
+        });
+    }
+    Ok(da)
+}
+
+impl Backend for TchBackend {
+    type Tensor = TchTensor;
+
+    fn name(&self) -> &'static str {
+        NAME
+    }
+
+    fn from_slice(&self, data: &[f32], rows: usize, cols: usize) -> BackendResult<TchTensor> {
+        if Some(data.len()) != rows.checked_mul(cols) {
+            return Err(BackendError::Shape {
+                op: "from_slice",
+                detail: format!(
+                    "{} values for a [{rows}, {cols}] tensor ({} expected)",
+                    data.len(),
+                    rows.saturating_mul(cols)
+                ),
+            });
+        }
+        let shape = size("from_slice", rows, cols)?;
+        Ok(TchTensor(Tensor::f_from_slice(data).fw()?.f_view(shape).fw()?))
+    }
+
+    fn to_vec(&self, t: &TchTensor) -> BackendResult<Vec<f32>> {
+        let (r, c) = dims("to_vec", t)?;
+        let n = r * c;
+        let mut out = vec![0f32; n];
+        t.0.f_copy_data(&mut out, n).fw()?;
+        Ok(out)
+    }
+
+    /// `[rows, cols]`; a tensor of another rank (made outside this backend) reports its first
+    /// dimension as the rows and the rest as the columns, a scalar `(1, 1)`.
+    fn shape(&self, t: &TchTensor) -> (usize, usize) {
+        if !t.0.defined() {
+            return (0, 0);
+        }
+        let d: Vec<usize> = t
+            .0
+            .size()
+            .into_iter()
+            .map(|s| usize::try_from(s).unwrap_or(0))
+            .collect();
+        match *d {
+            [r, c] => (r, c),
+            [] => (1, 1),
+            [c] => (1, c),
+            [r, ref rest @ ..] => (r, rest.iter().product()),
+        }
+    }
+
+    fn matmul_t(&self, x: &TchTensor, w: &TchTensor) -> BackendResult<TchTensor> {
+        let (_, k) = dims("matmul_t", x)?;
+        let dw = dims("matmul_t", w)?;
+        if k != dw.1 {
+            return Err(BackendError::Shape {
+                op: "matmul_t",
+                detail: format!(
+                    "x is {:?}, w is {dw:?}: inner sizes differ",
+                    dims("matmul_t", x)?
+                ),
+            });
+        }
+        Ok(TchTensor(x.0.f_mm(&w.0.f_tr().fw()?).fw()?))
+    }
+
+    fn add_row(&self, x: &TchTensor, b: &TchTensor) -> BackendResult<TchTensor> {
+        let dx = dims("add_row", x)?;
+        let db = dims("add_row", b)?;
+        if db != (1, dx.1) {
+            return Err(BackendError::Shape {
+                op: "add_row",
+                detail: format!("x is {dx:?}, b is {db:?}, expected [1, {}]", dx.1),
+            });
+        }
+        Ok(TchTensor(x.0.f_add(&b.0).fw()?))
+    }
+
+    fn relu(&self, x: &TchTensor) -> BackendResult<TchTensor> {
+        dims("relu", x)?;
+        Ok(TchTensor(x.0.f_relu().fw()?))
+    }
+
+    fn tanh(&self, x: &TchTensor) -> BackendResult<TchTensor> {
+        dims("tanh", x)?;
+        Ok(TchTensor(x.0.f_tanh().fw()?))
+    }
+
+    fn concat_cols(&self, parts: &[&TchTensor]) -> BackendResult<TchTensor> {
+        let Some(first) = parts.first() else {
+            return Err(BackendError::Shape {
+                op: "concat_cols",
+                detail: "no tensors to concatenate".into(),
+            });
+        };
+        let (rows, _) = dims("concat_cols", first)?;
+        let mut shapes = Vec::with_capacity(parts.len());
+        for p in parts {
+            shapes.push(dims("concat_cols", p)?);
+        }
+        if shapes.iter().any(|&(r, _)| r != rows) {
+            return Err(BackendError::Shape {
+                op: "concat_cols",
+                detail: format!("row counts differ: {shapes:?}"),
+            });
+        }
+        let inner: Vec<&Tensor> = parts.iter().map(|p| &p.0).collect();
+        Ok(TchTensor(Tensor::f_cat(&inner, 1).fw()?))
+    }
+
+    fn add(&self, a: &TchTensor, b: &TchTensor) -> BackendResult<TchTensor> {
+        same_shape("add", a, b)?;
+        Ok(TchTensor(a.0.f_add(&b.0).fw()?))
+    }
+
+    fn sub(&self, a: &TchTensor, b: &TchTensor) -> BackendResult<TchTensor> {
+        same_shape("sub", a, b)?;
+        Ok(TchTensor(a.0.f_sub(&b.0).fw()?))
+    }
+
+    fn mul(&self, a: &TchTensor, b: &TchTensor) -> BackendResult<TchTensor> {
+        same_shape("mul", a, b)?;
+        Ok(TchTensor(a.0.f_mul(&b.0).fw()?))
+    }
+
+    /// `a * scale + shift` as two libtorch operations, each rounded to `f32` (libtorch applies
+    /// a scalar operand in the tensor's precision), so `+ 0.0` is a real addition, as the
+    /// provided optimiser expects.
+    fn affine(&self, a: &TchTensor, scale: f32, shift: f32) -> BackendResult<TchTensor> {
+        dims("affine", a)?;
+        let mut y = a.0.f_mul_scalar(f64::from(scale)).fw()?;
+        // In place on the fresh product: the product's backward does not need its output.
+        let _ = y.f_add_scalar_(f64::from(shift)).fw()?;
+        Ok(TchTensor(y))
+    }
+
+    fn mean(&self, a: &TchTensor) -> BackendResult<TchTensor> {
+        let (r, c) = dims("mean", a)?;
+        if r * c == 0 {
+            return Err(BackendError::Shape {
+                op: "mean",
+                detail: format!("the mean of an empty [{r}, {c}] tensor"),
+            });
+        }
+        Ok(TchTensor(
+            a.0.f_mean(Kind::Float).fw()?.f_view([1, 1]).fw()?,
+        ))
+    }
+
+    fn sqrt(&self, a: &TchTensor) -> BackendResult<TchTensor> {
+        dims("sqrt", a)?;
+        Ok(TchTensor(a.0.f_sqrt().fw()?))
+    }
+
+    fn div(&self, a: &TchTensor, b: &TchTensor) -> BackendResult<TchTensor> {
+        same_shape("div", a, b)?;
+        Ok(TchTensor(a.0.f_div(&b.0).fw()?))
+    }
+
+    fn detach(&self, t: &TchTensor) -> TchTensor {
+        // `detach` only makes a new tensor header over the same storage; libtorch cannot
+        // refuse it for a defined tensor. An undefined one (which this backend never makes)
+        // stays as it is.
+        match t.0.f_detach() {
+            Ok(d) => TchTensor(d),
+            Err(_) => t.clone(),
+        }
+    }
+
+    fn require_grad(&self, t: &TchTensor) -> BackendResult<TchTensor> {
+        dims("require_grad", t)?;
+        // `detach` first: the fresh leaf must not keep an old graph alive, nor pass gradients
+        // back into it.
+        let mut leaf = t.0.f_detach().fw()?;
+        let _ = leaf.f_requires_grad_(true).fw()?;
+        Ok(TchTensor(leaf))
+    }
+
+    fn grads(&self, loss: &TchTensor, wrt: &[&TchTensor]) -> BackendResult<Vec<TchTensor>> {
+        let d = dims("grads", loss)?;
+        if d != (1, 1) {
+            return Err(BackendError::Shape {
+                op: "grads",
+                detail: format!("the loss must be [1, 1], got {d:?}"),
+            });
+        }
+        let mut out: Vec<Option<Tensor>> = wrt.iter().map(|_| None).collect();
+        // libtorch refuses inputs that do not require gradients, and a loss that does not;
+        // their gradients are zeros, as are those of leaves the loss does not reach (which
+        // the engine answers with undefined tensors).
+        let asked: Vec<usize> = (0..wrt.len())
+            .filter(|&i| wrt[i].0.requires_grad())
+            .collect();
+        if loss.0.requires_grad() && !asked.is_empty() {
+            let inputs: Vec<&Tensor> = asked.iter().map(|&i| &wrt[i].0).collect();
+            // keep_graph: parts of the graph may be differentiated again for another loss,
+            // as on the other backends.
+            let gs = Tensor::f_run_backward(&[&loss.0], &inputs, true, false).fw()?;
+            for (&i, g) in asked.iter().zip(gs) {
+                if g.defined() {
+                    out[i] = Some(g);
+                }
+            }
+        }
+        out.into_iter()
+            .zip(wrt)
+            .map(|(g, w)| match g {
+                Some(g) => Ok(TchTensor(g)),
+                None => {
+                    let (r, c) = dims("grads", w)?;
+                    self.zeros(r, c)
+                }
+            })
+            .collect()
+    }
+
+    fn zeros(&self, rows: usize, cols: usize) -> BackendResult<TchTensor> {
+        let shape = size("zeros", rows, cols)?;
+        Ok(TchTensor(Tensor::f_zeros(shape, self.options()).fw()?))
+    }
+
+    fn linear(&self, x: &TchTensor, w: &TchTensor, b: &TchTensor) -> BackendResult<TchTensor> {
+        let (_, k) = dims("linear", x)?;
+        let (m, kw) = dims("linear", w)?;
+        let db = dims("linear", b)?;
+        if k != kw || db != (1, m) {
+            return Err(BackendError::Shape {
+                op: "linear",
+                detail: format!(
+                    "x is {:?}, w is {:?}, b is {db:?}: expected [n, k], [m, k], [1, m]",
+                    dims("linear", x)?,
+                    (m, kw)
+                ),
+            });
+        }
+        Ok(TchTensor(x.0.f_linear(&w.0, Some(&b.0)).fw()?))
+    }
+
+    fn adamw_step(
+        &self,
+        param: &mut TchTensor,
+        grad: &TchTensor,
+        m: &mut TchTensor,
+        v: &mut TchTensor,
+        s: &AdamStep,
+    ) -> BackendResult<()> {
+        let (r, c) = same_shape("adamw_step", param, grad)?;
+        same_shape("adamw_step", param, m)?;
+        same_shape("adamw_step", param, v)?;
+        let shape = size("adamw_step", r, c)?;
+        let g = host::Host::new("adamw_step", &grad.0)?;
+        let mut new_p = host::Fresh::copy_of("adamw_step", &param.0, shape)?;
+        let mut new_m = host::Fresh::copy_of("adamw_step", &m.0, shape)?;
+        let mut new_v = host::Fresh::copy_of("adamw_step", &v.0, shape)?;
+        adamw_in_place(
+            new_p.values_mut(),
+            new_m.values_mut(),
+            new_v.values_mut(),
+            g.values(),
+            s,
+        );
+        let mut p = new_p.into_tensor();
+        let _ = p.f_requires_grad_(true).fw()?;
+        *param = TchTensor(p);
+        *m = TchTensor(new_m.into_tensor());
+        *v = TchTensor(new_v.into_tensor());
+        Ok(())
+    }
+
+    fn soft_update(
+        &self,
+        target: &mut TchTensor,
+        source: &TchTensor,
+        tau: f32,
+    ) -> BackendResult<()> {
+        let (r, c) = same_shape("soft_update", target, source)?;
+        let shape = size("soft_update", r, c)?;
+        let src = host::Host::new("soft_update", &source.0)?;
+        let mut t = host::Fresh::copy_of("soft_update", &target.0, shape)?;
+        soft_update_in_place(t.values_mut(), src.values(), tau);
+        *target = TchTensor(t.into_tensor());
+        Ok(())
+    }
+}

@@ -1,0 +1,48 @@
+//! Writes the fuzzers' seed corpus into fuzz/corpus: `cargo run --example make_fuzz_corpus`.
+
+use std::path::Path;
+
+use hgb::config::RunConfig;
+use hgb_core::env::GoalEnv;
+use hgb_core::experiment::{Phase, Runner};
+use hgb_core::native::NativeBackend;
+use hgb_envs::PointEnv;
+
+#[path = "../fuzz/fuzz_targets/checkpoint_config.rs"]
+mod checkpoint_config;
+
+fn write(dir: &str, name: &str, bytes: &[u8]) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fuzz/corpus")
+        .join(dir);
+    std::fs::create_dir_all(&dir).expect("corpus dir");
+    std::fs::write(dir.join(name), bytes).expect("corpus file");
+}
+
+fn main() {
+    let defaults = RunConfig::default().to_toml().expect("toml");
+    write("config", "defaults.toml", defaults.as_bytes());
+    let readme = include_str!("../README.md");
+    for (i, block) in readme.split("```toml\n").skip(1).enumerate() {
+        let text = block.split("```").next().unwrap_or("");
+        write("config", &format!("readme-{i}.toml"), text.as_bytes());
+    }
+
+    let mut env = PointEnv::variant("hooks-mid").expect("variant");
+    let config = checkpoint_config::config();
+    let mut runner = Runner::new(NativeBackend, config, env.spec()).expect("runner");
+    runner
+        .collect(&mut PointEnv::collection())
+        .expect("collect");
+    let first = runner.checkpoint().expect("checkpoint");
+    write("checkpoint", "after-collection.safetensors", &first);
+    runner.episode(&mut env, Phase::Train).expect("episode");
+    let second = runner.checkpoint().expect("checkpoint");
+    write("checkpoint", "after-one-episode.safetensors", &second);
+
+    let memory = runner.agent().memory().expect("an HGB agent");
+    let graph = memory.sgm.graph().to_file("hooks-mid", "true");
+    write("graph_json", "hooks-mid.json", graph.to_json().as_bytes());
+    let tiny = r#"{"env":"e","distance":"true","nodes":[{"id":0,"state":[0.0,0.0]},{"id":3,"state":[1.0,0.0]}],"edges":[{"from":0,"to":3,"weight":1.0}]}"#;
+    write("graph_json", "tiny.json", tiny.as_bytes());
+}

@@ -1,0 +1,244 @@
+//! Runs that survive: a run killed with SIGKILL mid-episode, or stopped by SIGINT or SIGTERM,
+//! and then resumed, ends bit for bit where an uninterrupted run with the same seed ends
+//! (`episodes.csv` but wall time, and the final weights), on every compiled backend.
+
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn hgb() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hgb"))
+}
+
+fn run_args<'a>(backend: &'a str, out: &'a str, episodes: &'a str) -> Vec<&'a str> {
+    vec![
+        "train",
+        "--agent",
+        "hgb",
+        "--env",
+        "oneline-mid",
+        "--backend",
+        backend,
+        "--collect-episodes",
+        "200",
+        "--episodes",
+        episodes,
+        "--iterations",
+        "60",
+        "--seed",
+        "11",
+        "--set",
+        "run.checkpoint_every=3",
+        "--set",
+        "experiment.graph_reconstruct_freq=5",
+        "--quiet",
+        "--out",
+        out,
+    ]
+}
+
+fn finish(o: Output) -> Output {
+    assert!(
+        o.status.success(),
+        "hgb failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+/// `episodes.csv` without its wall-time column.
+fn episodes(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("episodes.csv"))
+        .unwrap()
+        .lines()
+        .map(|line| {
+            let mut cols: Vec<&str> = line.split(',').collect();
+            cols.remove(6);
+            cols.join(",")
+        })
+        .collect()
+}
+
+fn rows(dir: &Path) -> usize {
+    std::fs::read_to_string(dir.join("episodes.csv"))
+        .map_or(0, |t| t.lines().count().saturating_sub(1))
+}
+
+/// Waits until the run has written `n` episode rows; panics if it ends first.
+fn wait_for_rows(child: &mut Child, dir: &Path, n: usize) {
+    let start = Instant::now();
+    while rows(dir) < n {
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the run ended ({status}) before it wrote {n} episodes");
+        }
+        assert!(start.elapsed() < Duration::from_secs(300), "no progress");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+fn assert_same_run(reference: &Path, resumed: &Path, what: &str) {
+    assert_eq!(
+        episodes(reference),
+        episodes(resumed),
+        "{what}: episodes.csv differs"
+    );
+    for file in ["actor.safetensors", "critic.safetensors", "graph.json"] {
+        let a = std::fs::read(reference.join(file)).unwrap();
+        let b = std::fs::read(resumed.join(file)).unwrap();
+        assert!(a == b, "{what}: {file} differs");
+    }
+}
+
+fn backends() -> Vec<&'static str> {
+    hgb::backends::compiled()
+}
+
+#[test]
+fn sigkill_then_resume_equals_an_uninterrupted_run() {
+    for backend in backends() {
+        let tmp = tempfile::tempdir().unwrap();
+        let reference = tmp.path().join("reference");
+        let killed = tmp.path().join("killed");
+        finish(
+            hgb()
+                .args(run_args(backend, reference.to_str().unwrap(), "16"))
+                .output()
+                .unwrap(),
+        );
+
+        let mut child = hgb()
+            .args(run_args(backend, killed.to_str().unwrap(), "16"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        wait_for_rows(&mut child, &killed, 7);
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        let written = rows(&killed);
+        assert!(
+            written < 16,
+            "{backend}: the run finished before it was killed"
+        );
+
+        let o = finish(
+            hgb()
+                .args(["train", "--quiet", "--resume", killed.to_str().unwrap()])
+                .output()
+                .unwrap(),
+        );
+        let _ = o;
+        assert_same_run(
+            &reference,
+            &killed,
+            &format!("{backend}, killed after {written} episodes"),
+        );
+    }
+}
+
+#[test]
+fn sigint_and_sigterm_checkpoint_and_exit_with_their_status() {
+    for (signal, status) in [("INT", 130), ("TERM", 143)] {
+        let backend = "native";
+        let tmp = tempfile::tempdir().unwrap();
+        let reference = tmp.path().join("reference");
+        let stopped = tmp.path().join("stopped");
+        finish(
+            hgb()
+                .args(run_args(backend, reference.to_str().unwrap(), "16"))
+                .output()
+                .unwrap(),
+        );
+
+        let mut child = hgb()
+            .args(run_args(backend, stopped.to_str().unwrap(), "16"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        wait_for_rows(&mut child, &stopped, 4);
+        let pid = child.id().to_string();
+        assert!(
+            Command::new("kill")
+                .args([&format!("-{signal}"), &pid])
+                .status()
+                .unwrap()
+                .success()
+        );
+        let o = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(status), "SIG{signal}: {stderr}");
+        assert!(
+            stderr.contains("--resume"),
+            "SIG{signal}: no resume hint in {stderr:?}"
+        );
+        let done = rows(&stopped);
+        for file in [
+            "checkpoint.safetensors",
+            "actor.safetensors",
+            "critic.safetensors",
+            "graph.json",
+            "summary.json",
+        ] {
+            assert!(stopped.join(file).exists(), "SIG{signal}: {file} missing");
+        }
+        let summary: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(stopped.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(
+            summary["episodes"], done,
+            "SIG{signal}: the summary is not of the episodes run"
+        );
+
+        finish(
+            hgb()
+                .args(["train", "--quiet", "--resume", stopped.to_str().unwrap()])
+                .output()
+                .unwrap(),
+        );
+        assert_same_run(
+            &reference,
+            &stopped,
+            &format!("SIG{signal} after {done} episodes"),
+        );
+    }
+}
+
+#[test]
+fn resume_refuses_a_damaged_checkpoint_and_keeps_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    finish(
+        hgb()
+            .args(run_args("native", dir.to_str().unwrap(), "2"))
+            .output()
+            .unwrap(),
+    );
+    let path = dir.join("checkpoint.safetensors");
+    let good = std::fs::read(&path).unwrap();
+    let flip = |at: usize| {
+        let mut flipped = good.clone();
+        flipped[at] ^= 0x10;
+        flipped
+    };
+    let damaged_files = [
+        good[..good.len() / 2].to_vec(),
+        b"not a checkpoint".to_vec(),
+        flip(20),                // in the header
+        flip(good.len() - 1000), // in the tensor data
+    ];
+    for damaged in damaged_files {
+        std::fs::write(&path, &damaged).unwrap();
+        let o = hgb()
+            .args(["train", "--quiet", "--resume", dir.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(stderr.contains("checkpoint"), "{stderr}");
+        assert_eq!(
+            std::fs::read(&path).unwrap(),
+            damaged,
+            "the refused checkpoint was changed"
+        );
+    }
+}
