@@ -100,6 +100,15 @@ pub struct EpisodeOutcome {
     pub plans: usize,
     /// Edges removed by cleanup (counting each direction).
     pub removed_edges: usize,
+    /// The states the agent was in: the start, then one per step (`steps + 1` entries).
+    pub trajectory: Vec<Vec<f32>>,
+    /// The episode's goal.
+    pub goal: Vec<f32>,
+    /// The first plan's waypoints as node ids, start node first (`None`: no plan was made).
+    pub first_plan: Option<Vec<usize>>,
+    /// The edges cleanup removed, as `(from, to)` node ids, in the order it removed them
+    /// (`removed_edges` of them).
+    pub removed: Vec<(usize, usize)>,
 }
 
 /// The agent's state besides its tensors: everything a checkpoint needs to continue exactly.
@@ -232,6 +241,24 @@ impl<B: Backend> Agent<B> {
         self.memory.as_mut()
     }
 
+    /// Replaces the graph of the memory with `graph` (an exported, perhaps hand-edited one).
+    /// Refuses an agent without a graph memory (H-DDPG) and a graph whose states are not
+    /// goals of this agent's env (another dimension); nothing changes then.
+    pub fn set_graph(&mut self, graph: Graph) -> Result<()> {
+        let want = self.spec.goal_dim;
+        let dim = graph.state_dim();
+        if graph.node_count() > 0 && dim != want {
+            return Err(Error::Graph(format!(
+                "the graph's states have dimension {dim}, but this env's states have {want}"
+            )));
+        }
+        let memory = self.memory.as_mut().ok_or_else(|| {
+            Error::Graph("this agent has no graph memory (H-DDPG); it cannot use a graph".into())
+        })?;
+        *memory.sgm.graph_mut() = graph;
+        Ok(())
+    }
+
     /// Rebuilds the graph from every state a stored transition starts or ends in, oldest
     /// first. Does nothing for H-DDPG.
     pub fn rebuild_graph(&mut self, d: &Distance) {
@@ -313,6 +340,10 @@ impl<B: Backend> Agent<B> {
             steps: 0,
             plans: 0,
             removed_edges: 0,
+            trajectory: vec![obs.achieved_goal.clone()],
+            goal: obs.desired_goal.clone(),
+            first_plan: None,
+            removed: Vec::new(),
         };
         let mut plan: Option<Plan> = None;
         loop {
@@ -330,6 +361,10 @@ impl<B: Backend> Agent<B> {
                         ce,
                     );
                     out.plans += plan.is_some() as usize;
+                    if let (None, Some(p)) = (&out.first_plan, &plan) {
+                        out.first_plan =
+                            Some(p.waypoints().iter().map(|n| n.index()).collect());
+                    }
                 }
                 if let Some(p) = &mut plan {
                     p.skip_reached(memory.sgm.graph(), &obs.achieved_goal, &d, ce);
@@ -352,6 +387,7 @@ impl<B: Backend> Agent<B> {
             }
             out.steps += 1;
             out.ret += step.reward;
+            out.trajectory.push(step.obs.achieved_goal.clone());
             out.success |= step.terminated;
 
             let reached = match (&waypoint, &self.memory) {
@@ -384,8 +420,12 @@ impl<B: Backend> Agent<B> {
                 if p.count_try() > memory.planner.max_tries && opts.cleanup {
                     if let (Some(from), Some(to)) = (p.previous(), p.current()) {
                         let graph = memory.sgm.graph_mut();
-                        out.removed_edges += graph.remove_edge(from, to) as usize;
-                        out.removed_edges += graph.remove_edge(to, from) as usize;
+                        for (a, b) in [(from, to), (to, from)] {
+                            if graph.remove_edge(a, b) {
+                                out.removed_edges += 1;
+                                out.removed.push((a.index(), b.index()));
+                            }
+                        }
                     }
                     plan = None;
                 }

@@ -60,7 +60,19 @@ pub struct GraphFile {
 impl GraphFile {
     /// Parses `graph.json` text (structure only; [`Graph::from_file`] checks the content).
     pub fn from_json(text: &str) -> Result<Self> {
-        serde_json::from_str(text).map_err(|e| Error::Graph(format!("not a valid graph file: {e}")))
+        serde_json::from_str(text).map_err(|e| {
+            // JSON has no NaN or infinity; say so when that is what stopped the parser.
+            let line = text.lines().nth(e.line().saturating_sub(1)).unwrap_or("");
+            let start = e.column().saturating_sub(3);
+            let near: String = line.chars().skip(start).take(12).collect();
+            let hint = ["-Infinity", "Infinity", "NaN"]
+                .iter()
+                .find(|w| near.contains(*w))
+                .map_or(String::new(), |w| {
+                    format!(" ({w} is not a number in JSON: weights and states must be finite)")
+                });
+            Error::Graph(format!("not a valid graph file: {e}{hint}"))
+        })
     }
 
     /// The pretty JSON text of the file.
@@ -389,6 +401,15 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("not a valid graph file"), "{err}");
+        for bad in ["NaN", "Infinity", "-Infinity"] {
+            let err = Graph::from_json(&text.replacen("0.5", bad, 1))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains(&format!("{bad} is not a number in JSON")),
+                "{bad}: {err}"
+            );
+        }
     }
 
     #[test]

@@ -117,13 +117,21 @@ fn cleanup_removes_exactly_the_failed_edges_and_replans() {
     assert_eq!(out.steps, 20);
     assert_eq!(out.plans, 2);
     assert_eq!(out.removed_edges, 4);
+    // what the episode recorded: the first plan, the removed edges in order, every state
+    let id = |n: NodeIndex| n.index();
+    assert_eq!(out.first_plan, Some(vec![id(a), id(b), id(c)]));
+    assert_eq!(
+        out.removed,
+        vec![(id(a), id(b)), (id(b), id(a)), (id(a), id(c)), (id(c), id(a))]
+    );
+    assert_eq!(out.trajectory, vec![vec![0.0, 0.0]; 21]);
+    assert_eq!(out.goal, vec![2.2, 0.0]);
     let graph = agent.memory().unwrap().sgm.graph();
     let mut left: Vec<(usize, usize)> = graph
         .edges()
         .map(|(x, y, _)| (x.index(), y.index()))
         .collect();
     left.sort();
-    let id = |n: NodeIndex| n.index();
     let mut want = vec![
         (id(b), id(c)),
         (id(c), id(b)),
