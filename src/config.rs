@@ -35,6 +35,9 @@ pub struct RunSection {
     pub flush_denormals: bool,
     /// Write a checkpoint every this many training episodes (and at the end).
     pub checkpoint_every: usize,
+    /// Write a snapshot (graph, trajectory, plan) of the first episode, every this many
+    /// episodes and of the last one, into `snapshots/`; 0 writes none.
+    pub snapshot_every: usize,
 }
 
 impl Default for RunSection {
@@ -45,6 +48,7 @@ impl Default for RunSection {
             backend: "native".into(),
             flush_denormals: true,
             checkpoint_every: 25,
+            snapshot_every: 10,
         }
     }
 }
@@ -63,6 +67,18 @@ impl RunSection {
     /// The env's name as it appears in files.
     pub fn env_name(&self) -> &str {
         self.map.as_ref().map_or(&self.env, |m| &m.name)
+    }
+}
+
+/// The env named on a command line: a variant name (`hgb envs`), or a custom map file
+/// (`.toml`), validated.
+pub fn env_config(name_or_map: &str) -> Result<PointEnvConfig> {
+    if name_or_map.ends_with(".toml") {
+        let path = std::path::Path::new(name_or_map);
+        let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
+        Ok(PointEnvConfig::from_toml_str(&text)?)
+    } else {
+        Ok(PointEnvConfig::variant(name_or_map)?)
     }
 }
 

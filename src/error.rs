@@ -23,6 +23,26 @@ pub enum Error {
     },
     #[error("output directory {} already exists and is not empty; choose another --out, pass --force, or --resume it", .0.display())]
     OutputExists(PathBuf),
+    /// A graph file that cannot be read or is invalid; `source` names the problem.
+    #[error("{}: {source}", path.display())]
+    GraphFile {
+        path: PathBuf,
+        #[source]
+        source: hgb_core::Error,
+    },
+    /// A graph edit that cannot be made (an edge that is not there, an output that would
+    /// overwrite the input, ...).
+    #[error("graph edit: {0}")]
+    Edit(String),
+    /// A snapshot file that cannot be read or does not fit its graph.
+    #[error("snapshot {}: {reason}", path.display())]
+    Snapshot { path: PathBuf, reason: String },
+    /// A run directory that lacks what a command needs, or does not fit it.
+    #[error("run {}: {reason}", path.display())]
+    Run { path: PathBuf, reason: String },
+    /// Drawing a picture failed.
+    #[error("render: {0}")]
+    Render(String),
     /// Training failed part way; what was written before stays as it was.
     #[error("training stopped in episode {episode}: {source}; the last good checkpoint is {} (continue with `hgb train --resume {}`)", checkpoint.display(), checkpoint.parent().unwrap_or(checkpoint).display())]
     Stopped {

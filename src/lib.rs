@@ -3,14 +3,24 @@
 //! - [`config`]: the resolved configuration of a run (algorithm + env + backend);
 //! - [`backends`]: the backends compiled into this build, chosen by name;
 //! - [`train`]: a whole run (collection, training) written to a run directory;
-//! - [`run_dir`]: the files of a run, written atomically.
+//! - [`run_dir`]: the files of a run, written atomically;
+//! - [`snapshot`]: what an episode looked like every few episodes (graph, trajectory, plan);
+//! - [`graph_cmd`]: `hgb graph`: statistics and hand edits of graph files;
+//! - [`eval`]: `hgb eval`: the trained agent, networks frozen, on a given graph;
+//! - [`render`]: `hgb render`: the four panels of the thesis's figure 23 as SVG or PNG;
+//! - [`view`]: `hgb view`: one self-contained HTML page to browse snapshots and edit the graph.
 //!
 //! The algorithms live in [`hgb_core`], the environments in [`hgb_envs`].
 
 pub mod backends;
 pub mod config;
 pub mod error;
+pub mod eval;
+pub mod graph_cmd;
+pub mod render;
 pub mod run_dir;
+pub mod snapshot;
 pub mod train;
+pub mod view;
 
 pub use error::{Error, Result};

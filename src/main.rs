@@ -64,6 +64,10 @@ struct TrainArgs {
     /// The run directory (runs/{agent}-{env}-seed{seed}).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Snapshot the graph, trajectory and plan of the first episode, every K episodes and of
+    /// the last one, into RUN_DIR/snapshots/ (10; 0: none).
+    #[arg(long, value_name = "K")]
+    snapshot_every: Option<usize>,
     /// Overwrite a run directory that is not empty.
     #[arg(long, conflicts_with = "resume")]
     force: bool,
@@ -71,7 +75,7 @@ struct TrainArgs {
     /// config.toml (other run flags are refused).
     #[arg(long, value_name = "RUN_DIR", conflicts_with_all = [
         "agent", "env", "backend", "episodes", "collect_episodes", "iterations", "seed",
-        "config", "set", "out",
+        "config", "set", "out", "snapshot_every",
     ])]
     resume: Option<PathBuf>,
     /// No progress bar.
@@ -79,10 +83,135 @@ struct TrainArgs {
     quiet: bool,
 }
 
+/// `hgb render`'s flags.
+#[derive(Args)]
+struct RenderArgs {
+    /// The run directory.
+    run_dir: PathBuf,
+    /// The snapshot's training episode (the last snapshot by default).
+    #[arg(long, value_name = "N")]
+    episode: Option<usize>,
+    /// The picture, FILE.svg or FILE.png (RUN_DIR/render-episode-NNNN.png).
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// Width in pixels.
+    #[arg(long, default_value_t = 1200)]
+    size: u32,
+    /// Draw this graph file instead of the snapshot's, with the plan made on it from the
+    /// episode's start to its goal.
+    #[arg(long, value_name = "GRAPH.json")]
+    graph: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+enum GraphCommand {
+    /// Node and edge counts, degrees, components; with --env, the edges that cross its walls.
+    Show {
+        graph: PathBuf,
+        /// An env variant or map file (.toml) to check the edges against.
+        #[arg(long, value_name = "VARIANT")]
+        env: Option<String>,
+        /// Print the statistics as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Remove the edge A -> B (ids as in the file's `edges`).
+    RemoveEdge {
+        graph: PathBuf,
+        a: usize,
+        b: usize,
+        /// Remove B -> A too, when it exists.
+        #[arg(long)]
+        both: bool,
+        #[arg(long, value_name = "NEW.json")]
+        out: PathBuf,
+    },
+    /// Add the edge A -> B.
+    AddEdge {
+        graph: PathBuf,
+        a: usize,
+        b: usize,
+        /// The weight (the euclidean distance between the two states by default).
+        #[arg(long, value_name = "W")]
+        weight: Option<f32>,
+        #[arg(long, value_name = "NEW.json")]
+        out: PathBuf,
+    },
+    /// Remove node N and its edges (the other ids stay).
+    RemoveNode {
+        graph: PathBuf,
+        n: usize,
+        #[arg(long, value_name = "NEW.json")]
+        out: PathBuf,
+    },
+    /// Remove every edge that crosses a wall of the env (the oracle cleanup).
+    PruneWalls {
+        graph: PathBuf,
+        #[arg(long, value_name = "VARIANT")]
+        env: String,
+        #[arg(long, value_name = "NEW.json")]
+        out: PathBuf,
+    },
+}
+
+/// `hgb eval`'s flags.
+#[derive(Args)]
+struct EvalArgs {
+    /// The run directory.
+    run_dir: PathBuf,
+    /// The env variant or map file (.toml); the run's env by default.
+    #[arg(long, value_name = "VARIANT")]
+    env: Option<String>,
+    /// A graph file to plan on (the run's graph.json by default).
+    #[arg(long, value_name = "FILE")]
+    graph: Option<PathBuf>,
+    /// Evaluation episodes.
+    #[arg(long, default_value_t = 100)]
+    episodes: usize,
+    /// Seed of the starts and goals (the run's seed by default): the same seed gives the
+    /// same episodes for every graph.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Keep the graph fixed: no cleanup of edges the agent fails to travel.
+    #[arg(long)]
+    no_cleanup: bool,
+    /// The backend (the run's by default).
+    #[arg(long)]
+    backend: Option<String>,
+    /// Write the graph as it is after the episodes (cleanup's removals gone) to this file.
+    #[arg(long, value_name = "FILE")]
+    graph_out: Option<PathBuf>,
+    /// Print the result as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `hgb view`'s flags.
+#[derive(Args)]
+struct ViewArgs {
+    /// The run directory.
+    run_dir: PathBuf,
+    /// The page to write.
+    #[arg(long, value_name = "FILE.html")]
+    out: PathBuf,
+    /// Show and edit this graph file as the last frame instead of the run's graph.json.
+    #[arg(long, value_name = "GRAPH.json")]
+    graph: Option<PathBuf>,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Collect with the random policy, then train; writes a run directory.
     Train(Box<TrainArgs>),
+    /// Draw a snapshot of a run: env and trajectory, plan, replay buffer, graph (SVG or PNG).
+    Render(RenderArgs),
+    /// Inspect and edit graph files; every edit writes a new file.
+    #[command(subcommand)]
+    Graph(GraphCommand),
+    /// Evaluate a run's trained agent (networks frozen, no noise) on its graph or another.
+    Eval(Box<EvalArgs>),
+    /// Write one self-contained HTML page to browse the snapshots and edit the graph.
+    View(ViewArgs),
     /// List the env variants.
     Envs,
     /// List the compiled backends with their versions and thread settings.
@@ -178,7 +307,134 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Train(args) => train_command(*args),
+        Command::Render(args) => {
+            let out = hgb::render::render(&hgb::render::RenderOptions {
+                run_dir: args.run_dir,
+                episode: args.episode,
+                out: args.out,
+                size: args.size,
+                graph: args.graph,
+            })?;
+            println!("wrote {}", out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Graph(command) => graph_command(command),
+        Command::Eval(args) => {
+            let report = hgb::eval::eval(&hgb::eval::EvalOptions {
+                run_dir: args.run_dir,
+                env: args.env,
+                graph: args.graph,
+                episodes: args.episodes,
+                seed: args.seed,
+                cleanup: !args.no_cleanup,
+                backend: args.backend,
+                graph_out: args.graph_out,
+            })?;
+            if args.json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                println!("{report}");
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::View(args) => {
+            let frames = hgb::view::view(&hgb::view::ViewOptions {
+                run_dir: args.run_dir,
+                out: args.out.clone(),
+                graph: args.graph,
+            })?;
+            println!("wrote {} ({frames} frames)", args.out.display());
+            Ok(ExitCode::SUCCESS)
+        }
     }
+}
+
+fn env(name: &str) -> anyhow::Result<hgb_envs::PointEnv> {
+    Ok(hgb_envs::PointEnv::new(hgb::config::env_config(name)?)?)
+}
+
+fn edges(list: &[hgb::graph_cmd::EdgeInfo]) -> String {
+    list.iter()
+        .map(|e| format!("{} -> {} (weight {})", e.from, e.to, e.weight))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn graph_command(command: GraphCommand) -> anyhow::Result<ExitCode> {
+    use hgb::graph_cmd as g;
+    let (input, out, loaded, graph, what) = match command {
+        GraphCommand::Show {
+            graph,
+            env: name,
+            json,
+        } => {
+            let loaded = g::read(&graph)?;
+            let env = name.as_deref().map(env).transpose()?;
+            let stats = g::stats(&loaded, env.as_ref())?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&stats)?);
+            } else {
+                print!("{stats}");
+            }
+            return Ok(ExitCode::SUCCESS);
+        }
+        GraphCommand::RemoveEdge {
+            graph,
+            a,
+            b,
+            both,
+            out,
+        } => {
+            let loaded = g::read(&graph)?;
+            let mut edited = loaded.graph.clone();
+            let removed = g::remove_edge(&mut edited, a, b, both)?;
+            let what = format!("removed {}", edges(&removed));
+            (graph, out, loaded, edited, what)
+        }
+        GraphCommand::AddEdge {
+            graph,
+            a,
+            b,
+            weight,
+            out,
+        } => {
+            let loaded = g::read(&graph)?;
+            let mut edited = loaded.graph.clone();
+            let added = g::add_edge(&mut edited, a, b, weight)?;
+            let what = format!("added {}", edges(&[added]));
+            (graph, out, loaded, edited, what)
+        }
+        GraphCommand::RemoveNode { graph, n, out } => {
+            let loaded = g::read(&graph)?;
+            let mut edited = loaded.graph.clone();
+            let gone = g::remove_node(&mut edited, n)?;
+            let what = format!("removed node {n} and its {gone} edges");
+            (graph, out, loaded, edited, what)
+        }
+        GraphCommand::PruneWalls {
+            graph,
+            env: name,
+            out,
+        } => {
+            let loaded = g::read(&graph)?;
+            let env = env(&name)?;
+            let mut edited = loaded.graph.clone();
+            let removed = g::prune_walls(&mut edited, &env)?;
+            let what = format!(
+                "removed the {} edges that cross a wall of {name}",
+                removed.len()
+            );
+            (graph, out, loaded, edited, what)
+        }
+    };
+    g::write(&out, &input, &loaded, &graph)?;
+    println!(
+        "{what}; wrote {}: {} nodes, {} edges",
+        out.display(),
+        graph.node_count(),
+        graph.edge_count()
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 /// The resolved config of `hgb train`: defaults, `--config`, `--set`, then the named flags.
@@ -210,6 +466,10 @@ fn run_config(args: &TrainArgs) -> anyhow::Result<RunConfig> {
             args.iterations.map(|v| v.to_string()),
         ),
         ("experiment.seed", args.seed.map(|v| v.to_string())),
+        (
+            "run.snapshot_every",
+            args.snapshot_every.map(|v| v.to_string()),
+        ),
     ];
     for (key, value) in flags {
         if let Some(v) = value {

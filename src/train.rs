@@ -16,6 +16,7 @@ use crate::backends::{BackendJob, run_on};
 use crate::config::RunConfig;
 use crate::error::{Error, Result};
 use crate::run_dir::RunDir;
+use crate::snapshot::{self, Snapshot};
 
 /// The checkpoint's file name in a run directory.
 pub const CHECKPOINT: &str = "checkpoint.safetensors";
@@ -71,6 +72,7 @@ pub fn train(config: &RunConfig, opts: &TrainOptions) -> Result<Outcome> {
     config.validate()?;
     let env = PointEnv::new(config.run.env_config()?)?;
     let dir = RunDir::create(&opts.out, opts.force)?;
+    snapshot::clear(dir.path())?;
     dir.write("config.toml", config.to_toml()?.as_bytes())?;
     start(config, opts, env, dir, None)
 }
@@ -190,7 +192,7 @@ impl BackendJob for TrainJob<'_> {
                 });
             }
             let episode = runner.next_episode();
-            let (record, _) =
+            let (record, outcome) =
                 runner
                     .episode(&mut env, Phase::Train)
                     .map_err(|e| Error::Stopped {
@@ -199,6 +201,17 @@ impl BackendJob for TrainJob<'_> {
                         checkpoint: dir.path().join(CHECKPOINT),
                     })?;
             dir.append_episode(&record)?;
+            if snapshot::is_due(episode, config.run.snapshot_every, total) {
+                let agent = runner.agent();
+                Snapshot::new(
+                    episode,
+                    config.run.env_name(),
+                    &outcome,
+                    agent.memory().map(|m| m.sgm.graph()),
+                    agent.replay(),
+                )
+                .write(dir.path())?;
+            }
             if runner.next_episode() % every == 0 {
                 save(&runner, &dir)?;
             }

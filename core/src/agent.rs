@@ -362,8 +362,7 @@ impl<B: Backend> Agent<B> {
                     );
                     out.plans += plan.is_some() as usize;
                     if let (None, Some(p)) = (&out.first_plan, &plan) {
-                        out.first_plan =
-                            Some(p.waypoints().iter().map(|n| n.index()).collect());
+                        out.first_plan = Some(p.waypoints().iter().map(|n| n.index()).collect());
                     }
                 }
                 if let Some(p) = &mut plan {

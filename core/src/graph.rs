@@ -4,11 +4,14 @@
 //! Node ids are stable: removing a node or an edge never renumbers the others, so ids in an
 //! exported file stay valid for hand edits.
 
-use petgraph::stable_graph::{EdgeIndex, NodeIndex, StableDiGraph};
+use petgraph::stable_graph::{EdgeIndex, StableDiGraph};
 use petgraph::visit::{EdgeRef, IntoEdgeReferences};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+
+/// A node's id (`NodeIndex::new(id)`, `.index()`): the `id` of `graph.json`.
+pub use petgraph::stable_graph::NodeIndex;
 
 /// A distance between two states, `d(from, to)`; it may be asymmetric.
 pub type Distance<'a> = dyn Fn(&[f32], &[f32]) -> f32 + 'a;

@@ -122,7 +122,12 @@ fn cleanup_removes_exactly_the_failed_edges_and_replans() {
     assert_eq!(out.first_plan, Some(vec![id(a), id(b), id(c)]));
     assert_eq!(
         out.removed,
-        vec![(id(a), id(b)), (id(b), id(a)), (id(a), id(c)), (id(c), id(a))]
+        vec![
+            (id(a), id(b)),
+            (id(b), id(a)),
+            (id(a), id(c)),
+            (id(c), id(a))
+        ]
     );
     assert_eq!(out.trajectory, vec![vec![0.0, 0.0]; 21]);
     assert_eq!(out.goal, vec![2.2, 0.0]);

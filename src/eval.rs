@@ -1,0 +1,288 @@
+//! `hgb eval`: the trained agent of a run directory, networks frozen and acting without
+//! noise, on the run's final graph or a given (say, hand-edited) one.
+//!
+//! Evaluation plans on the graph and never grows or rebuilds it (nothing is stored); cleanup
+//! still removes an edge the agent fails to travel, as in training (SPEC §3), unless
+//! `cleanup` is off, which keeps the graph fixed. Starts and goals come from generators
+//! seeded with the seed alone, so two evaluations with the same seed and env face the same
+//! episodes: the difference between two graphs is measured on the same starts and goals.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use hgb_core::agent::{Agent, AgentKind, EpisodeOptions, EpisodeRngs, Policy};
+use hgb_core::env::GoalEnv;
+use hgb_core::graph::Graph;
+use hgb_core::rng_for;
+use hgb_core::tensor::Backend;
+use hgb_envs::PointEnv;
+use serde::Serialize;
+
+use crate::backends::{BackendJob, run_on};
+use crate::config::RunConfig;
+use crate::error::{Error, Result};
+
+/// What to evaluate.
+#[derive(Debug, Clone)]
+pub struct EvalOptions {
+    /// The run directory (its `config.toml`, weights and `graph.json`).
+    pub run_dir: PathBuf,
+    /// The env: a variant or a map file; the run's env when `None`.
+    pub env: Option<String>,
+    /// The graph file; the run's `graph.json` when `None` (none for an H-DDPG run).
+    pub graph: Option<PathBuf>,
+    pub episodes: usize,
+    /// Seed of the starts and goals; the run's seed when `None`.
+    pub seed: Option<u64>,
+    /// Remove the edges the agent fails to travel (SPEC §3); off keeps the graph fixed.
+    pub cleanup: bool,
+    /// The backend; the run's when `None`.
+    pub backend: Option<String>,
+    /// Where to write the graph as it is after evaluation (cleanup's removals gone).
+    pub graph_out: Option<PathBuf>,
+}
+
+/// What an evaluation measured.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EvalReport {
+    pub agent: String,
+    pub env: String,
+    pub backend: String,
+    pub seed: u64,
+    /// The graph file used, if any.
+    pub graph: Option<PathBuf>,
+    pub episodes: usize,
+    pub successes: usize,
+    pub success_rate: f64,
+    /// Mean episode length in steps.
+    pub mean_steps: f64,
+    pub cleanup: bool,
+    pub graph_nodes: usize,
+    pub graph_edges_before: usize,
+    pub graph_edges_after: usize,
+    /// Edges cleanup removed, over all episodes.
+    pub removed_edges: usize,
+}
+
+impl fmt::Display for EvalReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} on {} ({} backend, seed {}): success rate {:.3} over {} episodes ({} successes, mean {:.1} steps)",
+            self.agent,
+            self.env,
+            self.backend,
+            self.seed,
+            self.success_rate,
+            self.episodes,
+            self.successes,
+            self.mean_steps
+        )?;
+        match &self.graph {
+            Some(path) => write!(
+                f,
+                "; graph {}: {} nodes, {} edges, {}",
+                path.display(),
+                self.graph_nodes,
+                self.graph_edges_before,
+                if self.cleanup {
+                    format!(
+                        "cleanup removed {} ({} left)",
+                        self.removed_edges, self.graph_edges_after
+                    )
+                } else {
+                    "kept fixed (--no-cleanup)".to_string()
+                }
+            ),
+            None => write!(f, "; no graph (H-DDPG)"),
+        }
+    }
+}
+
+fn run_file(dir: &Path, name: &str) -> Result<Vec<u8>> {
+    let path = dir.join(name);
+    std::fs::read(&path).map_err(|e| Error::Run {
+        path: dir.to_path_buf(),
+        reason: format!("cannot read {name}: {e}"),
+    })
+}
+
+/// The run's resolved config, read from its `config.toml`.
+pub fn run_config(dir: &Path) -> Result<RunConfig> {
+    let text = String::from_utf8(run_file(dir, "config.toml")?).map_err(|e| Error::Run {
+        path: dir.to_path_buf(),
+        reason: format!("config.toml is not text: {e}"),
+    })?;
+    let config = RunConfig::from_toml(&text, &[])?;
+    config.validate()?;
+    Ok(config)
+}
+
+/// Evaluates as `opts` says. Everything is read and checked (config, env, weights, graph)
+/// before the first episode; nothing in the run directory is written.
+pub fn eval(opts: &EvalOptions) -> Result<EvalReport> {
+    if opts.episodes == 0 {
+        return Err(Error::Config("--episodes must be >= 1".into()));
+    }
+    let config = run_config(&opts.run_dir)?;
+    let env_config = match &opts.env {
+        Some(name) => crate::config::env_config(name)?,
+        None => config.run.env_config()?,
+    };
+    let env = PointEnv::new(env_config)?;
+    let graph_path = match (&opts.graph, config.algorithm.agent) {
+        (Some(path), _) => Some(path.clone()),
+        (None, AgentKind::Hgb) => Some(opts.run_dir.join("graph.json")),
+        (None, AgentKind::Hddpg) => None,
+    };
+    if let Some(out) = &opts.graph_out {
+        match &graph_path {
+            None => {
+                return Err(Error::Config(
+                    "--graph-out needs a graph: this is an H-DDPG run; pass --graph FILE".into(),
+                ));
+            }
+            Some(input) if crate::graph_cmd::same_file(out, input) => {
+                return Err(Error::Edit(format!(
+                    "--graph-out {} is the input graph; choose another name",
+                    out.display()
+                )));
+            }
+            Some(_) => {}
+        }
+    }
+    let graph = graph_path
+        .as_ref()
+        .map(|path| crate::graph_cmd::read(path).map(|loaded| (path.clone(), loaded.graph)))
+        .transpose()?;
+    let backend = opts
+        .backend
+        .clone()
+        .unwrap_or_else(|| config.run.backend.clone());
+    let job = EvalJob {
+        seed: opts.seed.unwrap_or(config.algorithm.experiment.seed),
+        actor: run_file(&opts.run_dir, "actor.safetensors")?,
+        critic: run_file(&opts.run_dir, "critic.safetensors")?,
+        run_dir: &opts.run_dir,
+        config: &config,
+        env,
+        graph,
+        opts,
+        backend: backend.clone(),
+    };
+    hgb_core::fpu::set_flush_denormals(config.run.flush_denormals);
+    run_on(&backend, job)?
+}
+
+struct EvalJob<'a> {
+    run_dir: &'a Path,
+    config: &'a RunConfig,
+    env: PointEnv,
+    graph: Option<(PathBuf, Graph)>,
+    actor: Vec<u8>,
+    critic: Vec<u8>,
+    seed: u64,
+    backend: String,
+    opts: &'a EvalOptions,
+}
+
+impl BackendJob for EvalJob<'_> {
+    type Output = Result<EvalReport>;
+
+    fn run<B: Backend>(self, backend: B) -> Result<EvalReport> {
+        let EvalJob {
+            run_dir,
+            config,
+            mut env,
+            graph,
+            actor,
+            critic,
+            seed,
+            backend: backend_name,
+            opts,
+        } = self;
+        let a = &config.algorithm;
+        // A graph given to an H-DDPG run's networks plans for them just as for HGB-DDPG's.
+        let memory = graph.as_ref().map(|_| (a.sgm, a.planner));
+        let mut agent = Agent::new(
+            backend.clone(),
+            env.spec(),
+            a.ddpg.clone(),
+            a.noise,
+            memory,
+            &mut rng_for(seed, 0),
+        )?;
+        let weights = |name: &str, e: hgb_core::Error| Error::Run {
+            path: run_dir.to_path_buf(),
+            reason: format!("{name}: {e}"),
+        };
+        let (actor_net, critic_net) = agent.ddpg_mut().networks_mut();
+        actor_net
+            .load_safetensors(&backend, &actor, "actor")
+            .map_err(|e| weights("actor.safetensors", e))?;
+        critic_net
+            .load_safetensors(&backend, &critic, "critic")
+            .map_err(|e| weights("critic.safetensors", e))?;
+        agent.ddpg_mut().sync_targets();
+        let graph_path = match graph {
+            Some((path, graph)) => {
+                agent.set_graph(graph).map_err(|source| Error::GraphFile {
+                    path: path.clone(),
+                    source,
+                })?;
+                Some(path)
+            }
+            None => None,
+        };
+        let count_edges =
+            |agent: &Agent<B>| agent.memory().map_or(0, |m| m.sgm.graph().edge_count());
+        let graph_nodes = agent.memory().map_or(0, |m| m.sgm.graph().node_count());
+        let edges_before = count_edges(&agent);
+
+        let options = EpisodeOptions {
+            policy: Policy::Actor { noise: false },
+            store: false,
+            plan: true,
+            grow_graph: false,
+            cleanup: opts.cleanup,
+        };
+        // Streams of their own, apart from the training run's.
+        let (mut env_rng, mut noise_rng, mut policy_rng) =
+            (rng_for(seed, 10), rng_for(seed, 11), rng_for(seed, 12));
+        let (mut successes, mut steps, mut removed) = (0, 0, 0);
+        for _ in 0..opts.episodes {
+            let out = agent.run_episode(
+                &mut env,
+                options,
+                &mut EpisodeRngs {
+                    env: &mut env_rng,
+                    noise: &mut noise_rng,
+                    policy: &mut policy_rng,
+                },
+            )?;
+            successes += out.success as usize;
+            steps += out.steps;
+            removed += out.removed_edges;
+        }
+        if let (Some(out), Some(memory)) = (&opts.graph_out, agent.memory()) {
+            let file = memory.sgm.graph().to_file(env.name(), "true");
+            crate::run_dir::write_atomic(out, file.to_json().as_bytes())?;
+        }
+        Ok(EvalReport {
+            agent: a.agent.name().to_string(),
+            env: env.name().to_string(),
+            backend: backend_name,
+            seed,
+            graph: graph_path,
+            episodes: opts.episodes,
+            successes,
+            success_rate: successes as f64 / opts.episodes as f64,
+            mean_steps: steps as f64 / opts.episodes as f64,
+            cleanup: opts.cleanup,
+            graph_nodes,
+            graph_edges_before: edges_before,
+            graph_edges_after: count_edges(&agent),
+            removed_edges: removed,
+        })
+    }
+}

@@ -1,0 +1,257 @@
+//! Snapshot files: what a training episode looked like, every `run.snapshot_every` episodes,
+//! in `RUN_DIR/snapshots/episode-NNNN.json` (compact JSON).
+//!
+//! A snapshot holds the episode's start, goal and trajectory, its first plan (waypoints as
+//! node ids of the snapshot's graph), the edges cleanup removed during it, a sample of the
+//! replay buffer's states and the graph as it was after the episode. Snapshots are outputs,
+//! never state: a resumed run writes the same files again, and nothing reads them back to
+//! continue a run. `hgb render` and `hgb view` draw them.
+
+use std::path::{Path, PathBuf};
+
+use hgb_core::agent::EpisodeOutcome;
+use hgb_core::graph::{Graph, GraphFile, NodeIndex};
+use hgb_core::replay::ReplayBuffer;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// The folder of a run directory that holds the snapshots.
+pub const DIR: &str = "snapshots";
+
+/// At most this many replay-buffer states are kept in a snapshot (an even stride over the
+/// buffer, oldest first); the picture of 10,000 dots and of 2,000 is the same.
+pub const MAX_BUFFER_STATES: usize = 2000;
+
+/// One snapshot file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Snapshot {
+    /// The training episode (from 0).
+    pub episode: usize,
+    /// The env variant's name.
+    pub env: String,
+    pub success: bool,
+    pub steps: usize,
+    /// The episode's goal.
+    pub goal: Vec<f32>,
+    /// The states of the episode: the start, then one per step.
+    pub trajectory: Vec<Vec<f32>>,
+    /// The first plan's waypoints as node ids of `graph`, start node first; empty when the
+    /// agent made no plan.
+    pub plan: Vec<usize>,
+    /// The edges cleanup removed in this episode, `[from, to]` (their nodes are in `graph`,
+    /// the edges no longer are).
+    pub removed: Vec<[usize; 2]>,
+    /// Transitions in the replay buffer after the episode.
+    pub buffer_len: usize,
+    /// Up to [`MAX_BUFFER_STATES`] of their states (an even stride).
+    pub buffer: Vec<Vec<f32>>,
+    /// The graph after the episode.
+    pub graph: GraphFile,
+}
+
+/// The file name of episode `episode`'s snapshot.
+pub fn file_name(episode: usize) -> String {
+    format!("episode-{episode:04}.json")
+}
+
+/// Whether a run with `total` episodes snapshots episode `episode` when it snapshots every
+/// `every` (0: never): the first episode, every `every`-th after it, and the last.
+pub fn is_due(episode: usize, every: usize, total: usize) -> bool {
+    every > 0 && (episode % every == 0 || episode + 1 == total)
+}
+
+impl Snapshot {
+    /// The snapshot of episode `episode`, from its outcome, the graph after it and the replay
+    /// buffer (the state each transition starts in, oldest first).
+    pub fn new(
+        episode: usize,
+        env: &str,
+        outcome: &EpisodeOutcome,
+        graph: Option<&Graph>,
+        replay: &ReplayBuffer,
+    ) -> Self {
+        let buffer_len = replay.len();
+        let stride = buffer_len.div_ceil(MAX_BUFFER_STATES).max(1);
+        Snapshot {
+            episode,
+            env: env.to_string(),
+            success: outcome.success,
+            steps: outcome.steps,
+            goal: outcome.goal.clone(),
+            trajectory: outcome.trajectory.clone(),
+            plan: outcome.first_plan.clone().unwrap_or_default(),
+            removed: outcome.removed.iter().map(|&(a, b)| [a, b]).collect(),
+            buffer_len,
+            buffer: replay
+                .iter()
+                .step_by(stride)
+                .map(|t| t.achieved_goal.clone())
+                .collect(),
+            graph: graph.map_or_else(
+                || Graph::new().to_file(env, "true"),
+                |g| g.to_file(env, "true"),
+            ),
+        }
+    }
+
+    /// Writes the snapshot into `run_dir/snapshots/`, atomically.
+    pub fn write(&self, run_dir: &Path) -> Result<PathBuf> {
+        let dir = run_dir.join(DIR);
+        std::fs::create_dir_all(&dir).map_err(Error::io(&dir))?;
+        let path = dir.join(file_name(self.episode));
+        let bytes = serde_json::to_vec(self).map_err(|e| Error::Config(e.to_string()))?;
+        crate::run_dir::write_atomic(&path, &bytes)?;
+        Ok(path)
+    }
+
+    /// Reads and checks a snapshot file: its graph must be a valid graph
+    /// ([`Graph::from_file`]) and its plan and removed edges must name nodes of it.
+    pub fn read(path: &Path) -> Result<(Snapshot, Graph)> {
+        let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
+        let bad = |reason: String| Error::Snapshot {
+            path: path.to_path_buf(),
+            reason,
+        };
+        let snap: Snapshot = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        let graph = Graph::from_file(&snap.graph).map_err(|e| bad(e.to_string()))?;
+        let known = |id: usize| graph.state(NodeIndex::new(id)).is_some();
+        if let Some(id) = snap.plan.iter().find(|&&id| !known(id)) {
+            return Err(bad(format!(
+                "the plan names node {id}, which is not in its graph"
+            )));
+        }
+        if let Some([a, b]) = snap.removed.iter().find(|[a, b]| !known(*a) || !known(*b)) {
+            return Err(bad(format!(
+                "removed edge {a} -> {b} names a node that is not in its graph"
+            )));
+        }
+        Ok((snap, graph))
+    }
+}
+
+/// The snapshots of a run directory, as `(episode, path)` sorted by episode; empty when it
+/// has none.
+pub fn list(run_dir: &Path) -> Result<Vec<(usize, PathBuf)>> {
+    let dir = run_dir.join(DIR);
+    let entries = match std::fs::read_dir(&dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(Error::io(&dir)(e)),
+    };
+    let mut found = Vec::new();
+    for entry in entries {
+        let path = entry.map_err(Error::io(&dir))?.path();
+        let episode = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .and_then(|n| n.strip_prefix("episode-")?.strip_suffix(".json"))
+            .and_then(|n| n.parse::<usize>().ok());
+        if let Some(episode) = episode {
+            found.push((episode, path));
+        }
+    }
+    found.sort();
+    Ok(found)
+}
+
+/// Removes the snapshots of an earlier run in `run_dir` (a fresh run with `--force`).
+pub fn clear(run_dir: &Path) -> Result<()> {
+    let dir = run_dir.join(DIR);
+    match std::fs::remove_dir_all(&dir) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(Error::io(&dir)(e)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hgb_core::replay::Transition;
+
+    #[test]
+    fn due_episodes_are_the_first_every_kth_and_the_last() {
+        let due: Vec<usize> = (0..25).filter(|&e| is_due(e, 10, 25)).collect();
+        assert_eq!(due, vec![0, 10, 20, 24]);
+        assert!((0..25).all(|e| !is_due(e, 0, 25)));
+        let all: Vec<usize> = (0..3).filter(|&e| is_due(e, 1, 3)).collect();
+        assert_eq!(all, vec![0, 1, 2]);
+    }
+
+    #[test]
+    fn the_buffer_sample_is_an_even_stride_capped_at_the_maximum() {
+        let mut replay = ReplayBuffer::new(10_000);
+        for i in 0..5001 {
+            replay.push(Transition {
+                obs: vec![i as f32, 0.0],
+                achieved_goal: vec![i as f32, 0.0],
+                goal: vec![0.0, 0.0],
+                action: vec![0.0, 0.0],
+                reward: -1.0,
+                next_obs: vec![i as f32 + 1.0, 0.0],
+                next_achieved_goal: vec![i as f32 + 1.0, 0.0],
+                terminated: false,
+            });
+        }
+        let outcome = EpisodeOutcome {
+            success: false,
+            ret: -3.0,
+            steps: 3,
+            plans: 0,
+            removed_edges: 0,
+            trajectory: vec![vec![0.0, 0.0]; 4],
+            goal: vec![1.0, 1.0],
+            first_plan: None,
+            removed: Vec::new(),
+        };
+        let snap = Snapshot::new(7, "empty-mid", &outcome, None, &replay);
+        assert_eq!(snap.buffer_len, 5001);
+        // stride ceil(5001 / 2000) = 3: states 0, 3, ..., 4998
+        assert_eq!(snap.buffer.len(), 1667);
+        assert!(snap.buffer.len() <= MAX_BUFFER_STATES);
+        assert_eq!(snap.buffer[1], vec![3.0, 0.0]);
+        assert_eq!(snap.buffer.last(), Some(&vec![4998.0, 0.0]));
+        assert!(snap.plan.is_empty());
+    }
+
+    #[test]
+    fn a_snapshot_naming_nodes_its_graph_lacks_is_refused() {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut graph = Graph::new();
+        let a = graph.add_node(vec![1.0, 1.0]);
+        let b = graph.add_node(vec![1.5, 1.0]);
+        graph.set_edge(a, b, 0.5).unwrap();
+        let outcome = EpisodeOutcome {
+            success: true,
+            ret: 0.0,
+            steps: 1,
+            plans: 1,
+            removed_edges: 0,
+            trajectory: vec![vec![1.0, 1.0], vec![1.5, 1.0]],
+            goal: vec![1.5, 1.0],
+            first_plan: Some(vec![0, 1]),
+            removed: Vec::new(),
+        };
+        let replay = ReplayBuffer::new(100);
+        let snap = Snapshot::new(3, "empty-close", &outcome, Some(&graph), &replay);
+        let path = snap.write(tmp.path()).unwrap();
+        assert_eq!(path, tmp.path().join("snapshots/episode-0003.json"));
+        let (back, g) = Snapshot::read(&path).unwrap();
+        assert_eq!(back, snap);
+        assert_eq!(g.edge_count(), 1);
+        assert_eq!(list(tmp.path()).unwrap(), vec![(3, path.clone())]);
+
+        let mut bad = snap.clone();
+        bad.plan = vec![0, 5];
+        std::fs::write(&path, serde_json::to_vec(&bad).unwrap()).unwrap();
+        let err = Snapshot::read(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("node 5") && err.contains("episode-0003"),
+            "{err}"
+        );
+        clear(tmp.path()).unwrap();
+        assert!(list(tmp.path()).unwrap().is_empty());
+    }
+}
