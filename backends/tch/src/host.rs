@@ -52,52 +52,62 @@ impl Host {
     }
 }
 
-/// A new contiguous CPU `f32` tensor, not yet shared with anyone, written through a slice.
+/// A new contiguous CPU `f32` tensor, not yet shared with anyone, whose values are written
+/// chunk by chunk (in order) before it is handed out.
 pub(crate) struct Fresh {
     t: Tensor,
     len: usize,
+    /// How many values, from the start, have been written.
+    written: usize,
 }
 
 impl Fresh {
-    /// A new `shape` tensor holding a copy of `src`'s values (same number of elements).
-    pub(crate) fn copy_of(op: &'static str, src: &Tensor, shape: [i64; 2]) -> BackendResult<Self> {
-        let src = Host::new(op, src)?;
+    /// A new `shape` tensor, its values not yet written.
+    pub(crate) fn new(shape: [i64; 2]) -> BackendResult<Self> {
         let t = Tensor::f_empty(shape, (Kind::Float, Device::Cpu)).fw()?;
         let len = t.numel();
-        if len != src.len {
-            return Err(BackendError::Shape {
-                op,
-                detail: format!("{} values for a {shape:?} tensor", src.len),
+        Ok(Self { t, len, written: 0 })
+    }
+
+    /// Writes `values` as the next `values.len()` values and returns them for updating in
+    /// place (while they are still in cache).
+    pub(crate) fn next_chunk(&mut self, values: &[f32]) -> BackendResult<&mut [f32]> {
+        let n = values.len();
+        if n > self.len - self.written {
+            return Err(BackendError::Framework {
+                backend: crate::NAME,
+                message: format!(
+                    "{n} more values for a tensor of {} with {} written",
+                    self.len, self.written
+                ),
             });
         }
-        if len > 0 {
-            let dst = t.data_ptr().cast::<f32>();
-            let from = src.values();
-            // SAFETY: `t` was just made by `Tensor::empty` as a contiguous f32 CPU tensor of
-            // `len` elements, so `dst..dst + len` is its memory, aligned for f32, and no other
-            // handle to it exists; `from` holds `len` values of another tensor's storage, so
-            // the two ranges do not overlap. Writing through the raw pointer initialises the
-            // values before any slice over them is made.
-            unsafe { std::ptr::copy_nonoverlapping(from.as_ptr(), dst, len) };
+        if n == 0 {
+            return Ok(&mut []);
         }
-        Ok(Self { t, len })
+        // SAFETY: `self.t` was made by `Tensor::empty` as a contiguous f32 CPU tensor of
+        // `len` elements, so `base..base + len` is its memory, aligned for f32, and
+        // `written + n <= len` (checked above). No other handle to the tensor exists until
+        // `into_tensor`, and `&mut self` makes the returned slice the only access to it
+        // meanwhile; `values` lies in another tensor's storage (or the caller's memory), so
+        // the ranges do not overlap. The values are written through the raw pointer, so the
+        // slice is made over initialised memory only.
+        unsafe {
+            let dst = self.t.data_ptr().cast::<f32>().add(self.written);
+            std::ptr::copy_nonoverlapping(values.as_ptr(), dst, n);
+            self.written += n;
+            Ok(std::slice::from_raw_parts_mut(dst, n))
+        }
     }
 
-    /// The values, row-major, for writing.
-    pub(crate) fn values_mut(&mut self) -> &mut [f32] {
-        if self.len == 0 {
-            return &mut [];
+    /// The tensor, to be handed out once every value is written.
+    pub(crate) fn into_tensor(self) -> BackendResult<Tensor> {
+        if self.written != self.len {
+            return Err(BackendError::Framework {
+                backend: crate::NAME,
+                message: format!("{} of {} values written", self.written, self.len),
+            });
         }
-        let ptr = self.t.data_ptr().cast::<f32>();
-        // SAFETY: `self.t` was made by `copy_of` as a contiguous f32 CPU tensor of `len`
-        // initialised elements, so `ptr..ptr + len` is its memory, aligned for f32. No other handle to the tensor
-        // exists until `into_tensor`, and the `&mut self` borrow makes this slice the only
-        // access meanwhile.
-        unsafe { std::slice::from_raw_parts_mut(ptr, self.len) }
-    }
-
-    /// The tensor, to be handed out.
-    pub(crate) fn into_tensor(self) -> Tensor {
-        self.t
+        Ok(self.t)
     }
 }

@@ -19,6 +19,11 @@
 //!   tensors' memory, writing fresh tensors (so every clone keeps its values): bit for bit the
 //!   provided versions, in one pass instead of a dozen temporary tensors.
 //!
+//! One primitive is not libtorch's: `sqrt` (used by the provided optimiser only) is computed
+//! in Rust over the tensor's memory, because libtorch's vectorised `f32` square root is not
+//! correctly rounded (on this AVX-512 machine about one value in a thousand came out one ulp
+//! off), and the provided optimiser must equal the fused one bit for bit.
+//!
 //! # Building
 //!
 //! tch 0.26 needs libtorch 2.13.0, which `scripts/setup-tch.sh` takes from PyTorch's wheel on
@@ -28,11 +33,13 @@
 //!
 //! # Threads
 //!
-//! libtorch runs its CPU operations on an OpenMP pool of [`TchBackend::threads`] threads (the
-//! number of physical cores unless `OMP_NUM_THREADS` or [`TchBackend::set_threads`] says
-//! otherwise), and the setting is process-wide. For the small networks of hgb, 1 is the fast
-//! setting: the pool's fork and join on every operation of a 64 x 256 batch costs more than it
-//! saves. Call `TchBackend::set_threads(1)` at start-up (the `hgb` binary does).
+//! libtorch runs its CPU operations on an OpenMP pool (intra-op) and runs independent
+//! operations of a graph on a second pool (inter-op); both are process-wide, and libtorch
+//! sizes them to the number of physical cores. For the small networks of hgb one thread is
+//! the fast setting: the pool's fork and join on every operation of a 64 x 256 batch costs
+//! more than it saves. So the first [`TchBackend::cpu`] (or [`TchBackend::threads`]) sets both
+//! pools to one thread; [`TchBackend::set_threads`] changes the intra-op pool afterwards
+//! (libtorch fixes the inter-op pool once set).
 //!
 //! # Shapes
 //!
@@ -43,6 +50,7 @@
 //! `backend: "tch"`.
 
 mod host;
+mod threads;
 
 use hgb_core::tensor::{
     AdamStep, Backend, BackendError, BackendResult, adamw_in_place, soft_update_in_place,
@@ -51,6 +59,9 @@ use tch::{Device, Kind, Tensor};
 
 /// The name of this backend, as users select it.
 pub const NAME: &str = "tch";
+
+/// The values the fused optimiser steps update at a time: 4 arrays of 8 KiB stay in L1.
+const CHUNK: usize = 2048;
 
 /// Maps a tch error into the core's error type.
 pub(crate) fn framework(e: tch::TchError) -> BackendError {
@@ -135,6 +146,7 @@ impl Default for TchBackend {
 impl TchBackend {
     /// The backend on libtorch's CPU device.
     pub fn cpu() -> Self {
+        threads::ensure_default();
         Self {
             device: Device::Cpu,
         }
@@ -145,24 +157,23 @@ impl TchBackend {
         self.device
     }
 
-    /// How many threads libtorch's CPU operations use (process-wide; see the crate docs).
+    /// How many threads libtorch's CPU operations use (process-wide; 1 unless
+    /// [`TchBackend::set_threads`] said otherwise; see the crate docs).
     pub fn threads() -> usize {
-        usize::try_from(tch::get_num_threads()).unwrap_or(1)
+        threads::threads()
     }
 
-    /// Sets how many threads libtorch's CPU operations use, for the whole process; 1 is the
-    /// fast setting for hgb's networks (see the crate docs). Refuses 0.
+    /// Sets how many threads libtorch's CPU operations use, for the whole process; 1, the
+    /// default, is the fast setting for hgb's networks (see the crate docs). Refuses 0.
     pub fn set_threads(n: usize) -> BackendResult<()> {
-        match i32::try_from(n) {
-            Ok(n) if n >= 1 => {
-                tch::set_num_threads(n);
-                Ok(())
-            }
-            _ => Err(BackendError::Framework {
-                backend: NAME,
-                message: format!("cannot run libtorch on {n} threads: expected 1 to {}", i32::MAX),
-            }),
-        }
+        threads::set_threads(n)
+    }
+
+    /// The version of the libtorch this crate was built against and runs with (the build
+    /// gives the binaries an rpath to it), as its distribution names it: `2.13.0+cu130` for
+    /// PyTorch's CUDA wheel; `unknown` when the build found no version file.
+    pub fn version() -> &'static str {
+        env!("HGB_TCH_LIBTORCH_VERSION")
     }
 
     /// The options of every tensor the backend makes.
@@ -237,7 +248,9 @@ impl Backend for TchBackend {
             });
         }
         let shape = size("from_slice", rows, cols)?;
-        Ok(TchTensor(Tensor::f_from_slice(data).fw()?.f_view(shape).fw()?))
+        Ok(TchTensor(
+            Tensor::f_from_slice(data).fw()?.f_view(shape).fw()?,
+        ))
     }
 
     fn to_vec(&self, t: &TchTensor) -> BackendResult<Vec<f32>> {
@@ -254,12 +267,11 @@ impl Backend for TchBackend {
         if !t.0.defined() {
             return (0, 0);
         }
-        let d: Vec<usize> = t
-            .0
-            .size()
-            .into_iter()
-            .map(|s| usize::try_from(s).unwrap_or(0))
-            .collect();
+        let d: Vec<usize> =
+            t.0.size()
+                .into_iter()
+                .map(|s| usize::try_from(s).unwrap_or(0))
+                .collect();
         match *d {
             [r, c] => (r, c),
             [] => (1, 1),
@@ -366,9 +378,17 @@ impl Backend for TchBackend {
         ))
     }
 
+    /// Computed here, not by libtorch: libtorch's vectorised `sqrt` is not correctly rounded
+    /// (about one value in a thousand is one ulp off), and the provided optimiser's results
+    /// must equal the fused one's bit for bit. Never differentiated, so no graph is lost.
     fn sqrt(&self, a: &TchTensor) -> BackendResult<TchTensor> {
-        dims("sqrt", a)?;
-        Ok(TchTensor(a.0.f_sqrt().fw()?))
+        let (r, c) = dims("sqrt", a)?;
+        let values: Vec<f32> = host::Host::new("sqrt", &a.0)?
+            .values()
+            .iter()
+            .map(|x| x.sqrt())
+            .collect();
+        self.from_slice(&values, r, c)
     }
 
     fn div(&self, a: &TchTensor, b: &TchTensor) -> BackendResult<TchTensor> {
@@ -467,22 +487,41 @@ impl Backend for TchBackend {
         same_shape("adamw_step", param, m)?;
         same_shape("adamw_step", param, v)?;
         let shape = size("adamw_step", r, c)?;
-        let g = host::Host::new("adamw_step", &grad.0)?;
-        let mut new_p = host::Fresh::copy_of("adamw_step", &param.0, shape)?;
-        let mut new_m = host::Fresh::copy_of("adamw_step", &m.0, shape)?;
-        let mut new_v = host::Fresh::copy_of("adamw_step", &v.0, shape)?;
-        adamw_in_place(
-            new_p.values_mut(),
-            new_m.values_mut(),
-            new_v.values_mut(),
-            g.values(),
-            s,
+        let (old_p, old_m) = (
+            host::Host::new("adamw_step", &param.0)?,
+            host::Host::new("adamw_step", &m.0)?,
         );
-        let mut p = new_p.into_tensor();
+        let (old_v, g) = (
+            host::Host::new("adamw_step", &v.0)?,
+            host::Host::new("adamw_step", &grad.0)?,
+        );
+        let (mut new_p, mut new_m, mut new_v) = (
+            host::Fresh::new(shape)?,
+            host::Fresh::new(shape)?,
+            host::Fresh::new(shape)?,
+        );
+        // Chunk by chunk, so that each chunk is updated in place while it is in cache; the
+        // kernel is elementwise, so chunking does not change a bit.
+        let chunks = old_p
+            .values()
+            .chunks(CHUNK)
+            .zip(old_m.values().chunks(CHUNK))
+            .zip(old_v.values().chunks(CHUNK))
+            .zip(g.values().chunks(CHUNK));
+        for (((p, m), v), g) in chunks {
+            adamw_in_place(
+                new_p.next_chunk(p)?,
+                new_m.next_chunk(m)?,
+                new_v.next_chunk(v)?,
+                g,
+                s,
+            );
+        }
+        let mut p = new_p.into_tensor()?;
         let _ = p.f_requires_grad_(true).fw()?;
         *param = TchTensor(p);
-        *m = TchTensor(new_m.into_tensor());
-        *v = TchTensor(new_v.into_tensor());
+        *m = TchTensor(new_m.into_tensor()?);
+        *v = TchTensor(new_v.into_tensor()?);
         Ok(())
     }
 
@@ -494,10 +533,13 @@ impl Backend for TchBackend {
     ) -> BackendResult<()> {
         let (r, c) = same_shape("soft_update", target, source)?;
         let shape = size("soft_update", r, c)?;
+        let old = host::Host::new("soft_update", &target.0)?;
         let src = host::Host::new("soft_update", &source.0)?;
-        let mut t = host::Fresh::copy_of("soft_update", &target.0, shape)?;
-        soft_update_in_place(t.values_mut(), src.values(), tau);
-        *target = TchTensor(t.into_tensor());
+        let mut t = host::Fresh::new(shape)?;
+        for (old, src) in old.values().chunks(CHUNK).zip(src.values().chunks(CHUNK)) {
+            soft_update_in_place(t.next_chunk(old)?, src, tau);
+        }
+        *target = TchTensor(t.into_tensor()?);
         Ok(())
     }
 }

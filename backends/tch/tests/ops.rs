@@ -1,6 +1,6 @@
 //! What the conformance checks leave to each backend: tch's shape checks, gradients of
 //! leaves libtorch would refuse, non-contiguous tensors from libtorch, value semantics of
-//! shallow clones across the fused optimiser steps, and the thread setting.
+//! shallow clones across the fused optimiser steps, the thread setting and the version.
 
 use hgb_core::tensor::{AdamStep, Backend, BackendError, BackendResult};
 use hgb_tch::{TchBackend, TchTensor};
@@ -33,19 +33,43 @@ fn transposed(x: &TchTensor) -> TchTensor {
 }
 
 #[test]
-fn name_threads_and_debug() {
+fn name_device_and_debug() {
     assert_eq!(be().name(), "tch");
     assert_eq!(TchBackend::default().name(), "tch");
     assert_eq!(be().device(), tch::Device::Cpu);
-    TchBackend::set_threads(1).unwrap();
+    let w = be().require_grad(&t(&[1., 2.], 1, 2)).unwrap();
+    assert_eq!(format!("{w:?}"), "TchTensor([1, 2], requires_grad)");
+}
+
+#[test]
+fn one_thread_by_default_and_set_threads() {
+    let _b = be();
     assert_eq!(TchBackend::threads(), 1);
+    assert_eq!(tch::get_num_threads(), 1);
+    assert_eq!(tch::get_num_interop_threads(), 1);
+    TchBackend::set_threads(2).unwrap();
+    assert_eq!(TchBackend::threads(), 2);
     assert!(matches!(
         TchBackend::set_threads(0),
         Err(BackendError::Framework { backend: "tch", .. })
     ));
+    assert_eq!(TchBackend::threads(), 2);
+    TchBackend::set_threads(1).unwrap();
     assert_eq!(TchBackend::threads(), 1);
-    let w = be().require_grad(&t(&[1., 2.], 1, 2)).unwrap();
-    assert_eq!(format!("{w:?}"), "TchTensor([1, 2], requires_grad)");
+    // A second backend does not reset what was set.
+    TchBackend::set_threads(2).unwrap();
+    let _again = TchBackend::cpu();
+    assert_eq!(TchBackend::threads(), 2);
+    TchBackend::set_threads(1).unwrap();
+}
+
+#[test]
+fn version_is_the_libtorch_tch_needs() {
+    let v = TchBackend::version();
+    assert!(
+        v == "2.13.0" || v.starts_with("2.13.0+"),
+        "libtorch version {v:?}"
+    );
 }
 
 #[test]
@@ -74,7 +98,10 @@ fn shape_checks_refuse_what_libtorch_would_broadcast() {
         bias_correction1: 0.1,
         bias_correction2: 0.001,
     };
-    assert_shape_err(be().adamw_step(&mut p, &a, &mut m, &mut v, &s), "adamw_step");
+    assert_shape_err(
+        be().adamw_step(&mut p, &a, &mut m, &mut v, &s),
+        "adamw_step",
+    );
     assert_shape_err(be().soft_update(&mut p, &row, 0.5), "soft_update");
     let vector = TchTensor::from(tch::Tensor::from_slice(&[1f32, 2., 3.]));
     assert_shape_err(be().relu(&vector), "relu");
@@ -172,4 +199,16 @@ fn fused_steps_leave_clones_alone() {
     be().soft_update(&mut target, &p_before, 0.5).unwrap();
     assert_eq!(vals(&target_before), vec![1., 2., 3., 4.]);
     assert!(!target.tensor().requires_grad());
+}
+
+#[test]
+fn sqrt_is_correctly_rounded() {
+    // Enough values that libtorch's own vectorised square root would be off somewhere.
+    let values: Vec<f32> = (0..20_000)
+        .map(|i| (i as f32 * 0.618_034).fract() * 10f32.powi(i % 9 - 4))
+        .collect();
+    let got = vals(&be().sqrt(&t(&values, 100, 200)).unwrap());
+    for (x, g) in values.iter().zip(&got) {
+        assert_eq!(g.to_bits(), x.sqrt().to_bits(), "sqrt({x:e})");
+    }
 }
