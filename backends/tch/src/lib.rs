@@ -29,7 +29,11 @@
 //! tch 0.26 needs libtorch 2.13.0, which `scripts/setup-tch.sh` takes from PyTorch's wheel on
 //! PyPI (`eval "$(scripts/setup-tch.sh)"` sets `LIBTORCH`). The build script gives this crate's
 //! tests and benches an rpath to libtorch and passes the directory on to dependents as
-//! `DEP_HGB_TCH_LIBTORCH_LIB`, so that their build scripts can do the same (see `build.rs`).
+//! `DEP_HGB_TCH_LIBDIR`: a package that links this crate into a binary (the `hgb` CLI, the
+//! bench suite) needs a build script printing
+//! `cargo:rustc-link-arg=-Wl,-rpath,$DEP_HGB_TCH_LIBDIR`, since a dependency's link arguments
+//! do not reach its dependents' binaries (see `build.rs`). Then no binary needs
+//! `LD_LIBRARY_PATH`.
 //!
 //! # Threads
 //!
