@@ -344,7 +344,8 @@ pub fn check_optimiser<B: Backend>(b: &B) {
 }
 
 /// A replay buffer of `n` synthetic PointEnv-like transitions (positions in the 10 x 10
-/// arena, actions in the unit disk, rewards 0 or -1), the same for every backend.
+/// arena, actions in the unit square, reward 0 and termination within 0.5 of the goal, -1
+/// elsewhere), the same for every backend.
 pub fn synthetic_replay(n: usize, seed: u64) -> crate::replay::ReplayBuffer {
     use rand::RngExt;
     let mut rng = crate::rng_for(seed, 99);
@@ -361,7 +362,7 @@ pub fn synthetic_replay(n: usize, seed: u64) -> crate::replay::ReplayBuffer {
             .zip(&a)
             .map(|(x, d)| (x + d * 0.7).clamp(0.0, 10.0))
             .collect();
-        let done = rng.random::<f32>() < 0.1;
+        let done = crate::graph::euclidean(&s2, &g) <= 0.5;
         buf.push(crate::replay::Transition {
             achieved_goal: s.clone(),
             next_achieved_goal: s2.clone(),
@@ -376,28 +377,30 @@ pub fn synthetic_replay(n: usize, seed: u64) -> crate::replay::ReplayBuffer {
     buf
 }
 
-/// The losses of `updates` DDPG updates from seed `seed` on the synthetic replay buffer,
-/// with the SPEC's default networks, and the initial parameters by name.
-pub fn ddpg_run<B: Backend>(
-    b: &B,
-    seed: u64,
-    updates: usize,
-) -> (
-    std::collections::HashMap<String, Vec<f32>>,
-    Vec<crate::ddpg::Losses>,
-) {
+/// What a fixed DDPG run leaves behind: the initial parameters by name, every update's
+/// losses, and the trained actor (its actions on [`probe_states`], its safetensors bytes).
+pub struct DdpgRun {
+    pub initial: std::collections::HashMap<String, Vec<f32>>,
+    pub losses: Vec<crate::ddpg::Losses>,
+    pub actions: Vec<f32>,
+    pub actor: Vec<u8>,
+}
+
+/// A fixed batch of 32 `[obs, goal]` rows in the 10 x 10 arena, to compare actors on.
+pub fn probe_states() -> Vec<f32> {
+    use rand::RngExt;
+    let mut rng = crate::rng_for(7, 98);
+    (0..32 * 4).map(|_| rng.random::<f32>() * 10.0).collect()
+}
+
+/// `updates` DDPG updates from seed `seed` on the synthetic replay buffer, with the SPEC's
+/// default networks.
+pub fn ddpg_run<B: Backend>(b: &B, seed: u64, updates: usize) -> DdpgRun {
     use crate::ddpg::{Ddpg, DdpgConfig};
-    use crate::env::EnvSpec;
-    let spec = EnvSpec {
-        obs_dim: 2,
-        goal_dim: 2,
-        action_dim: 2,
-        action_bound: 1.0,
-    };
     let mut ddpg = Ddpg::new(
         b.clone(),
         DdpgConfig::default(),
-        spec,
+        point_spec(),
         &mut crate::rng_for(seed, 0),
     )
     .unwrap_or_else(|e| panic!("{}: Ddpg::new: {e}", b.name()));
@@ -414,18 +417,43 @@ pub fn ddpg_run<B: Backend>(
                 .unwrap_or_else(|e| panic!("{}: update {i}: {e}", b.name()))
         })
         .collect();
-    (initial, losses)
+    let actions = ddpg
+        .act_batch(&probe_states())
+        .unwrap_or_else(|e| panic!("{}: actions: {e}", b.name()));
+    let actor = ddpg
+        .actor()
+        .to_safetensors(b, "actor")
+        .unwrap_or_else(|e| panic!("{}: saving the actor: {e}", b.name()));
+    DdpgRun {
+        initial,
+        losses,
+        actions,
+        actor,
+    }
+}
+
+fn point_spec() -> crate::env::EnvSpec {
+    crate::env::EnvSpec {
+        obs_dim: 2,
+        goal_dim: 2,
+        action_dim: 2,
+        action_bound: 1.0,
+    }
+}
+
+fn relative(x: f32, y: f32) -> f32 {
+    (x - y).abs() / y.abs().max(1e-6)
 }
 
 /// The same seed gives bit-identical initial weights on `b` and on the native backend, and
 /// the first 20 updates' critic and actor losses agree within 1e-4 relative.
 pub fn check_ddpg_matches_native<B: Backend>(b: &B) {
     let name = b.name();
-    let (init_b, losses_b) = ddpg_run(b, 42, 20);
-    let (init_n, losses_n) = ddpg_run(&crate::native::NativeBackend, 42, 20);
-    assert_eq!(init_b.len(), init_n.len());
-    for (param, values) in &init_n {
-        let got = &init_b[param];
+    let run_b = ddpg_run(b, 42, 20);
+    let run_n = ddpg_run(&crate::native::NativeBackend, 42, 20);
+    assert_eq!(run_b.initial.len(), run_n.initial.len());
+    for (param, values) in &run_n.initial {
+        let got = &run_b.initial[param];
         assert!(
             got.iter()
                 .zip(values)
@@ -433,18 +461,116 @@ pub fn check_ddpg_matches_native<B: Backend>(b: &B) {
             "{name}: initial `{param}` differs from native"
         );
     }
-    for (i, (lb, ln)) in losses_b.iter().zip(&losses_n).enumerate() {
+    for (i, (lb, ln)) in run_b.losses.iter().zip(&run_n.losses).enumerate() {
         for (what, x, y) in [
             ("critic", lb.critic, ln.critic),
             ("actor", lb.actor, ln.actor),
         ] {
-            let rel = (x - y).abs() / y.abs().max(1e-6);
+            let rel = relative(x, y);
             assert!(
                 rel <= 1e-4,
                 "{name}: update {i} {what} loss {x} vs native {y} (relative {rel:.2e})"
             );
         }
     }
+}
+
+/// The bound on the relative difference from the native backend's losses over 200 updates.
+///
+/// Backends sum matrix products in different orders, so their weights differ by rounding
+/// (about 1e-7 relative) from the first update on; Adam divides by the square root of its
+/// second moment, which amplifies such differences where a gradient is near zero, and the
+/// critic's targets feed its own outputs back, so the difference grows with the updates
+/// instead of staying at rounding. Measured on the synthetic buffer (seed 42), the largest
+/// relative difference (printed by the test, per window of updates) is at rounding, below
+/// 1e-6, for 100 updates, and 1.2e-4 over updates 100-200 for candle; 1e-2 leaves a wide
+/// margin for other backends, CPUs and library versions while still failing on a real error
+/// (a wrong gradient or optimiser step moves the losses by far more than 1e-2).
+pub const DRIFT_BOUND_200: f32 = 1e-2;
+
+/// The bound on the largest difference of one action component from the native backend's
+/// after 200 updates (the mean difference over the components is held to 1e-2).
+///
+/// Actions drift more than the losses. Measured for candle on the 64 action components of
+/// [`probe_states`]: the largest difference stays at rounding (1e-7) for 50 updates, is 3e-5
+/// after 100, then jumps to 1.2e-2 by update 125 and grows to 5.1e-2 (mean 4.6e-3) at 200.
+/// The jump is Adam's: for a weight whose gradient is near zero, AdamW's step is about
+/// `lr * sign(g)` whatever `|g|`, so rounding that flips the sign of a near-zero gradient
+/// moves the weight a full step the other way, and a first-layer weight multiplies positions
+/// up to 10. Such drift is real (it is what two correct implementations do), so the bound is
+/// the measured worst with a 2x margin; the 20-update loss check is what catches a wrong
+/// gradient.
+pub const ACTION_MAX_BOUND_200: f32 = 1e-1;
+
+/// Over 200 updates the per-update losses stay within [`DRIFT_BOUND_200`] of native (the
+/// drift is printed, per window of updates), and the trained actors' actions on
+/// [`probe_states`] agree within 1e-2 on average and [`ACTION_MAX_BOUND_200`] at most.
+pub fn check_long_run_drift<B: Backend>(b: &B) {
+    let name = b.name();
+    let run_b = ddpg_run(b, 42, 200);
+    let run_n = ddpg_run(&crate::native::NativeBackend, 42, 200);
+    let mut line = format!("{name}: largest relative loss difference from native, by updates:");
+    let mut worst = 0.0f32;
+    for (lo, hi) in [(0, 20), (20, 50), (50, 100), (100, 200)] {
+        let (mut critic, mut actor) = (0.0f32, 0.0f32);
+        for (lb, ln) in run_b.losses[lo..hi].iter().zip(&run_n.losses[lo..hi]) {
+            critic = critic.max(relative(lb.critic, ln.critic));
+            actor = actor.max(relative(lb.actor, ln.actor));
+        }
+        worst = worst.max(critic).max(actor);
+        line += &format!(" [{lo},{hi}) critic {critic:.1e} actor {actor:.1e};");
+    }
+    let last = (run_b.losses[199], run_n.losses[199]);
+    let diffs: Vec<f32> = run_b
+        .actions
+        .iter()
+        .zip(&run_n.actions)
+        .map(|(x, y)| (x - y).abs())
+        .collect();
+    let mean_diff = diffs.iter().sum::<f32>() / diffs.len() as f32;
+    let max_diff = diffs.iter().fold(0.0f32, |m, d| m.max(*d));
+    line += &format!(
+        " after 200: critic {} (native {}), actor {} (native {}); actions differ by {mean_diff:.1e} on average, {max_diff:.1e} at most",
+        last.0.critic, last.1.critic, last.0.actor, last.1.actor
+    );
+    println!("{line}");
+    assert!(
+        worst <= DRIFT_BOUND_200,
+        "{name}: losses drifted {worst:.2e} relative from native within 200 updates (bound {DRIFT_BOUND_200:.0e})"
+    );
+    assert!(
+        mean_diff <= 1e-2 && max_diff <= ACTION_MAX_BOUND_200,
+        "{name}: actions after 200 updates differ from native by {mean_diff:.2e} on average (bound 1e-2), {max_diff:.2e} at most (bound {ACTION_MAX_BOUND_200:.0e})\n got  {:?}\n want {:?}",
+        run_b.actions,
+        run_n.actions
+    );
+}
+
+/// An actor saved to safetensors by `from` loads in `to` and gives the same actions on
+/// [`probe_states`] within 1e-5.
+pub fn check_actor_transfer<F: Backend, T: Backend>(from: &F, to: &T) {
+    use crate::ddpg::{Ddpg, DdpgConfig};
+    let trained = ddpg_run(from, 3, 20);
+    let mut ddpg = Ddpg::new(
+        to.clone(),
+        DdpgConfig::default(),
+        point_spec(),
+        &mut crate::rng_for(11, 0),
+    )
+    .unwrap_or_else(|e| panic!("{}: Ddpg::new: {e}", to.name()));
+    ddpg.networks_mut()
+        .0
+        .load_safetensors(to, &trained.actor, "actor")
+        .unwrap_or_else(|e| panic!("{} loading {}'s actor: {e}", to.name(), from.name()));
+    let actions = ddpg
+        .act_batch(&probe_states())
+        .unwrap_or_else(|e| panic!("{}: actions: {e}", to.name()));
+    assert_close(
+        &format!("{}'s actor run on {}", from.name(), to.name()),
+        &actions,
+        &trained.actions,
+        1e-5,
+    );
 }
 
 /// `B` with every provided method at its default: what a backend's overrides must equal.
@@ -628,6 +754,17 @@ macro_rules! conformance_tests {
         #[test]
         fn conformance_ddpg_losses_match_native() {
             $crate::conformance::check_ddpg_matches_native(&$backend);
+        }
+
+        #[test]
+        fn conformance_drift_over_200_updates() {
+            $crate::conformance::check_long_run_drift(&$backend);
+        }
+
+        #[test]
+        fn conformance_actor_safetensors_to_and_from_native() {
+            $crate::conformance::check_actor_transfer(&$backend, &$crate::native::NativeBackend);
+            $crate::conformance::check_actor_transfer(&$crate::native::NativeBackend, &$backend);
         }
     };
 }

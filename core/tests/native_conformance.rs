@@ -5,7 +5,8 @@ mod native {
 
     #[test]
     fn conformance_ddpg_losses_are_finite_and_move() {
-        let (_, losses) = hgb_core::conformance::ddpg_run(&hgb_core::native::NativeBackend, 42, 20);
+        let losses =
+            hgb_core::conformance::ddpg_run(&hgb_core::native::NativeBackend, 42, 20).losses;
         assert!(
             losses
                 .iter()
