@@ -497,10 +497,11 @@ pub const DRIFT_BOUND_200: f32 = 1e-2;
 /// The jump is Adam's: for a weight whose gradient is near zero, AdamW's step is about
 /// `lr * sign(g)` whatever `|g|`, so rounding that flips the sign of a near-zero gradient
 /// moves the weight a full step the other way, and a first-layer weight multiplies positions
-/// up to 10. Such drift is real (it is what two correct implementations do), so the bound is
-/// the measured worst with a 2x margin; the 20-update loss check is what catches a wrong
-/// gradient.
-pub const ACTION_MAX_BOUND_200: f32 = 1e-1;
+/// up to 10. Such drift is real: the native backend against itself with one matrix-product
+/// output in seven moved by one rounding step differs by 0.12 at most after 200 updates. The
+/// bound is that rounding floor with a 2x margin; the mean (held to 1e-2) and the 20-update
+/// loss check are what catch a wrong gradient.
+pub const ACTION_MAX_BOUND_200: f32 = 0.25;
 
 /// Over 200 updates the per-update losses stay within [`DRIFT_BOUND_200`] of native (the
 /// drift is printed, per window of updates), and the trained actors' actions on
