@@ -59,9 +59,34 @@
 //! [`BackendError::Framework`] with the backend's name. Tensors of one kind must not be mixed
 //! with a backend of the other kind.
 
+mod raw;
 mod threads;
 
 pub use threads::{ThreadsError, in_pool, init_threads, threads};
+
+/// The version of burn this crate was built against (from the build's `Cargo.lock`), e.g.
+/// `0.22.1`.
+pub fn version() -> &'static str {
+    env!("HGB_BURN_VERSION")
+}
+
+/// One line for `hgb backends`: burn's version and the thread settings burn runs with, e.g.
+/// `burn 0.22.1, rayon pool of 1 thread, training thread inside it`. Builds rayon's global
+/// pool with its defaults if nothing has yet (see [`threads`]), so call it after
+/// [`init_threads`].
+pub fn describe() -> String {
+    let n = threads();
+    format!(
+        "burn {}, rayon pool of {n} thread{}, {}",
+        version(),
+        if n == 1 { "" } else { "s" },
+        if in_pool() {
+            "training thread inside it"
+        } else {
+            "training thread outside it (see hgb_burn::init_threads)"
+        }
+    )
+}
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
@@ -69,6 +94,7 @@ use burn::tensor::{Device, Tensor, TensorData, activation};
 use hgb_core::tensor::{
     AdamStep, Backend, BackendError, BackendResult, adamw_in_place, soft_update_in_place,
 };
+use raw::Prim;
 
 /// The two burn CPU backends hgb can run on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -99,28 +125,26 @@ impl BurnKind {
 
 /// The burn backend, on the CPU, over burn-ndarray or burn-flex.
 ///
-/// Cloning is cheap (two device handles).
+/// Cloning is cheap (a device handle).
 #[derive(Debug, Clone)]
 pub struct BurnBackend {
     kind: BurnKind,
-    /// The plain device: where tensors are made and constants live.
+    /// The plain (no autodiff) device: where tensors are made and constants live; gradient
+    /// leaves live on the same device with autodiff.
     plain: Device,
-    /// The same device with autodiff: where gradient leaves live.
-    autodiff: Device,
 }
 
 impl BurnBackend {
     /// The backend on `kind`'s CPU device.
     pub fn new(kind: BurnKind) -> Self {
         let plain = match kind {
+            // Deprecated in burn 0.22 (flex is its successor), and one of the two backends
+            // hgb compares on purpose.
+            #[allow(deprecated)]
             BurnKind::NdArray => Device::ndarray(),
             BurnKind::Flex => Device::flex(),
         };
-        Self {
-            kind,
-            autodiff: plain.clone().autodiff(),
-            plain,
-        }
+        Self { kind, plain }
     }
 
     /// The backend on burn-ndarray (`burn-ndarray`).
@@ -150,10 +174,9 @@ impl BurnBackend {
         }
     }
 
-    /// The tensor's values, row-major, copied out.
-    fn values(&self, t: &Tensor<2>) -> BackendResult<Vec<f32>> {
-        t.try_to_vec_as::<f32>()
-            .map_err(|e| self.framework(format!("reading a tensor: {e}")))
+    /// The backend primitive of `t` (see [`raw`]).
+    fn prim(&self, t: Tensor<2>) -> BackendResult<Prim> {
+        Prim::of(self.kind, t)
     }
 
     /// A plain tensor owning `data`.
@@ -202,7 +225,7 @@ impl Backend for BurnBackend {
     }
 
     fn to_vec(&self, t: &Tensor<2>) -> BackendResult<Vec<f32>> {
-        self.values(t)
+        Ok(self.prim(t.clone())?.slice()?.to_vec())
     }
 
     fn shape(&self, t: &Tensor<2>) -> (usize, usize) {
@@ -341,17 +364,25 @@ impl Backend for BurnBackend {
         v: &mut Tensor<2>,
         s: &AdamStep,
     ) -> BackendResult<()> {
-        let (rows, cols) = same_shape("adamw_step", param, grad)?;
+        same_shape("adamw_step", param, grad)?;
         same_shape("adamw_step", param, m)?;
         same_shape("adamw_step", param, v)?;
-        let mut p = self.values(param)?;
-        let mut mm = self.values(m)?;
-        let mut vv = self.values(v)?;
-        let g = self.values(grad)?;
-        adamw_in_place(&mut p, &mut mm, &mut vv, &g, s);
-        *m = self.upload(mm, rows, cols);
-        *v = self.upload(vv, rows, cols);
-        *param = self.upload(p, rows, cols).autodiff().require_grad();
+        // Taken out of the caller's tensors, so that each is written in place when nothing
+        // else holds it (the optimiser is the only holder of its moments).
+        let mut p = self.prim(param.extract())?;
+        let mut mm = self.prim(m.extract())?;
+        let mut vv = self.prim(v.extract())?;
+        let g = self.prim(grad.clone())?;
+        adamw_in_place(
+            p.slice_mut()?,
+            mm.slice_mut()?,
+            vv.slice_mut()?,
+            g.slice()?,
+            s,
+        );
+        *m = mm.into_tensor();
+        *v = vv.into_tensor();
+        *param = p.into_tensor().autodiff().require_grad();
         Ok(())
     }
 
@@ -361,10 +392,11 @@ impl Backend for BurnBackend {
         source: &Tensor<2>,
         tau: f32,
     ) -> BackendResult<()> {
-        let (rows, cols) = same_shape("soft_update", target, source)?;
-        let mut t = self.values(target)?;
-        soft_update_in_place(&mut t, &self.values(source)?, tau);
-        *target = self.upload(t, rows, cols);
+        same_shape("soft_update", target, source)?;
+        let mut t = self.prim(target.extract())?;
+        let src = self.prim(source.clone())?;
+        soft_update_in_place(t.slice_mut()?, src.slice()?, tau);
+        *target = t.into_tensor();
         Ok(())
     }
 }

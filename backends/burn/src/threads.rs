@@ -24,8 +24,8 @@ pub fn init_threads(n: usize) -> Result<(), ThreadsError> {
     Ok(())
 }
 
-/// How many threads rayon's global pool has (building it with rayon's defaults if nothing
-/// has yet).
+/// How many threads rayon's global pool has. Builds the pool with rayon's defaults if nothing
+/// has yet, so call it after [`init_threads`].
 pub fn threads() -> usize {
     rayon::current_num_threads()
 }
