@@ -39,9 +39,11 @@
 //! // ... train on hgb_burn::BurnBackend::flex() in this thread
 //! ```
 //!
-//! With one thread, measured on the 2-core development machine (one DDPG update, batch 64,
-//! 256 x 256 networks, flush-to-zero on): see the crate's README section in the workspace
-//! README; the pool is what makes burn-ndarray about twice as fast.
+//! Measured on the idle 2-core development machine (one DDPG update, batch 64, 256 x 256
+//! networks): burn-ndarray runs about 180 updates a second out of the box and 370 with this
+//! pool and flush-to-zero, burn-flex 340 and 545. `cargo run --release --example ddpg_speed`
+//! measures both (per wall-clock and per CPU second; the latter is the fairer number on a
+//! loaded machine).
 //!
 //! # Optimiser and soft update
 //!
