@@ -17,6 +17,7 @@ pub mod config;
 pub mod error;
 pub mod eval;
 pub mod graph_cmd;
+pub mod ood;
 pub mod render;
 pub mod run_dir;
 pub mod snapshot;

@@ -1,0 +1,389 @@
+//! The results suite's jobs: one run each, in its own directory, skipped when finished.
+//!
+//! A job is one `hgb::train::train` run (in-distribution) or one `hgb::ood::continue_on`
+//! run from the in-distribution `empty-close` run of the same backend, agent and seed
+//! (out-of-distribution), written to `DIR/jobs/{backend}/{protocol}/{env}/{agent}/seed{s}/`.
+//! Its `summary.json` is its result file: a job whose `summary.json` exists is done.
+
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use hgb::config::RunConfig;
+use hgb::ood::{OodMode, OodOptions};
+use hgb::train::{Outcome, Summary, TrainOptions};
+
+/// The three protocols of SPEC §5.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Protocol {
+    /// Train on the variant (Table 6).
+    Indist,
+    /// Pretrained on empty-close, frozen on the variant (Table 7, the thesis text).
+    OodFrozen,
+    /// Pretrained on empty-close, training on the variant (Table 7, the reference scripts).
+    OodFinetune,
+}
+
+impl Protocol {
+    pub const ALL: [Protocol; 3] = [Protocol::Indist, Protocol::OodFrozen, Protocol::OodFinetune];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Protocol::Indist => "indist",
+            Protocol::OodFrozen => "ood-frozen",
+            Protocol::OodFinetune => "ood-finetune",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Protocol> {
+        Protocol::ALL.into_iter().find(|p| p.name() == name)
+    }
+
+    pub fn title(self) -> &'static str {
+        match self {
+            Protocol::Indist => "In-distribution (thesis Table 6)",
+            Protocol::OodFrozen => {
+                "Out-of-distribution, frozen: pretrained on empty-close, no training, no noise (thesis Table 7)"
+            }
+            Protocol::OodFinetune => {
+                "Out-of-distribution, finetune: pretrained on empty-close, trained as in a training run (thesis Table 7)"
+            }
+        }
+    }
+}
+
+/// The two agents, in the order of the thesis's tables.
+pub const AGENTS: [&str; 2] = ["hddpg", "hgb"];
+
+/// The env the out-of-distribution runs are pretrained on.
+pub const PRETRAIN_ENV: &str = "empty-close";
+
+/// The budget of every run of a sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Budget {
+    /// `--set`-style overrides applied to every run (`experiment.episodes=...`).
+    pub overrides: Vec<String>,
+    /// Episodes of an out-of-distribution run.
+    pub ood_episodes: usize,
+}
+
+impl Budget {
+    /// SPEC §5: the defaults (3000 collection episodes, 300 episodes of 200 updates).
+    pub fn full() -> Budget {
+        Budget {
+            overrides: Vec::new(),
+            ood_episodes: 300,
+        }
+    }
+
+    /// `--quick`: 100 collection episodes, 12 episodes of 10 updates, 12 OOD episodes.
+    pub fn quick() -> Budget {
+        Budget {
+            overrides: vec![
+                "experiment.collect_episodes=100".into(),
+                "experiment.episodes=12".into(),
+                "experiment.iterations=10".into(),
+                "experiment.graph_reconstruct_freq=6".into(),
+            ],
+            ood_episodes: 12,
+        }
+    }
+}
+
+/// One run of a sweep.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Job {
+    pub backend: String,
+    pub protocol: Protocol,
+    pub env: String,
+    pub agent: String,
+    pub seed: u64,
+}
+
+impl Job {
+    /// `DIR/jobs/{backend}/{protocol}/{env}/{agent}/seed{s}`.
+    pub fn dir(&self, root: &Path) -> PathBuf {
+        root.join("jobs")
+            .join(&self.backend)
+            .join(self.protocol.name())
+            .join(&self.env)
+            .join(&self.agent)
+            .join(format!("seed{}", self.seed))
+    }
+
+    /// Done: the result file exists.
+    pub fn is_done(&self, root: &Path) -> bool {
+        self.dir(root).join("summary.json").is_file()
+    }
+
+    /// The in-distribution run an out-of-distribution job starts from.
+    pub fn pretrain(&self) -> Job {
+        Job {
+            protocol: Protocol::Indist,
+            env: PRETRAIN_ENV.into(),
+            ..self.clone()
+        }
+    }
+
+    pub fn label(&self) -> String {
+        format!(
+            "{}/{}/{}/{}/seed{}",
+            self.backend,
+            self.protocol.name(),
+            self.env,
+            self.agent,
+            self.seed
+        )
+    }
+}
+
+/// Every job of a sweep, in a fixed order: backend, protocol (in-distribution first, so the
+/// pretraining runs come before the runs that need them), variant, agent, seed.
+pub fn all_jobs(backends: &[String], seeds: u64) -> Vec<Job> {
+    let mut jobs = Vec::new();
+    for protocol in Protocol::ALL {
+        for backend in backends {
+            for env in crate::thesis::variants() {
+                for agent in AGENTS {
+                    for seed in 0..seeds {
+                        jobs.push(Job {
+                            backend: backend.clone(),
+                            protocol,
+                            env: env.into(),
+                            agent: agent.into(),
+                            seed,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    jobs
+}
+
+/// Shard `i` of `n` (0-based): the jobs whose index in [`all_jobs`] is `i` modulo `n`.
+pub fn shard(jobs: Vec<Job>, i: usize, n: usize) -> Vec<Job> {
+    jobs.into_iter()
+        .enumerate()
+        .filter(|(k, _)| k % n == i)
+        .map(|(_, j)| j)
+        .collect()
+}
+
+/// Parses `i/n` with `0 <= i < n`.
+pub fn parse_shard(text: &str) -> Result<(usize, usize)> {
+    let (i, n) = text
+        .split_once('/')
+        .context("--shard must be i/n, e.g. 0/8 (0-based)")?;
+    let (i, n): (usize, usize) = (i.trim().parse()?, n.trim().parse()?);
+    if n == 0 || i >= n {
+        bail!("--shard {text}: need 0 <= i < n (shards are 0-based, as SLURM_ARRAY_TASK_ID)");
+    }
+    Ok((i, n))
+}
+
+/// The files a finished job keeps; the rest (checkpoint, weights, graph, snapshots) is
+/// deleted to keep sweeps small. The pretraining runs keep their checkpoint and config.
+pub const KEPT: &[&str] = &["config.toml", "summary.json", "episodes.csv", "ood.json"];
+
+fn prune(dir: &Path, keep_checkpoint: bool) -> Result<()> {
+    for entry in std::fs::read_dir(dir).with_context(|| dir.display().to_string())? {
+        let entry = entry?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if KEPT.contains(&name.as_str()) || (keep_checkpoint && name == hgb::train::CHECKPOINT) {
+            continue;
+        }
+        let path = entry.path();
+        if entry.file_type()?.is_dir() {
+            std::fs::remove_dir_all(&path)
+        } else {
+            std::fs::remove_file(&path)
+        }
+        .with_context(|| path.display().to_string())?;
+    }
+    Ok(())
+}
+
+/// One `hgb::train::train` run with `overrides` into `dir` (resumed from its checkpoint
+/// when an earlier attempt was interrupted), then pruned.
+pub fn train_run(dir: &Path, overrides: &[String], keep_checkpoint: bool) -> Result<Summary> {
+    let opts = TrainOptions {
+        out: dir.to_path_buf(),
+        force: true,
+        progress: false,
+        stop: None,
+    };
+    let resumable = dir.join(hgb::train::CHECKPOINT).is_file() && dir.join("config.toml").is_file();
+    let outcome = match resumable.then(|| hgb::train::resume(dir, &opts)) {
+        Some(Ok(outcome)) => outcome,
+        _ => {
+            let config = RunConfig::from_toml("", overrides)?;
+            hgb::train::train(&config, &opts)?
+        }
+    };
+    let summary = match outcome {
+        Outcome::Finished(summary) => summary,
+        Outcome::Interrupted { signal, .. } => bail!("interrupted by signal {signal}"),
+    };
+    prune(dir, keep_checkpoint)?;
+    Ok(summary)
+}
+
+/// The overrides of an in-distribution run.
+fn indist_overrides(job: &Job, budget: &Budget) -> Vec<String> {
+    let mut o = vec![
+        format!("agent={}", job.agent),
+        format!("run.env={}", job.env),
+        format!("run.backend={}", job.backend),
+        format!("experiment.seed={}", job.seed),
+        "run.snapshot_every=0".into(),
+    ];
+    o.extend(budget.overrides.iter().cloned());
+    o
+}
+
+/// Runs `job` into its directory under `root`.
+pub fn run_job(job: &Job, root: &Path, budget: &Budget) -> Result<Summary> {
+    let dir = job.dir(root);
+    match job.protocol {
+        Protocol::Indist => train_run(
+            &dir,
+            &indist_overrides(job, budget),
+            job.env == PRETRAIN_ENV,
+        ),
+        Protocol::OodFrozen | Protocol::OodFinetune => {
+            let pre = job.pretrain();
+            let mut pre_dir = pre.dir(root);
+            let mut private = None;
+            if !hgb::ood::is_pretrained(&pre_dir) {
+                // Another shard may own the pretraining run: train a private copy (the same
+                // seed gives the same run) next to this job, and remove it afterwards.
+                let own = dir.with_file_name(format!("seed{}.pretrain", job.seed));
+                eprintln!(
+                    "  {}: pretraining run {} not finished; training a private copy (run the indist jobs first to avoid this)",
+                    job.label(),
+                    pre.label()
+                );
+                train_run(&own, &indist_overrides(&pre, budget), true)?;
+                pre_dir = own.clone();
+                private = Some(own);
+            }
+            let summary = hgb::ood::continue_on(&OodOptions {
+                pretrained: pre_dir,
+                env: job.env.clone(),
+                mode: if job.protocol == Protocol::OodFrozen {
+                    OodMode::Frozen
+                } else {
+                    OodMode::Finetune
+                },
+                episodes: budget.ood_episodes,
+                out: dir.clone(),
+                force: true,
+            })?;
+            if let Some(own) = private {
+                std::fs::remove_dir_all(&own).ok();
+            }
+            prune(&dir, false)?;
+            Ok(summary)
+        }
+    }
+}
+
+/// What running a list of jobs gave.
+#[derive(Debug, Default)]
+pub struct SweepOutcome {
+    pub ran: usize,
+    pub skipped: usize,
+    pub failed: Vec<(Job, String)>,
+}
+
+/// Runs `jobs` on `workers` threads, in-distribution jobs before the others (so the
+/// pretraining runs exist when they are needed); finished jobs are skipped.
+pub fn run_all(jobs: &[Job], root: &Path, budget: &Budget, workers: usize) -> SweepOutcome {
+    let mut outcome = SweepOutcome::default();
+    let todo: Vec<&Job> = jobs.iter().filter(|j| !j.is_done(root)).collect();
+    outcome.skipped = jobs.len() - todo.len();
+    if outcome.skipped > 0 {
+        eprintln!("{} job(s) already finished, skipped", outcome.skipped);
+    }
+    let total = todo.len();
+    let done = Mutex::new((0usize, Vec::new()));
+    for phase in [true, false] {
+        let queue: Mutex<VecDeque<&Job>> = Mutex::new(
+            todo.iter()
+                .copied()
+                .filter(|j| (j.protocol == Protocol::Indist) == phase)
+                .collect(),
+        );
+        std::thread::scope(|scope| {
+            for _ in 0..workers.max(1) {
+                scope.spawn(|| {
+                    loop {
+                        let Some(job) = queue.lock().expect("queue").pop_front() else {
+                            break;
+                        };
+                        let start = Instant::now();
+                        let result = run_job(job, root, budget);
+                        let mut d = done.lock().expect("progress");
+                        d.0 += 1;
+                        match result {
+                            Ok(s) => eprintln!(
+                                "[{}/{total}] {}: success rate {:.3} ({:.1} s)",
+                                d.0,
+                                job.label(),
+                                s.success_rate,
+                                start.elapsed().as_secs_f64()
+                            ),
+                            Err(e) => {
+                                eprintln!("[{}/{total}] {}: FAILED: {e:#}", d.0, job.label());
+                                d.1.push((job.clone(), format!("{e:#}")));
+                            }
+                        }
+                    }
+                });
+            }
+        });
+    }
+    let (n, failed) = done.into_inner().expect("progress");
+    outcome.ran = n - failed.len();
+    outcome.failed = failed;
+    outcome
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_partition_the_jobs_and_pretraining_comes_first() {
+        let jobs = all_jobs(&["native".into(), "candle".into()], 3);
+        assert_eq!(jobs.len(), 3 * 2 * 9 * 2 * 3);
+        let mut union: Vec<Job> = (0..7).flat_map(|i| shard(jobs.clone(), i, 7)).collect();
+        union.sort();
+        let mut sorted = jobs.clone();
+        sorted.sort();
+        assert_eq!(union, sorted);
+        let first_ood = jobs
+            .iter()
+            .position(|j| j.protocol != Protocol::Indist)
+            .unwrap();
+        assert!(
+            jobs[..first_ood]
+                .iter()
+                .all(|j| j.protocol == Protocol::Indist)
+        );
+        assert_eq!(parse_shard("2/8").unwrap(), (2, 8));
+        assert!(parse_shard("8/8").is_err() && parse_shard("x").is_err());
+        let j = &jobs[first_ood];
+        assert_eq!(
+            j.dir(Path::new("D")),
+            Path::new("D/jobs/native/ood-frozen/empty-close/hddpg/seed0")
+        );
+        assert_eq!(
+            j.pretrain().dir(Path::new("D")),
+            Path::new("D/jobs/native/indist/empty-close/hddpg/seed0")
+        );
+    }
+}

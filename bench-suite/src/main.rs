@@ -1,0 +1,256 @@
+//! hgb-bench: the bench suite of hgb.
+//!
+//! - `hgb-bench speed [--quick] [--backends LIST] --out DIR`: speed per compiled backend and
+//!   PyTorch's (see [`speed`]);
+//! - `hgb-bench results [--quick] [--seeds N] [--shard i/n] [--backends LIST] --out DIR`: the
+//!   SPEC §5 protocols as independent, resumable jobs (see [`jobs`]);
+//! - `hgb-bench merge DIR... [--out OUT]`: one report over every run found under the DIRs
+//!   (shards, earlier sweeps, runs made with `hgb train`; see [`merge`]).
+//!
+//! Each writes `report.md`, `report.json` and SVG plots ([`report`], [`plots`]); the thesis's
+//! numbers are in [`thesis`].
+
+mod jobs;
+mod merge;
+mod plots;
+mod report;
+mod speed;
+mod stats;
+mod thesis;
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Result, bail};
+use clap::{Parser, Subcommand};
+
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+#[derive(Parser)]
+#[command(
+    name = "hgb-bench",
+    version,
+    about = "The bench suite of hgb: speed and results reports"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Speed per compiled backend (DDPG updates, actor latency, a protocol run), the core's
+    /// SGM, Dijkstra and env, and PyTorch's update when its virtualenv exists.
+    Speed {
+        /// A reduced configuration (a minute or two).
+        #[arg(long)]
+        quick: bool,
+        /// Comma-separated backends (default: every compiled one).
+        #[arg(long, value_delimiter = ',')]
+        backends: Option<Vec<String>>,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// The in-distribution and out-of-distribution protocols (SPEC §5), one job per run.
+    Results {
+        /// A reduced budget and 2 seeds by default (a few minutes).
+        #[arg(long)]
+        quick: bool,
+        /// Seeds per variant and agent (default 10; 2 with --quick).
+        #[arg(long)]
+        seeds: Option<u64>,
+        /// Run only shard i of n (0-based, as SLURM_ARRAY_TASK_ID); no report is written,
+        /// `hgb-bench merge DIR` makes it once every shard is done.
+        #[arg(long)]
+        shard: Option<String>,
+        /// Comma-separated backends (default: every compiled one).
+        #[arg(long, value_delimiter = ',')]
+        backends: Option<Vec<String>>,
+        /// Comma-separated protocols: indist, ood-frozen, ood-finetune (default: all three).
+        /// The ood jobs start from the indist empty-close runs: on a cluster, run the indist
+        /// jobs first.
+        #[arg(long, value_delimiter = ',')]
+        protocols: Option<Vec<String>>,
+        /// Jobs run at once (default: one per core).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Print the shard's jobs (and whether each is done) and exit.
+        #[arg(long)]
+        list: bool,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// One report over every run (a directory with a summary.json) found under the DIRs.
+    Merge {
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where the report goes (default: the first DIR).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+fn backends(list: Option<Vec<String>>) -> Result<Vec<String>> {
+    let names = list.unwrap_or_else(|| {
+        hgb::backends::compiled()
+            .into_iter()
+            .map(String::from)
+            .collect()
+    });
+    for n in &names {
+        hgb::backends::check(n)?;
+    }
+    if names.is_empty() {
+        bail!("--backends: no backend named");
+    }
+    Ok(names)
+}
+
+/// `suite.json`: the budget a results directory was started with; a later run into the same
+/// directory must use the same one, so that skipped jobs match the rest.
+fn check_budget(out: &std::path::Path, budget: &jobs::Budget) -> Result<()> {
+    let path = out.join("suite.json");
+    let want =
+        serde_json::json!({ "overrides": budget.overrides, "ood_episodes": budget.ood_episodes });
+    match std::fs::read_to_string(&path) {
+        Ok(text) => {
+            let have: serde_json::Value = serde_json::from_str(&text)?;
+            if have != want {
+                bail!(
+                    "{} was started with the budget {have}, not {want} (--quick differs?); use another --out",
+                    out.display()
+                );
+            }
+        }
+        Err(_) => {
+            std::fs::create_dir_all(out)?;
+            hgb::run_dir::write_atomic(&path, serde_json::to_string_pretty(&want)?.as_bytes())?;
+        }
+    }
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    // As the `hgb` binary: one thread for candle's pools (more fight over the cores on
+    // these small networks), set before any thread exists.
+    for var in ["RAYON_NUM_THREADS", "CANDLE_NUM_THREADS"] {
+        if std::env::var_os(var).is_none() {
+            // SAFETY: no other thread exists yet.
+            unsafe { std::env::set_var(var, "1") };
+        }
+    }
+    hgb_core::fpu::set_flush_denormals(true);
+    let cli = Cli::parse();
+    let started = Instant::now();
+    match cli.command {
+        Command::Speed {
+            quick,
+            backends: list,
+            out,
+        } => {
+            let names = backends(list)?;
+            speed::run(quick, &names, &out)?;
+            eprintln!(
+                "speed report in {} ({:.0} s)",
+                out.join("report.md").display(),
+                started.elapsed().as_secs_f64()
+            );
+        }
+        Command::Results {
+            quick,
+            seeds,
+            shard,
+            backends: list,
+            protocols,
+            jobs: workers,
+            list: print,
+            out,
+        } => {
+            let names = backends(list)?;
+            let seeds = seeds.unwrap_or(if quick { 2 } else { 10 });
+            let budget = if quick {
+                jobs::Budget::quick()
+            } else {
+                jobs::Budget::full()
+            };
+            let mut todo = jobs::all_jobs(&names, seeds);
+            if let Some(list) = &protocols {
+                let mut wanted = Vec::new();
+                for p in list {
+                    wanted.push(jobs::Protocol::from_name(p).ok_or_else(|| {
+                        anyhow::anyhow!(
+                            "--protocols: unknown `{p}`; known: indist, ood-frozen, ood-finetune"
+                        )
+                    })?);
+                }
+                todo.retain(|j| wanted.contains(&j.protocol));
+            }
+            if let Some(s) = &shard {
+                let (i, n) = jobs::parse_shard(s)?;
+                todo = jobs::shard(todo, i, n);
+            }
+            if print {
+                for j in &todo {
+                    let done = if j.is_done(&out) { "done" } else { "todo" };
+                    println!("{done} {}", j.label());
+                }
+                return Ok(());
+            }
+            check_budget(&out, &budget)?;
+            let workers = workers
+                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            eprintln!(
+                "{} job(s) on {workers} worker(s) into {}",
+                todo.len(),
+                out.display()
+            );
+            let outcome = jobs::run_all(&todo, &out, &budget, workers);
+            let failed: Vec<String> = outcome
+                .failed
+                .iter()
+                .map(|(j, e)| format!("{}: {e}", j.label()))
+                .collect();
+            eprintln!(
+                "{} ran, {} skipped, {} failed ({:.0} s)",
+                outcome.ran,
+                outcome.skipped,
+                failed.len(),
+                started.elapsed().as_secs_f64()
+            );
+            if shard.is_some() {
+                eprintln!(
+                    "shard done; when every shard is: hgb-bench merge {}",
+                    out.display()
+                );
+            } else {
+                let runs = merge::collect(&[out.join("jobs")])?;
+                report::write_results(
+                    &out,
+                    &[out.join("jobs")],
+                    Some(budget.overrides.clone()),
+                    &runs,
+                    failed.clone(),
+                )?;
+                eprintln!("results report in {}", out.join("report.md").display());
+            }
+            if !failed.is_empty() {
+                bail!("{} job(s) failed", failed.len());
+            }
+        }
+        Command::Merge { dirs, out } => {
+            let out = out.unwrap_or_else(|| dirs[0].clone());
+            let runs = merge::collect(&dirs)?;
+            if runs.is_empty() {
+                bail!("no run (a directory with a summary.json) under the given directories");
+            }
+            report::write_results(&out, &dirs, None, &runs, Vec::new())?;
+            eprintln!(
+                "{} runs; report in {}",
+                runs.len(),
+                out.join("report.md").display()
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,352 @@
+//! `report.md` and `report.json` of both suites, and their plots.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::Result;
+use serde::Serialize;
+
+use crate::jobs::{AGENTS, Protocol};
+use crate::merge::{Group, RunResult};
+use crate::plots::{self, BarPanel};
+use crate::speed::{SpeedReport, TorchSpeed};
+use crate::stats::Spread;
+
+fn write(path: &Path, bytes: &[u8]) -> Result<()> {
+    hgb::run_dir::write_atomic(path, bytes)?;
+    Ok(())
+}
+
+fn f3(x: f64) -> String {
+    format!("{x:.3}")
+}
+
+/// A number with its precision chosen for its size.
+fn num(x: f64) -> String {
+    let a = x.abs();
+    if a >= 1000.0 {
+        format!("{x:.0}")
+    } else if a >= 10.0 {
+        format!("{x:.1}")
+    } else if a >= 0.1 {
+        format!("{x:.3}")
+    } else {
+        format!("{x:.4}")
+    }
+}
+
+fn spread_cell(s: &Spread) -> (String, String) {
+    (num(s.median), format!("{} – {}", num(s.min), num(s.max)))
+}
+
+/// Writes the speed suite's report and plot.
+pub fn write_speed(r: &SpeedReport, out: &Path) -> Result<()> {
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# hgb-bench speed{}\n",
+        if r.plan.quick { " (--quick)" } else { "" }
+    );
+    let _ = writeln!(
+        md,
+        "Measured in one process on {} CPU(s) ({}/{}), release build, {} repeats after a warm-up; \
+         medians with the range (min – max) over repeats. Suite wall time {:.0} s.\n",
+        r.machine.cpus, r.machine.os, r.machine.arch, r.plan.repeats, r.wall_seconds
+    );
+    for d in &r.backend_descriptions {
+        let _ = writeln!(md, "- `{d}`");
+    }
+    match (&r.torch, &r.torch_missing) {
+        (Some(t), _) => {
+            let _ = writeln!(
+                md,
+                "- `pytorch` torch {} on CPU, 1 thread (`python/ddpg_update.py`, {})",
+                t.torch_version,
+                t.python.display()
+            );
+        }
+        (None, Some(why)) => {
+            let _ = writeln!(md, "- PyTorch not measured: {why}");
+        }
+        _ => {}
+    }
+    let _ = writeln!(
+        md,
+        "\n## Per backend\n\nA DDPG update is the full update (critic step, actor step, both \
+         soft updates, batch sampling included), 256 x 256 networks, as `benches/ddpg_update.rs`. \
+         The protocol run: `{}`.\n",
+        r.protocol.join(" ")
+    );
+    let _ = writeln!(
+        md,
+        "| measure | implementation | median | range | unit | speed / PyTorch | speed / fastest |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    let ratio = |measure: &str, imp: &str| {
+        r.ratios
+            .iter()
+            .find(|x| x.measure == measure && x.implementation == imp)
+    };
+    let mut row = |measure: &str, imp: &str, cells: (String, String), unit: &str| {
+        let x = ratio(measure, imp);
+        let _ = writeln!(
+            md,
+            "| {measure} | {imp} | {} | {} | {unit} | {} | {} |",
+            cells.0,
+            cells.1,
+            x.and_then(|x| x.vs_torch)
+                .map_or("—".into(), |v| format!("{v:.2}")),
+            x.map_or("—".into(), |v| format!("{:.2}", v.vs_fastest)),
+        );
+    };
+    for (k, batch) in crate::speed::BATCHES.iter().enumerate() {
+        let m = format!("updates/s, batch {batch}");
+        for b in &r.backends {
+            row(
+                &m,
+                &b.backend,
+                spread_cell(&b.updates_per_second[k].spread),
+                "updates/s",
+            );
+        }
+        if let Some(t) = &r.torch {
+            row(
+                &m,
+                "pytorch",
+                spread_cell(&t.updates_per_second[k].spread),
+                "updates/s",
+            );
+        }
+    }
+    for b in &r.backends {
+        row(
+            "actor latency, batch 1",
+            &b.backend,
+            spread_cell(&b.actor_latency_us),
+            "µs",
+        );
+    }
+    for b in &r.backends {
+        row(
+            "protocol run wall time",
+            &b.backend,
+            (format!("{:.1}", b.protocol_run_seconds), "one run".into()),
+            "s",
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nSpeed ratios compare medians (for a time, its inverse): above 1 is faster.\n\n\
+         ## The core (the same on every backend)\n\n\
+         SGM: a square grid of nodes 0.5 apart (each added by `Sgm::consider`, true distances, \
+         tau 0.4, MAXDIST 1.0), then candidates uniform over the grid, each redundant. Dijkstra: \
+         `Graph::shortest_path` between random node pairs of the same graphs. Env: hooks-far, \
+         random actions.\n"
+    );
+    let _ = writeln!(md, "| measure | size | median | range | unit |");
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    for a in &r.core.sgm_insert_us {
+        let (m, s) = spread_cell(&a.spread);
+        let _ = writeln!(
+            md,
+            "| SGM insertion per candidate | {} nodes | {m} | {s} | µs |",
+            a.size
+        );
+    }
+    for a in &r.core.dijkstra_us {
+        let (m, s) = spread_cell(&a.spread);
+        let _ = writeln!(
+            md,
+            "| Dijkstra per plan | {} nodes | {m} | {s} | µs |",
+            a.size
+        );
+    }
+    let (m, s) = spread_cell(&r.core.env_steps_per_second);
+    let _ = writeln!(md, "| env steps | — | {m} | {s} | steps/s |");
+    let _ = writeln!(md, "\n![speed](plots/speed.svg)");
+    std::fs::create_dir_all(out.join("plots"))?;
+    plots::bars(
+        &out.join("plots/speed.svg"),
+        "DDPG updates per second (median, min–max)",
+        &speed_panels(r, r.torch.as_ref()),
+    )?;
+    write(&out.join("report.md"), md.as_bytes())?;
+    write(
+        &out.join("report.json"),
+        serde_json::to_string_pretty(r)?.as_bytes(),
+    )?;
+    Ok(())
+}
+
+fn speed_panels(r: &SpeedReport, torch: Option<&TorchSpeed>) -> Vec<BarPanel> {
+    crate::speed::BATCHES
+        .iter()
+        .enumerate()
+        .map(|(k, batch)| {
+            let mut bars: Vec<(String, f64, f64, f64)> = r
+                .backends
+                .iter()
+                .map(|b| {
+                    let s = &b.updates_per_second[k].spread;
+                    (b.backend.clone(), s.median, s.min, s.max)
+                })
+                .collect();
+            if let Some(t) = torch {
+                let s = &t.updates_per_second[k].spread;
+                bars.push(("pytorch".into(), s.median, s.min, s.max));
+            }
+            BarPanel {
+                title: format!("batch {batch}"),
+                unit: "updates/s".into(),
+                bars,
+            }
+        })
+        .collect()
+}
+
+/// The results suite's report.
+#[derive(Debug, Serialize)]
+pub struct ResultsReport<'a> {
+    pub suite: &'static str,
+    pub sources: &'a [PathBuf],
+    /// The runs' budget, when this report was made by `results` (not `merge`).
+    pub budget: Option<Vec<String>>,
+    pub runs: &'a [RunResult],
+    pub groups: &'a [Group],
+    pub failed: Vec<String>,
+    pub thesis_source: &'static str,
+}
+
+const THESIS_SOURCE: &str = "Tables 6 and 7 of \"Combining Graph-Based Planning and Deep Reinforcement Learning\" (section VII; means over 50 runs), as in SPEC §5";
+
+/// Writes `report.md`, `report.json` and one plot per (backend, protocol).
+pub fn write_results(
+    out: &Path,
+    sources: &[PathBuf],
+    budget: Option<Vec<String>>,
+    runs: &[RunResult],
+    failed: Vec<String>,
+) -> Result<()> {
+    let groups = crate::merge::aggregate(runs);
+    std::fs::create_dir_all(out.join("plots"))?;
+    let mut md = String::new();
+    let _ = writeln!(md, "# hgb-bench results\n");
+    let _ = writeln!(
+        md,
+        "{} runs from {}. Success rate over each run's episodes: mean ± standard error of the \
+         mean over runs (n = runs). Thesis (n = {}): {THESIS_SOURCE}. Δ: (ours − thesis) / \
+         sqrt(SEM² + thesis SEM²), in standard errors.\n",
+        runs.len(),
+        sources
+            .iter()
+            .map(|p| format!("`{}`", p.display()))
+            .collect::<Vec<_>>()
+            .join(", "),
+        crate::thesis::RUNS,
+    );
+    if let Some(b) = &budget {
+        let _ = writeln!(
+            md,
+            "Budget: {}.\n",
+            if b.is_empty() {
+                "SPEC §5 (3000 collection episodes, 300 episodes, 200 updates each)".to_string()
+            } else {
+                format!("`{}` (reduced)", b.join(" "))
+            }
+        );
+    }
+    let mut backends: Vec<&str> = groups.iter().map(|g| g.backend.as_str()).collect();
+    backends.sort();
+    backends.dedup();
+    let protocols: Vec<String> = {
+        let mut p: Vec<String> = groups.iter().map(|g| g.protocol.clone()).collect();
+        p.sort_by_key(|n| Protocol::from_name(n).map_or(9, |p| p as usize));
+        p.dedup();
+        p
+    };
+    for protocol in &protocols {
+        let title = Protocol::from_name(protocol).map_or(protocol.as_str(), |p| p.title());
+        let _ = writeln!(md, "## {title}\n");
+        for backend in &backends {
+            let here: Vec<&Group> = groups
+                .iter()
+                .filter(|g| &g.protocol == protocol && g.backend == *backend)
+                .collect();
+            if here.is_empty() {
+                continue;
+            }
+            let _ = writeln!(md, "### {backend}\n");
+            let _ = writeln!(
+                md,
+                "| variant | H-DDPG | thesis | Δ | HGB-DDPG | thesis | Δ |\n|---|---|---|---|---|---|---|"
+            );
+            for env in crate::thesis::variants() {
+                let mut line = format!("| {env} |");
+                for agent in AGENTS {
+                    match here.iter().find(|g| g.env == env && g.agent == agent) {
+                        Some(g) => {
+                            let _ = write!(
+                                line,
+                                " {} ± {} (n = {}) | {} | {} |",
+                                f3(g.mean),
+                                g.sem.map_or("—".into(), f3),
+                                g.n,
+                                match (g.thesis_mean, g.thesis_sem) {
+                                    (Some(m), Some(s)) => format!("{m:.2} ± {s:.2}"),
+                                    _ => "—".into(),
+                                },
+                                g.z.map_or("—".into(), |z| format!("{z:+.1}")),
+                            );
+                        }
+                        None => line.push_str(" — | — | — |"),
+                    }
+                }
+                let _ = writeln!(md, "{line}");
+            }
+            let eps: Vec<usize> = {
+                let mut e: Vec<usize> = here.iter().flat_map(|g| g.episodes.clone()).collect();
+                e.sort();
+                e.dedup();
+                e
+            };
+            let plot = format!("plots/{protocol}-{backend}.svg");
+            plots::learning_curves(
+                &out.join(&plot),
+                &format!(
+                    "{protocol}, {backend}: success rate over the last {} episodes, mean ± SEM over runs (orange H-DDPG, blue HGB-DDPG)",
+                    crate::merge::CURVE_WINDOW
+                ),
+                &here,
+            )?;
+            let _ = writeln!(
+                md,
+                "\nEpisodes per run: {}. Learning curves: ![{protocol} {backend}]({plot})\n",
+                eps.iter()
+                    .map(|e| e.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+    }
+    if !failed.is_empty() {
+        let _ = writeln!(md, "## Failed jobs\n");
+        for f in &failed {
+            let _ = writeln!(md, "- {f}");
+        }
+    }
+    let report = ResultsReport {
+        suite: "results",
+        sources,
+        budget,
+        runs,
+        groups: &groups,
+        failed,
+        thesis_source: THESIS_SOURCE,
+    };
+    write(&out.join("report.md"), md.as_bytes())?;
+    write(
+        &out.join("report.json"),
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
+    Ok(())
+}

@@ -1,0 +1,215 @@
+//! Runs both suites with `--quick` (a few minutes in all) and checks the reports: their
+//! structure, and that every number is finite and in range. Then: a second run into the same
+//! directory skips every finished job, and `merge` rebuilds the same tables.
+
+use std::path::Path;
+use std::process::Command;
+
+use serde_json::Value;
+
+fn bench(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_hgb-bench"))
+        .args(args)
+        .output()
+        .expect("hgb-bench runs");
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "hgb-bench {args:?} failed:\n{stderr}");
+    stderr
+}
+
+fn json(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).expect("report.json")).expect("JSON")
+}
+
+fn num(v: &Value, what: &str) -> f64 {
+    let x = v
+        .as_f64()
+        .unwrap_or_else(|| panic!("{what} is not a number: {v}"));
+    assert!(x.is_finite(), "{what} = {x}");
+    x
+}
+
+/// Every number anywhere in `v` is finite (JSON cannot hold NaN; serde writes it as null, so
+/// nulls are allowed only where a value is undefined, checked by the callers).
+fn all_finite(v: &Value, path: &str) {
+    match v {
+        Value::Number(n) => assert!(n.as_f64().is_some_and(f64::is_finite), "{path} = {n}"),
+        Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .for_each(|(i, x)| all_finite(x, &format!("{path}[{i}]"))),
+        Value::Object(o) => o
+            .iter()
+            .for_each(|(k, x)| all_finite(x, &format!("{path}.{k}"))),
+        _ => {}
+    }
+}
+
+fn spread(v: &Value, what: &str) -> f64 {
+    let (median, min, max) = (
+        num(&v["median"], what),
+        num(&v["min"], what),
+        num(&v["max"], what),
+    );
+    assert!(min > 0.0 && min <= median && median <= max, "{what}: {v}");
+    assert!(!v["repeats"].as_array().unwrap().is_empty());
+    median
+}
+
+fn svg(path: &Path) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|_| panic!("{}", path.display()));
+    assert!(
+        text.contains("<svg") && text.contains("</svg>"),
+        "{}",
+        path.display()
+    );
+}
+
+#[test]
+fn quick_suites_write_complete_reports() {
+    let tmp = tempfile::tempdir().unwrap();
+    let compiled = ["native"]
+        .into_iter()
+        .chain(cfg!(feature = "candle").then_some("candle"))
+        .collect::<Vec<_>>();
+
+    // speed
+    let speed = tmp.path().join("speed");
+    bench(&["speed", "--quick", "--out", speed.to_str().unwrap()]);
+    let r = json(&speed.join("report.json"));
+    all_finite(&r, "speed");
+    let backends = r["backends"].as_array().unwrap();
+    let names: Vec<&str> = backends
+        .iter()
+        .map(|b| b["backend"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, compiled);
+    for b in backends {
+        let ups = b["updates_per_second"].as_array().unwrap();
+        let sizes: Vec<u64> = ups.iter().map(|u| u["size"].as_u64().unwrap()).collect();
+        assert_eq!(sizes, [64, 256, 1024]);
+        let rates: Vec<f64> = ups.iter().map(|u| spread(u, "updates/s")).collect();
+        assert!(
+            rates[0] > rates[2],
+            "batch 64 is faster than 1024: {rates:?}"
+        );
+        let latency = spread(&b["actor_latency_us"], "actor latency");
+        assert!(latency < 1e5, "{latency} µs");
+        assert!(num(&b["protocol_run_seconds"], "protocol run") > 0.0);
+        let rate = num(&b["protocol_success_rate"], "protocol success");
+        assert!((0.0..=1.0).contains(&rate));
+    }
+    for key in ["sgm_insert_us", "dijkstra_us"] {
+        let at: Vec<u64> = r["core"][key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|a| {
+                spread(a, key);
+                a["size"].as_u64().unwrap()
+            })
+            .collect();
+        assert_eq!(at, [100, 1000, 10000]);
+    }
+    spread(&r["core"]["env_steps_per_second"], "env steps");
+    let torch = !r["torch"].is_null();
+    assert_eq!(torch, r["torch_missing"].is_null());
+    for x in r["ratios"].as_array().unwrap() {
+        let f = num(&x["vs_fastest"], "vs_fastest");
+        assert!(f > 0.0 && f <= 1.0 + 1e-12, "{x}");
+        if torch && x["measure"].as_str().unwrap().starts_with("updates/s") {
+            assert!(num(&x["vs_torch"], "vs_torch") > 0.0);
+        }
+    }
+    let md = std::fs::read_to_string(speed.join("report.md")).unwrap();
+    for needle in [
+        "updates/s, batch 1024",
+        "actor latency",
+        "SGM insertion",
+        "Dijkstra",
+        "env steps",
+        "speed / PyTorch",
+    ] {
+        assert!(md.contains(needle), "speed report.md lacks {needle}");
+    }
+    svg(&speed.join("plots/speed.svg"));
+
+    // results
+    let results = tmp.path().join("results");
+    let dir = results.to_str().unwrap();
+    bench(&["results", "--quick", "--out", dir]);
+    let r = json(&results.join("report.json"));
+    all_finite(&r, "results");
+    assert!(r["failed"].as_array().unwrap().is_empty());
+    let runs = r["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), compiled.len() * 3 * 9 * 2 * 2);
+    for run in runs {
+        let s = num(&run["success_rate"], "success rate");
+        assert!((0.0..=1.0).contains(&s), "{run}");
+        assert_eq!(run["episodes"].as_u64(), Some(12));
+    }
+    let groups = r["groups"].as_array().unwrap();
+    assert_eq!(groups.len(), compiled.len() * 3 * 9 * 2);
+    for g in groups {
+        assert_eq!(g["n"].as_u64(), Some(2));
+        let mean = num(&g["mean"], "mean");
+        assert!((0.0..=1.0).contains(&mean), "{g}");
+        let sem = num(&g["sem"], "sem");
+        assert!((0.0..=0.5).contains(&sem), "{g}");
+        let tm = num(&g["thesis_mean"], "thesis mean");
+        assert!((0.0..=1.0).contains(&tm));
+        if !g["z"].is_null() {
+            num(&g["z"], "z");
+        }
+        let curve = g["curve_mean"].as_array().unwrap();
+        assert_eq!(curve.len(), 12);
+        for c in curve {
+            assert!((0.0..=1.0).contains(&num(c, "curve")));
+        }
+    }
+    let md = std::fs::read_to_string(results.join("report.md")).unwrap();
+    for needle in [
+        "Table 6",
+        "Table 7",
+        "frozen",
+        "finetune",
+        "hooks-far",
+        "0.46 ± 0.07",
+    ] {
+        assert!(md.contains(needle), "results report.md lacks {needle}");
+    }
+    for protocol in ["indist", "ood-frozen", "ood-finetune"] {
+        for b in &compiled {
+            svg(&results.join(format!("plots/{protocol}-{b}.svg")));
+        }
+    }
+    // only the small files of a job remain; the pretraining runs keep their checkpoint
+    let job = results.join("jobs/native/indist/hooks-far/hgb/seed0");
+    let mut files: Vec<String> = std::fs::read_dir(&job)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    assert_eq!(files, ["config.toml", "episodes.csv", "summary.json"]);
+    assert!(
+        results
+            .join("jobs/native/indist/empty-close/hgb/seed1/checkpoint.safetensors")
+            .is_file()
+    );
+    assert!(
+        results
+            .join("jobs/native/ood-frozen/hooks-far/hgb/seed1/ood.json")
+            .is_file()
+    );
+
+    // a second run skips every finished job; merge gives the same groups
+    let again = bench(&["results", "--quick", "--out", dir]);
+    assert!(
+        again.contains(&format!("{} job(s) already finished", runs.len())),
+        "{again}"
+    );
+    let merged = tmp.path().join("merged");
+    bench(&["merge", dir, "--out", merged.to_str().unwrap()]);
+    let m = json(&merged.join("report.json"));
+    assert_eq!(m["groups"], r["groups"]);
+}

@@ -1,0 +1,212 @@
+//! Out-of-distribution runs (SPEC §5, the thesis's Table 7): a finished training run,
+//! continued on another env from its checkpoint — its networks, optimiser moments, replay
+//! buffer, graph and random generators — for a number of episodes, either `frozen` (no
+//! training, no noise: the thesis text's zero-shot) or `finetune` (noise and training as in a
+//! training run: what the reference code's scripts ran). The graph is rebuilt from the replay
+//! buffer at the start (and on the run's schedule) and cleaned up in both modes.
+//!
+//! The result is a run directory like `hgb train`'s: `config.toml` (the pretraining config
+//! with `run.env` set to the new env), `episodes.csv` (the new episodes, numbered from 0,
+//! wall time from their start), `summary.json` (over the new episodes) and `ood.json`
+//! (where the weights came from and the mode).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use hgb_core::env::GoalEnv;
+use hgb_core::experiment::{EpisodeRecord, Phase, Runner};
+use hgb_core::tensor::Backend;
+use hgb_envs::PointEnv;
+use serde::{Deserialize, Serialize};
+
+use crate::backends::{BackendJob, run_on};
+use crate::config::RunConfig;
+use crate::error::{Error, Result};
+use crate::run_dir::RunDir;
+use crate::train::{CHECKPOINT, Summary};
+
+/// How the episodes on the new env run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OodMode {
+    /// Networks frozen, acting without noise (zero-shot).
+    Frozen,
+    /// Noise and DDPG updates after every episode, as in training.
+    Finetune,
+}
+
+impl OodMode {
+    /// `frozen` or `finetune`.
+    pub fn name(self) -> &'static str {
+        match self {
+            OodMode::Frozen => "frozen",
+            OodMode::Finetune => "finetune",
+        }
+    }
+
+    fn phase(self) -> Phase {
+        match self {
+            OodMode::Frozen => Phase::Frozen,
+            OodMode::Finetune => Phase::Train,
+        }
+    }
+}
+
+/// An out-of-distribution run: which trained run, on which env, how, and where it writes.
+#[derive(Debug, Clone)]
+pub struct OodOptions {
+    /// A finished run directory with `config.toml` and `checkpoint.safetensors`.
+    pub pretrained: PathBuf,
+    /// The new env: a variant name or a custom map file (`.toml`).
+    pub env: String,
+    pub mode: OodMode,
+    /// Episodes on the new env.
+    pub episodes: usize,
+    /// The output run directory.
+    pub out: PathBuf,
+    /// Overwrite a non-empty output directory.
+    pub force: bool,
+}
+
+/// `ood.json`: where an out-of-distribution run's weights came from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OodRecord {
+    /// The pretraining run directory.
+    pub pretrained: PathBuf,
+    /// The env the weights were trained on.
+    pub pretrained_env: String,
+    /// Training episodes of the pretraining run.
+    pub pretrained_episodes: usize,
+    /// The new env.
+    pub env: String,
+    pub mode: OodMode,
+    pub episodes: usize,
+}
+
+/// Continues the finished run in `opts.pretrained` on `opts.env` for `opts.episodes`
+/// episodes in `opts.mode`, on the pretraining run's backend, and writes the run directory
+/// `opts.out`. Nothing is written when the pretrained run or the env is refused.
+pub fn continue_on(opts: &OodOptions) -> Result<Summary> {
+    let config_path = opts.pretrained.join("config.toml");
+    let text = std::fs::read_to_string(&config_path).map_err(Error::io(&config_path))?;
+    let pretrained = RunConfig::from_toml(&text, &[])?;
+    pretrained.validate()?;
+    if opts.episodes == 0 {
+        return Err(Error::Config("ood episodes = 0: must be >= 1".into()));
+    }
+    let env_config = crate::config::env_config(&opts.env)?;
+    env_config.validate()?;
+    let env = PointEnv::new(env_config.clone())?;
+    let checkpoint_path = opts.pretrained.join(CHECKPOINT);
+    let checkpoint = std::fs::read(&checkpoint_path).map_err(Error::io(&checkpoint_path))?;
+
+    let mut config = pretrained.clone();
+    if opts.env.ends_with(".toml") {
+        config.run.map = Some(env_config);
+    } else {
+        config.run.map = None;
+        config.run.env = opts.env.clone();
+    }
+    let dir = RunDir::create(&opts.out, opts.force)?;
+    dir.write("config.toml", config.to_toml()?.as_bytes())?;
+    dir.write_json(
+        "ood.json",
+        &OodRecord {
+            pretrained: opts.pretrained.clone(),
+            pretrained_env: pretrained.run.env_name().into(),
+            pretrained_episodes: pretrained.algorithm.experiment.episodes,
+            env: config.run.env_name().into(),
+            mode: opts.mode,
+            episodes: opts.episodes,
+        },
+    )?;
+    hgb_core::fpu::set_flush_denormals(config.run.flush_denormals);
+    run_on(
+        &config.run.backend,
+        OodJob {
+            config: &config,
+            opts,
+            env,
+            dir,
+            checkpoint,
+        },
+    )?
+}
+
+struct OodJob<'a> {
+    config: &'a RunConfig,
+    opts: &'a OodOptions,
+    env: PointEnv,
+    dir: RunDir,
+    checkpoint: Vec<u8>,
+}
+
+impl BackendJob for OodJob<'_> {
+    type Output = Result<Summary>;
+
+    fn run<B: Backend>(self, backend: B) -> Result<Summary> {
+        let OodJob {
+            config,
+            opts,
+            mut env,
+            mut dir,
+            checkpoint,
+        } = self;
+        let mut runner = Runner::resume(backend, config.algorithm.clone(), env.spec(), &checkpoint)
+            .map_err(|e| Error::Run {
+                path: opts.pretrained.clone(),
+                reason: e.to_string(),
+            })?;
+        if runner.collected().is_none() {
+            return Err(Error::Run {
+                path: opts.pretrained.clone(),
+                reason: "the checkpoint was taken before the collection phase ended".into(),
+            });
+        }
+        let first = runner.next_episode();
+        let updates_before = runner.updates();
+        let started = Instant::now();
+        let mut records: Vec<EpisodeRecord> = Vec::with_capacity(opts.episodes);
+        for i in 0..opts.episodes {
+            let (mut record, _) =
+                runner
+                    .episode(&mut env, opts.mode.phase())
+                    .map_err(|e| Error::Run {
+                        path: opts.out.clone(),
+                        reason: format!("ood episode {i}: {e}"),
+                    })?;
+            record.episode = i;
+            record.wall_seconds = started.elapsed().as_secs_f64();
+            dir.append_episode(&record)?;
+            records.push(record);
+        }
+        debug_assert_eq!(runner.next_episode(), first + opts.episodes);
+        let collected = runner.collected().unwrap_or_default();
+        let rate = |r: &[EpisodeRecord]| {
+            r.iter().map(|r| r.success as f64).sum::<f64>() / r.len().max(1) as f64
+        };
+        let summary = Summary {
+            agent: config.algorithm.agent.name().into(),
+            env: config.run.env_name().into(),
+            backend: config.run.backend.clone(),
+            seed: config.algorithm.experiment.seed,
+            episodes: records.len(),
+            success_rate: rate(&records),
+            success_rate_last_50: rate(&records[records.len().saturating_sub(50)..]),
+            collect_episodes: collected.episodes,
+            collect_steps: collected.steps,
+            collect_successes: collected.successes,
+            wall_seconds: records.last().map_or(0.0, |r| r.wall_seconds),
+            updates: runner.updates() - updates_before,
+        };
+        dir.write_json("summary.json", &summary)?;
+        Ok(summary)
+    }
+}
+
+/// Whether `dir` holds a finished run that [`continue_on`] can start from.
+pub fn is_pretrained(dir: &Path) -> bool {
+    dir.join("config.toml").is_file()
+        && dir.join(CHECKPOINT).is_file()
+        && dir.join("summary.json").is_file()
+}
