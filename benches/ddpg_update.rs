@@ -1,7 +1,7 @@
 //! One DDPG update (SPEC §2: batch 64, 256 x 256 networks, critic and actor steps, soft
 //! updates) and one actor forward at batch 1, on every compiled backend:
-//! `cargo bench --bench ddpg_update`. Runs as the `hgb` binary does: one thread for candle's
-//! pools, mimalloc, flush-to-zero (set `HGB_FTZ=0` to measure without it).
+//! `cargo bench --bench ddpg_update`. Runs as the `hgb` binary does
+//! ([`hgb::backends::init_process`]), with mimalloc and flush-to-zero (set `HGB_FTZ=0` to measure without it).
 
 use criterion::{Criterion, Throughput};
 use hgb::backends::{BackendJob, compiled, run_on};
@@ -61,13 +61,8 @@ impl BackendJob for Bench<'_> {
 }
 
 fn main() {
-    for var in ["RAYON_NUM_THREADS", "CANDLE_NUM_THREADS"] {
-        if std::env::var_os(var).is_none() {
-            // SAFETY: no other thread exists yet.
-            unsafe { std::env::set_var(var, "1") };
-        }
-    }
-    hgb_core::fpu::set_flush_denormals(std::env::var("HGB_FTZ").map_or(true, |v| v != "0"));
+    // SAFETY: no other thread exists yet.
+    unsafe { hgb::backends::init_process(std::env::var("HGB_FTZ").map_or(true, |v| v != "0")) };
     let mut c = Criterion::default().configure_from_args();
     for name in compiled() {
         run_on(name, Bench { c: &mut c, name }).expect("a compiled backend");

@@ -22,12 +22,21 @@ pub fn compiled() -> Vec<&'static str> {
     if cfg!(feature = "candle") {
         names.push("candle");
     }
+    if cfg!(feature = "burn") {
+        names.extend(["burn-ndarray", "burn-flex"]);
+    }
+    if cfg!(feature = "tch") {
+        names.push("tch");
+    }
     names
 }
 
 /// One line per compiled backend: its name, version and thread settings.
 pub fn describe() -> Vec<String> {
-    #[cfg_attr(not(feature = "candle"), allow(unused_mut))]
+    #[cfg_attr(
+        not(any(feature = "candle", feature = "burn", feature = "tch")),
+        allow(unused_mut)
+    )]
     let mut lines = vec![format!(
         "native  hgb-core {} (faer matrix products, single-threaded)",
         env!("CARGO_PKG_VERSION")
@@ -38,7 +47,45 @@ pub fn describe() -> Vec<String> {
         env!("HGB_CANDLE_CORE_VERSION"),
         hgb_candle::CandleBackend::threads()
     ));
+    #[cfg(feature = "burn")]
+    for name in ["burn-ndarray", "burn-flex"] {
+        lines.push(format!("{name:<13}{}", hgb_burn::describe()));
+    }
+    #[cfg(feature = "tch")]
+    lines.push(format!(
+        "tch     tch {} over libtorch {} on CPU, {} thread(s)",
+        env!("HGB_TCH_VERSION"),
+        hgb_tch::TchBackend::version(),
+        hgb_tch::TchBackend::threads()
+    ));
     lines
+}
+
+/// Readies the process for the backends; call it first thing in `main`:
+///
+/// - one thread for candle's and rayon's pools, unless `RAYON_NUM_THREADS` or
+///   `CANDLE_NUM_THREADS` say otherwise (with more, their spin-waiting pools fight for the
+///   cores on these small networks: 31 updates/s for candle's defaults on 2 cores, against
+///   about 200 with one);
+/// - flush-to-zero and denormals-are-zero when `flush_denormals` (new threads inherit it);
+/// - with burn, this thread inside rayon's global pool, so that burn's operations run on it
+///   instead of waking a pool thread and waiting for it.
+///
+/// # Safety
+///
+/// It sets environment variables: no other thread may exist yet.
+pub unsafe fn init_process(flush_denormals: bool) {
+    for var in ["RAYON_NUM_THREADS", "CANDLE_NUM_THREADS"] {
+        if std::env::var_os(var).is_none() {
+            // SAFETY: the caller guarantees that no other thread exists.
+            unsafe { std::env::set_var(var, "1") };
+        }
+    }
+    hgb_core::fpu::set_flush_denormals(flush_denormals);
+    #[cfg(feature = "burn")]
+    if let Err(e) = hgb_burn::init_threads(0) {
+        tracing::warn!("{e}; burn will run slower");
+    }
 }
 
 /// Work to run on whichever backend is chosen.
@@ -71,6 +118,12 @@ pub fn run_on<J: BackendJob>(name: &str, job: J) -> Result<J::Output, Error> {
     match name {
         #[cfg(feature = "candle")]
         "candle" => Ok(job.run(hgb_candle::CandleBackend::cpu())),
+        #[cfg(feature = "burn")]
+        "burn-ndarray" => Ok(job.run(hgb_burn::BurnBackend::ndarray())),
+        #[cfg(feature = "burn")]
+        "burn-flex" => Ok(job.run(hgb_burn::BurnBackend::flex())),
+        #[cfg(feature = "tch")]
+        "tch" => Ok(job.run(hgb_tch::TchBackend::cpu())),
         _ => Ok(job.run(hgb_core::native::NativeBackend)),
     }
 }

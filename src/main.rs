@@ -229,15 +229,8 @@ fn signal_status(signal: usize) -> u8 {
 }
 
 fn main() -> ExitCode {
-    // Before anything starts a thread: the fast single-threaded setting for candle's pools
-    // unless the user chose otherwise, and flush-to-zero, which new threads inherit.
-    for var in ["RAYON_NUM_THREADS", "CANDLE_NUM_THREADS"] {
-        if std::env::var_os(var).is_none() {
-            // SAFETY: no other thread exists yet.
-            unsafe { std::env::set_var(var, "1") };
-        }
-    }
-    hgb_core::fpu::set_flush_denormals(true);
+    // SAFETY: no other thread exists yet.
+    unsafe { hgb::backends::init_process(true) };
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
