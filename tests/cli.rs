@@ -157,11 +157,19 @@ fn bad_input_is_refused_by_name_and_nothing_is_written() {
         &["jax", "native"],
         &out,
     );
-    refused(
-        &["train", "--backend", "tch", "--out", o],
-        &["tch", "--features tch"],
-        &out,
-    );
+    // A known backend left out of this build names its feature (every one is compiled in
+    // with `--features candle,burn,tch`; the default build leaves out burn and tch).
+    let compiled = hgb::backends::compiled();
+    if let Some((name, Some(feature))) = hgb::backends::KNOWN
+        .iter()
+        .find(|(name, _)| !compiled.contains(name))
+    {
+        refused(
+            &["train", "--backend", name, "--out", o],
+            &[name, &format!("--features {feature}")],
+            &out,
+        );
+    }
     refused(
         &["train", "--set", "ddpg.gamma=1.5", "--out", o],
         &["ddpg.gamma", "1.5", "[0, 1]"],
