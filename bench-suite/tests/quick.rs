@@ -68,10 +68,9 @@ fn svg(path: &Path) {
 #[test]
 fn quick_suites_write_complete_reports() {
     let tmp = tempfile::tempdir().unwrap();
-    let compiled = ["native"]
-        .into_iter()
-        .chain(cfg!(feature = "candle").then_some("candle"))
-        .collect::<Vec<_>>();
+    // the backends of this build (features unify across a workspace build: with
+    // `--workspace --features candle,burn,tch` the bench binary has all five)
+    let compiled = hgb::backends::compiled();
 
     // speed
     let speed = tmp.path().join("speed");
