@@ -31,6 +31,37 @@ pub enum BackendError {
 /// Shorthand for the results of backend operations.
 pub type BackendResult<T> = Result<T, BackendError>;
 
+/// Refuses `len` values for a `[rows, cols]` tensor unless there are exactly `rows * cols`:
+/// the check of every backend's `from_slice`.
+pub fn check_len(len: usize, rows: usize, cols: usize) -> BackendResult<()> {
+    if Some(len) == rows.checked_mul(cols) {
+        return Ok(());
+    }
+    Err(BackendError::Shape {
+        op: "from_slice",
+        detail: format!(
+            "{len} values for a [{rows}, {cols}] tensor ({} expected)",
+            rows.saturating_mul(cols)
+        ),
+    })
+}
+
+/// Refuses operands of shapes `a` and `b` for the elementwise operation `op` unless they are
+/// equal; returns the shape.
+pub fn check_same_dims(
+    op: &'static str,
+    a: (usize, usize),
+    b: (usize, usize),
+) -> BackendResult<(usize, usize)> {
+    if a == b {
+        return Ok(a);
+    }
+    Err(BackendError::Shape {
+        op,
+        detail: format!("{a:?} vs {b:?}"),
+    })
+}
+
 /// The scalars of one AdamW step, bias corrections included.
 ///
 /// The update is PyTorch's `AdamW` (decoupled weight decay), step `t` counted from 1:

@@ -39,11 +39,11 @@
 //! // ... train on hgb_burn::BurnBackend::flex() in this thread
 //! ```
 //!
-//! Measured on the idle 2-core development machine (one DDPG update, batch 64, 256 x 256
-//! networks): burn-ndarray runs about 180 updates a second out of the box and 370 with this
-//! pool and flush-to-zero, burn-flex 340 and 545. `cargo run --release --example ddpg_speed`
-//! measures both (per wall-clock and per CPU second; the latter is the fairer number on a
-//! loaded machine).
+//! Why it matters (figures reported for the idle 2-core development machine, one DDPG update,
+//! batch 64, 256 x 256 networks; not yet reproduced on a quiet machine here): burn-ndarray
+//! about 180 updates a second out of the box and 370 with this pool and flush-to-zero,
+//! burn-flex 340 and 545. From the workspace root, `cargo bench --features burn --bench
+//! ddpg_update` measures both as the `hgb` binary runs them.
 //!
 //! # Optimiser and soft update
 //!
@@ -94,7 +94,8 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use burn::tensor::{Device, Tensor, TensorData, activation};
 use hgb_core::tensor::{
-    AdamStep, Backend, BackendError, BackendResult, adamw_in_place, soft_update_in_place,
+    AdamStep, Backend, BackendError, BackendResult, adamw_in_place, check_len, check_same_dims,
+    soft_update_in_place,
 };
 use raw::Prim;
 
@@ -195,14 +196,7 @@ fn dims(t: &Tensor<2>) -> (usize, usize) {
 
 /// Refuses operands of different shapes for the elementwise operation `op`.
 fn same_shape(op: &'static str, a: &Tensor<2>, b: &Tensor<2>) -> BackendResult<(usize, usize)> {
-    let (da, db) = (dims(a), dims(b));
-    if da != db {
-        return Err(BackendError::Shape {
-            op,
-            detail: format!("{da:?} vs {db:?}"),
-        });
-    }
-    Ok(da)
+    check_same_dims(op, dims(a), dims(b))
 }
 
 impl Backend for BurnBackend {
@@ -213,16 +207,7 @@ impl Backend for BurnBackend {
     }
 
     fn from_slice(&self, data: &[f32], rows: usize, cols: usize) -> BackendResult<Tensor<2>> {
-        if data.len() != rows * cols {
-            return Err(BackendError::Shape {
-                op: "from_slice",
-                detail: format!(
-                    "{} values for a [{rows}, {cols}] tensor ({} expected)",
-                    data.len(),
-                    rows * cols
-                ),
-            });
-        }
+        check_len(data.len(), rows, cols)?;
         Ok(self.upload(data.to_vec(), rows, cols))
     }
 

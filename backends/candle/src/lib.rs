@@ -46,7 +46,8 @@ mod fused;
 
 use candle_core::{DType, Device, Tensor, Var};
 use hgb_core::tensor::{
-    AdamStep, Backend, BackendError, BackendResult, adamw_in_place, soft_update_in_place,
+    AdamStep, Backend, BackendError, BackendResult, adamw_in_place, check_len, check_same_dims,
+    soft_update_in_place,
 };
 
 /// The name of this backend, as users select it.
@@ -118,15 +119,7 @@ fn dims(op: &'static str, t: &Tensor) -> BackendResult<(usize, usize)> {
 
 /// Refuses operands of different shapes for the elementwise operation `op`.
 fn same_shape(op: &'static str, a: &Tensor, b: &Tensor) -> BackendResult<(usize, usize)> {
-    let da = dims(op, a)?;
-    let db = dims(op, b)?;
-    if da != db {
-        return Err(BackendError::Shape {
-            op,
-            detail: format!("{da:?} vs {db:?}"),
-        });
-    }
-    Ok(da)
+    check_same_dims(op, dims(op, a)?, dims(op, b)?)
 }
 
 impl Backend for CandleBackend {
@@ -137,16 +130,7 @@ impl Backend for CandleBackend {
     }
 
     fn from_slice(&self, data: &[f32], rows: usize, cols: usize) -> BackendResult<Tensor> {
-        if data.len() != rows * cols {
-            return Err(BackendError::Shape {
-                op: "from_slice",
-                detail: format!(
-                    "{} values for a [{rows}, {cols}] tensor ({} expected)",
-                    data.len(),
-                    rows * cols
-                ),
-            });
-        }
+        check_len(data.len(), rows, cols)?;
         Tensor::from_slice(data, (rows, cols), &self.device).fw()
     }
 

@@ -57,7 +57,8 @@ mod host;
 mod threads;
 
 use hgb_core::tensor::{
-    AdamStep, Backend, BackendError, BackendResult, adamw_in_place, soft_update_in_place,
+    AdamStep, Backend, BackendError, BackendResult, adamw_in_place, check_len, check_same_dims,
+    soft_update_in_place,
 };
 use tch::{Device, Kind, Tensor};
 
@@ -222,15 +223,7 @@ fn dims(op: &'static str, t: &TchTensor) -> BackendResult<(usize, usize)> {
 
 /// Refuses operands of different shapes for the elementwise operation `op`.
 fn same_shape(op: &'static str, a: &TchTensor, b: &TchTensor) -> BackendResult<(usize, usize)> {
-    let da = dims(op, a)?;
-    let db = dims(op, b)?;
-    if da != db {
-        return Err(BackendError::Shape {
-            op,
-            detail: format!("{da:?} vs {db:?}"),
-        });
-    }
-    Ok(da)
+    check_same_dims(op, dims(op, a)?, dims(op, b)?)
 }
 
 impl Backend for TchBackend {
@@ -241,16 +234,7 @@ impl Backend for TchBackend {
     }
 
     fn from_slice(&self, data: &[f32], rows: usize, cols: usize) -> BackendResult<TchTensor> {
-        if Some(data.len()) != rows.checked_mul(cols) {
-            return Err(BackendError::Shape {
-                op: "from_slice",
-                detail: format!(
-                    "{} values for a [{rows}, {cols}] tensor ({} expected)",
-                    data.len(),
-                    rows.saturating_mul(cols)
-                ),
-            });
-        }
+        check_len(data.len(), rows, cols)?;
         let shape = size("from_slice", rows, cols)?;
         Ok(TchTensor(
             Tensor::f_from_slice(data).fw()?.f_view(shape).fw()?,

@@ -16,7 +16,8 @@ mod kernels;
 use std::rc::Rc;
 
 use crate::tensor::{
-    AdamStep, Backend, BackendError, BackendResult, adamw_in_place, soft_update_in_place,
+    AdamStep, Backend, BackendError, BackendResult, adamw_in_place, check_len, check_same_dims,
+    soft_update_in_place,
 };
 use autodiff::{Node, Op};
 
@@ -72,11 +73,7 @@ fn shape_error(op: &'static str, a: &Tensor, b: &Tensor) -> BackendError {
 }
 
 fn same_shape(op: &'static str, a: &Tensor, b: &Tensor) -> BackendResult<()> {
-    if (a.rows, a.cols) == (b.rows, b.cols) {
-        Ok(())
-    } else {
-        Err(shape_error(op, a, b))
-    }
+    check_same_dims(op, (a.rows, a.cols), (b.rows, b.cols)).map(|_| ())
 }
 
 /// Builds the result of an operation, recording `op` when any input is tracked.
@@ -111,12 +108,7 @@ impl Backend for NativeBackend {
     }
 
     fn from_slice(&self, data: &[f32], rows: usize, cols: usize) -> BackendResult<Tensor> {
-        if data.len() != rows * cols {
-            return Err(BackendError::Shape {
-                op: "from_slice",
-                detail: format!("{} values for [{rows}, {cols}]", data.len()),
-            });
-        }
+        check_len(data.len(), rows, cols)?;
         Ok(Tensor::new(rows, cols, data.to_vec(), None))
     }
 
