@@ -415,30 +415,6 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, scene: &Scene) -> Res
                     )
                     .map_err(fail)?;
             }
-            1 => {
-                chart
-                    .draw_series(std::iter::once(PathElement::new(
-                        scene.plan.clone(),
-                        PLAN.stroke_width(px(0.004)),
-                    )))
-                    .map_err(fail)?;
-                chart
-                    .draw_series(
-                        scene
-                            .plan
-                            .iter()
-                            .map(|&p| Circle::new(p, dot * 2, PLAN.filled())),
-                    )
-                    .map_err(fail)?;
-                chart
-                    .draw_series(
-                        scene
-                            .plan
-                            .iter()
-                            .map(|&p| Circle::new(p, dot * 2, NODE.stroke_width(1))),
-                    )
-                    .map_err(fail)?;
-            }
             2 => {
                 chart
                     .draw_series(
@@ -449,7 +425,7 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, scene: &Scene) -> Res
                     )
                     .map_err(fail)?;
             }
-            _ => {
+            3 => {
                 chart
                     .draw_series(scene.edges.iter().filter(|e| !e.2).map(|&(a, b, _)| {
                         PathElement::new(vec![a, b], EDGE.mix(0.6).stroke_width(thin))
@@ -478,21 +454,35 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, scene: &Scene) -> Res
                             .map(|&p| Circle::new(p, dot, NODE.filled())),
                     )
                     .map_err(fail)?;
-                chart
-                    .draw_series(std::iter::once(PathElement::new(
-                        scene.plan.clone(),
-                        PLAN.stroke_width(px(0.004)),
-                    )))
-                    .map_err(fail)?;
-                chart
-                    .draw_series(
-                        scene
-                            .plan
-                            .iter()
-                            .map(|&p| Circle::new(p, dot * 2, PLAN.filled())),
-                    )
-                    .map_err(fail)?;
             }
+            _ => {}
+        }
+        // the plan, on its own panel (waypoints outlined) and over the graph
+        if i == 1 || i == 3 {
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    scene.plan.clone(),
+                    PLAN.stroke_width(px(0.004)),
+                )))
+                .map_err(fail)?;
+            chart
+                .draw_series(
+                    scene
+                        .plan
+                        .iter()
+                        .map(|&p| Circle::new(p, dot * 2, PLAN.filled())),
+                )
+                .map_err(fail)?;
+        }
+        if i == 1 {
+            chart
+                .draw_series(
+                    scene
+                        .plan
+                        .iter()
+                        .map(|&p| Circle::new(p, dot * 2, NODE.stroke_width(1))),
+                )
+                .map_err(fail)?;
         }
         // walls, start and goal on top of everything
         chart

@@ -5,52 +5,27 @@
 
 use hgb::config::RunConfig;
 use hgb::train::{Outcome, TrainOptions, train};
-use hgb_core::agent::{Agent, EpisodeOptions, EpisodeRngs, Policy};
-use hgb_core::ddpg::DdpgConfig;
 use hgb_core::env::GoalEnv;
-use hgb_core::native::NativeBackend;
-use hgb_core::noise::NoiseConfig;
 use hgb_core::rng_for;
 use hgb_envs::PointEnv;
 
 const EPISODES: usize = 60;
 
+/// The uniform random policy on empty-mid: actions from the env's own sampler.
 fn random_policy_success_rate() -> f64 {
     let mut env = PointEnv::variant("empty-mid").unwrap();
-    let config = DdpgConfig {
-        hidden: vec![4],
-        ..DdpgConfig::default()
-    };
-    let mut agent = Agent::new(
-        NativeBackend,
-        env.spec(),
-        config,
-        NoiseConfig::default(),
-        None,
-        &mut rng_for(0, 0),
-    )
-    .unwrap();
-    let (mut a, mut b, mut c) = (rng_for(5, 1), rng_for(5, 2), rng_for(5, 3));
-    let opts = EpisodeOptions {
-        policy: Policy::Random,
-        store: false,
-        plan: false,
-        grow_graph: false,
-        cleanup: false,
-    };
-    let successes: usize = (0..EPISODES)
-        .map(|_| {
-            let mut rngs = EpisodeRngs {
-                env: &mut a,
-                noise: &mut b,
-                policy: &mut c,
-            };
-            agent
-                .run_episode(&mut env, opts, &mut rngs)
-                .unwrap()
-                .success as usize
+    let (mut env_rng, mut policy_rng) = (rng_for(5, 1), rng_for(5, 3));
+    let successes = (0..EPISODES)
+        .filter(|_| {
+            env.reset(&mut env_rng);
+            loop {
+                let step = env.step(&env.random_action(&mut policy_rng)).unwrap();
+                if step.terminated || step.truncated {
+                    return step.terminated;
+                }
+            }
         })
-        .sum();
+        .count();
     successes as f64 / EPISODES as f64
 }
 

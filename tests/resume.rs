@@ -37,13 +37,42 @@ fn run_args<'a>(backend: &'a str, out: &'a str, episodes: &'a str) -> Vec<&'a st
     ]
 }
 
-fn finish(o: Output) -> Output {
+fn finish(o: Output) {
     assert!(
         o.status.success(),
         "hgb failed: {}",
         String::from_utf8_lossy(&o.stderr)
     );
-    o
+}
+
+/// Trains a run of `episodes` episodes to its end.
+fn train(backend: &str, out: &Path, episodes: &str) {
+    finish(
+        hgb()
+            .args(run_args(backend, out.to_str().unwrap(), episodes))
+            .output()
+            .unwrap(),
+    );
+}
+
+/// Starts a 16-episode run in the background.
+fn spawn(backend: &str, out: &Path, stderr: Stdio) -> Child {
+    hgb()
+        .args(run_args(backend, out.to_str().unwrap(), "16"))
+        .stdout(Stdio::null())
+        .stderr(stderr)
+        .spawn()
+        .unwrap()
+}
+
+/// Resumes a stopped run to its end.
+fn resume(out: &Path) {
+    finish(
+        hgb()
+            .args(["train", "--quiet", "--resume", out.to_str().unwrap()])
+            .output()
+            .unwrap(),
+    );
 }
 
 /// `episodes.csv` without its wall-time column.
@@ -89,29 +118,15 @@ fn assert_same_run(reference: &Path, resumed: &Path, what: &str) {
     }
 }
 
-fn backends() -> Vec<&'static str> {
-    hgb::backends::compiled()
-}
-
 #[test]
 fn sigkill_then_resume_equals_an_uninterrupted_run() {
-    for backend in backends() {
+    for backend in hgb::backends::compiled() {
         let tmp = tempfile::tempdir().unwrap();
         let reference = tmp.path().join("reference");
         let killed = tmp.path().join("killed");
-        finish(
-            hgb()
-                .args(run_args(backend, reference.to_str().unwrap(), "16"))
-                .output()
-                .unwrap(),
-        );
+        train(backend, &reference, "16");
 
-        let mut child = hgb()
-            .args(run_args(backend, killed.to_str().unwrap(), "16"))
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
+        let mut child = spawn(backend, &killed, Stdio::null());
         wait_for_rows(&mut child, &killed, 7);
         child.kill().unwrap(); // SIGKILL
         child.wait().unwrap();
@@ -121,13 +136,7 @@ fn sigkill_then_resume_equals_an_uninterrupted_run() {
             "{backend}: the run finished before it was killed"
         );
 
-        let o = finish(
-            hgb()
-                .args(["train", "--quiet", "--resume", killed.to_str().unwrap()])
-                .output()
-                .unwrap(),
-        );
-        let _ = o;
+        resume(&killed);
         assert_same_run(
             &reference,
             &killed,
@@ -143,19 +152,9 @@ fn sigint_and_sigterm_checkpoint_and_exit_with_their_status() {
         let tmp = tempfile::tempdir().unwrap();
         let reference = tmp.path().join("reference");
         let stopped = tmp.path().join("stopped");
-        finish(
-            hgb()
-                .args(run_args(backend, reference.to_str().unwrap(), "16"))
-                .output()
-                .unwrap(),
-        );
+        train(backend, &reference, "16");
 
-        let mut child = hgb()
-            .args(run_args(backend, stopped.to_str().unwrap(), "16"))
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
+        let mut child = spawn(backend, &stopped, Stdio::piped());
         wait_for_rows(&mut child, &stopped, 4);
         let pid = child.id().to_string();
         assert!(
@@ -189,12 +188,7 @@ fn sigint_and_sigterm_checkpoint_and_exit_with_their_status() {
             "SIG{signal}: the summary is not of the episodes run"
         );
 
-        finish(
-            hgb()
-                .args(["train", "--quiet", "--resume", stopped.to_str().unwrap()])
-                .output()
-                .unwrap(),
-        );
+        resume(&stopped);
         assert_same_run(
             &reference,
             &stopped,
@@ -207,12 +201,7 @@ fn sigint_and_sigterm_checkpoint_and_exit_with_their_status() {
 fn resume_refuses_a_damaged_checkpoint_and_keeps_it() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
-    finish(
-        hgb()
-            .args(run_args("native", dir.to_str().unwrap(), "2"))
-            .output()
-            .unwrap(),
-    );
+    train("native", &dir, "2");
     let path = dir.join("checkpoint.safetensors");
     let good = std::fs::read(&path).unwrap();
     let flip = |at: usize| {

@@ -300,7 +300,8 @@ pub struct SweepOutcome {
 }
 
 /// Runs `jobs` on `workers` threads, in-distribution jobs before the others (so the
-/// pretraining runs exist when they are needed); finished jobs are skipped.
+/// pretraining runs exist when they are needed); finished jobs are skipped, also those that
+/// another process working on the same directory finishes while this one runs.
 pub fn run_all(jobs: &[Job], root: &Path, budget: &Budget, workers: usize) -> SweepOutcome {
     let mut outcome = SweepOutcome::default();
     let todo: Vec<&Job> = jobs.iter().filter(|j| !j.is_done(root)).collect();
@@ -309,7 +310,7 @@ pub fn run_all(jobs: &[Job], root: &Path, budget: &Budget, workers: usize) -> Sw
         eprintln!("{} job(s) already finished, skipped", outcome.skipped);
     }
     let total = todo.len();
-    let done = Mutex::new((0usize, Vec::new()));
+    let done = Mutex::new((0usize, Vec::new(), 0usize));
     for phase in [true, false] {
         let queue: Mutex<VecDeque<&Job>> = Mutex::new(
             todo.iter()
@@ -324,6 +325,11 @@ pub fn run_all(jobs: &[Job], root: &Path, budget: &Budget, workers: usize) -> Sw
                         let Some(job) = queue.lock().expect("queue").pop_front() else {
                             break;
                         };
+                        // Finished meanwhile by another process on the same directory.
+                        if job.is_done(root) {
+                            done.lock().expect("progress").2 += 1;
+                            continue;
+                        }
                         let start = Instant::now();
                         let result = run_job(job, root, budget);
                         let mut d = done.lock().expect("progress");
@@ -346,7 +352,8 @@ pub fn run_all(jobs: &[Job], root: &Path, budget: &Budget, workers: usize) -> Sw
             }
         });
     }
-    let (n, failed) = done.into_inner().expect("progress");
+    let (n, failed, finished_elsewhere) = done.into_inner().expect("progress");
+    outcome.skipped += finished_elsewhere;
     outcome.ran = n - failed.len();
     outcome.failed = failed;
     outcome

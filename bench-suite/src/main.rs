@@ -132,15 +132,10 @@ fn check_budget(out: &std::path::Path, budget: &jobs::Budget) -> Result<()> {
 }
 
 fn main() -> Result<()> {
-    // As the `hgb` binary: one thread for candle's pools (more fight over the cores on
-    // these small networks), set before any thread exists.
-    for var in ["RAYON_NUM_THREADS", "CANDLE_NUM_THREADS"] {
-        if std::env::var_os(var).is_none() {
-            // SAFETY: no other thread exists yet.
-            unsafe { std::env::set_var(var, "1") };
-        }
-    }
-    hgb_core::fpu::set_flush_denormals(true);
+    // SAFETY: no other thread exists yet. The same process settings as `hgb train` (one
+    // thread per framework pool, flush-to-zero), so that a job's numbers are a `hgb train`
+    // run's and the speeds are the ones users get.
+    unsafe { hgb::backends::init_process(true) };
     let cli = Cli::parse();
     let started = Instant::now();
     match cli.command {

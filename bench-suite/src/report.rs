@@ -49,9 +49,19 @@ pub fn write_speed(r: &SpeedReport, out: &Path) -> Result<()> {
     );
     let _ = writeln!(
         md,
-        "Measured in one process on {} CPU(s) ({}/{}), release build, {} repeats after a warm-up; \
-         medians with the range (min – max) over repeats. Suite wall time {:.0} s.\n",
-        r.machine.cpus, r.machine.os, r.machine.arch, r.plan.repeats, r.wall_seconds
+        "Measured in one process on {} CPU(s) ({}/{}), release build, flush-to-zero {}, {} \
+         repeats after a warm-up; medians with the range (min – max) over repeats. Suite wall \
+         time {:.0} s.\n",
+        r.machine.cpus,
+        r.machine.os,
+        r.machine.arch,
+        if r.machine.flush_denormals {
+            "on"
+        } else {
+            "off"
+        },
+        r.plan.repeats,
+        r.wall_seconds
     );
     for d in &r.backend_descriptions {
         let _ = writeln!(md, "- `{d}`");

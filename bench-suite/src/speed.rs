@@ -378,6 +378,8 @@ pub struct Machine {
     pub cpus: usize,
     pub os: &'static str,
     pub arch: &'static str,
+    /// Flush-to-zero and denormals-are-zero were on (`hgb::backends::init_process`).
+    pub flush_denormals: bool,
 }
 
 /// A speed ratio (> 1: faster) of one implementation's median.
@@ -442,6 +444,7 @@ pub fn run(quick: bool, backends: &[String], out: &Path) -> Result<SpeedReport> 
             cpus: std::thread::available_parallelism().map_or(1, |n| n.get()),
             os: std::env::consts::OS,
             arch: std::env::consts::ARCH,
+            flush_denormals: hgb_core::fpu::flush_denormals(),
         },
         backend_descriptions: hgb::backends::describe(),
         backends: measured,

@@ -77,6 +77,7 @@ fn quick_suites_write_complete_reports() {
     bench(&["speed", "--quick", "--out", speed.to_str().unwrap()]);
     let r = json(&speed.join("report.json"));
     all_finite(&r, "speed");
+    assert_eq!(r["machine"]["flush_denormals"], true);
     let backends = r["backends"].as_array().unwrap();
     let names: Vec<&str> = backends
         .iter()

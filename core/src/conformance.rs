@@ -33,6 +33,15 @@ pub fn assert_close(what: &str, got: &[f32], want: &[f32], tol: f32) {
     }
 }
 
+/// Asserts `r` is the shape error of operation `op` (test helper).
+#[track_caller]
+pub fn assert_shape_err<T: std::fmt::Debug>(r: BackendResult<T>, op: &str) {
+    match r {
+        Err(crate::tensor::BackendError::Shape { op: o, .. }) => assert_eq!(o, op),
+        other => panic!("expected a shape error from {op}, got {other:?}"),
+    }
+}
+
 /// Every primitive operation against hand-computed values, and shape errors refused.
 pub fn check_ops<B: Backend>(b: &B) {
     let name = b.name();

@@ -145,7 +145,8 @@ impl Rngs {
         }
     }
 
-    fn episode(&mut self) -> EpisodeRngs<'_> {
+    /// The generators an episode draws from.
+    pub fn episode(&mut self) -> EpisodeRngs<'_> {
         EpisodeRngs {
             env: &mut self.env,
             noise: &mut self.noise,

@@ -1,82 +1,24 @@
 //! Cleanup (SPEC §3): a waypoint not reached within `max_tries` steps loses the edge from the
 //! previous waypoint, in both directions and nothing else, and the agent replans.
 
-use hgb_core::agent::{Agent, EpisodeOptions, EpisodeRngs};
-use hgb_core::ddpg::DdpgConfig;
-use hgb_core::env::{EnvError, EnvSpec, GoalEnv, Obs, Step};
-use hgb_core::native::NativeBackend;
-use hgb_core::noise::NoiseConfig;
-use hgb_core::planner::PlannerConfig;
-use hgb_core::sgm::SgmConfig;
-use hgb_core::{Rng, rng_for};
+mod common;
+
+use common::{Scripted, small_agent};
+use hgb_core::agent::EpisodeOptions;
+use hgb_core::experiment::Rngs;
 use petgraph::stable_graph::NodeIndex;
-
-/// An env where the agent cannot move: it stays at the origin, the goal at (2.2, 0).
-struct Stuck {
-    steps: usize,
-}
-
-impl GoalEnv for Stuck {
-    fn name(&self) -> &str {
-        "stuck"
-    }
-    fn spec(&self) -> EnvSpec {
-        EnvSpec {
-            obs_dim: 2,
-            goal_dim: 2,
-            action_dim: 2,
-            action_bound: 1.0,
-        }
-    }
-    fn reset(&mut self, _rng: &mut Rng) -> Obs {
-        self.steps = 0;
-        self.obs()
-    }
-    fn step(&mut self, _action: &[f32]) -> Result<Step, EnvError> {
-        self.steps += 1;
-        Ok(Step {
-            obs: self.obs(),
-            reward: -1.0,
-            terminated: false,
-            truncated: self.steps == 20,
-        })
-    }
-    fn compute_reward(&self, _a: &[f32], _d: &[f32]) -> f32 {
-        -1.0
-    }
-    fn true_distance(&self, a: &[f32], b: &[f32]) -> f32 {
-        hgb_core::graph::euclidean(a, b)
-    }
-    fn random_action(&self, _rng: &mut Rng) -> Vec<f32> {
-        vec![0.0, 0.0]
-    }
-}
-
-impl Stuck {
-    fn obs(&self) -> Obs {
-        Obs {
-            observation: vec![0.0, 0.0],
-            achieved_goal: vec![0.0, 0.0],
-            desired_goal: vec![2.2, 0.0],
-        }
-    }
-}
 
 #[test]
 fn cleanup_removes_exactly_the_failed_edges_and_replans() {
-    let config = DdpgConfig {
-        hidden: vec![8],
-        ..DdpgConfig::default()
+    // The agent cannot move: it stays at the origin, the goal at (2.2, 0).
+    let mut env = Scripted {
+        speed: 0.0,
+        goal_x: 2.2,
+        limit: 20,
+        nan_at: None,
+        steps: 0,
     };
-    let mut agent = Agent::new(
-        NativeBackend,
-        Stuck { steps: 0 }.spec(),
-        config,
-        NoiseConfig::default(),
-        Some((SgmConfig::default(), PlannerConfig::default())),
-        &mut rng_for(0, 0),
-    )
-    .unwrap();
+    let mut agent = small_agent(&env, true);
     // A (0,0) -> B (1,0) -> C (2,0), plus a direct A -> C that costs more, and D off the way.
     let graph = agent.memory_mut().unwrap().sgm.graph_mut();
     let [a, b, c, d] =
@@ -93,22 +35,13 @@ fn cleanup_removes_exactly_the_failed_edges_and_replans() {
     ] {
         graph.set_edge(x, y, w).unwrap();
     }
-    let mut env = Stuck { steps: 0 };
-    let (mut r1, mut r2, mut r3) = (rng_for(1, 0), rng_for(1, 1), rng_for(1, 2));
+    let mut rngs = Rngs::new(1);
     let opts = EpisodeOptions {
         grow_graph: false,
         ..EpisodeOptions::TRAIN
     };
     let out = agent
-        .run_episode(
-            &mut env,
-            opts,
-            &mut EpisodeRngs {
-                env: &mut r1,
-                noise: &mut r2,
-                policy: &mut r3,
-            },
-        )
+        .run_episode(&mut env, opts, &mut rngs.episode())
         .unwrap();
 
     // Plan 1: A, B, C. A is reached at once; B fails for 6 steps (> max_tries = 5): A<->B go.

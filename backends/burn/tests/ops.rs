@@ -2,28 +2,12 @@
 //! the edges (no leaf reached, a consumed graph, relu at zero, fresh leaves), and that the
 //! in-place optimiser and soft update never write into values another tensor still holds.
 
-use burn::Tensor;
 use hgb_burn::{BurnBackend, BurnKind};
-use hgb_core::tensor::{AdamStep, Backend, BackendError, BackendResult};
+use hgb_core::conformance::{assert_shape_err, t, v as vals};
+use hgb_core::tensor::{AdamStep, Backend, BackendError};
 
 fn both() -> [BurnBackend; 2] {
     [BurnBackend::ndarray(), BurnBackend::flex()]
-}
-
-fn t(b: &BurnBackend, data: &[f32], rows: usize, cols: usize) -> Tensor<2> {
-    b.from_slice(data, rows, cols).unwrap()
-}
-
-fn vals(b: &BurnBackend, x: &Tensor<2>) -> Vec<f32> {
-    b.to_vec(x).unwrap()
-}
-
-#[track_caller]
-fn assert_shape_err<T: std::fmt::Debug>(r: BackendResult<T>, op: &str) {
-    match r {
-        Err(BackendError::Shape { op: o, .. }) => assert_eq!(o, op),
-        other => panic!("expected a shape error from {op}, got {other:?}"),
-    }
 }
 
 #[test]

@@ -2,34 +2,19 @@
 //! leaves libtorch would refuse, non-contiguous tensors from libtorch, value semantics of
 //! shallow clones across the fused optimiser steps, the thread setting and the version.
 
-use hgb_core::tensor::{AdamStep, Backend, BackendError, BackendResult};
+use hgb_core::conformance::{assert_shape_err, t, v as vals};
+use hgb_core::tensor::{AdamStep, Backend, BackendError};
 use hgb_tch::{TchBackend, TchTensor};
 
 fn be() -> TchBackend {
     TchBackend::cpu()
 }
 
-fn t(data: &[f32], rows: usize, cols: usize) -> TchTensor {
-    be().from_slice(data, rows, cols).unwrap()
-}
-
-fn vals(x: &TchTensor) -> Vec<f32> {
-    be().to_vec(x).unwrap()
-}
-
-#[track_caller]
-fn assert_shape_err<T: std::fmt::Debug>(r: BackendResult<T>, op: &str) {
-    match r {
-        Err(BackendError::Shape { op: o, .. }) => assert_eq!(o, op),
-        other => panic!("expected a shape error from {op}, got {other:?}"),
-    }
-}
-
 /// `x` transposed by libtorch: the same values as a `[cols, rows]` view, not contiguous.
 fn transposed(x: &TchTensor) -> TchTensor {
-    let v = TchTensor::from(x.tensor().f_tr().unwrap());
-    assert!(!v.tensor().is_contiguous());
-    v
+    let view = TchTensor::from(x.tensor().f_tr().unwrap());
+    assert!(!view.tensor().is_contiguous());
+    view
 }
 
 #[test]
@@ -37,7 +22,7 @@ fn name_device_and_debug() {
     assert_eq!(be().name(), "tch");
     assert_eq!(TchBackend::default().name(), "tch");
     assert_eq!(be().device(), tch::Device::Cpu);
-    let w = be().require_grad(&t(&[1., 2.], 1, 2)).unwrap();
+    let w = be().require_grad(&t(&be(), &[1., 2.], 1, 2)).unwrap();
     assert_eq!(format!("{w:?}"), "TchTensor([1, 2], requires_grad)");
 }
 
@@ -74,16 +59,16 @@ fn version_is_the_libtorch_tch_needs() {
 
 #[test]
 fn shape_checks_refuse_what_libtorch_would_broadcast() {
-    let a = t(&[1., 2., 3., 4., 5., 6.], 2, 3);
-    let col = t(&[1., 2.], 2, 1);
-    let row = t(&[1., 2., 3.], 1, 3);
+    let a = t(&be(), &[1., 2., 3., 4., 5., 6.], 2, 3);
+    let col = t(&be(), &[1., 2.], 2, 1);
+    let row = t(&be(), &[1., 2., 3.], 1, 3);
     assert_shape_err(be().add(&a, &col), "add");
     assert_shape_err(be().sub(&a, &row), "sub");
     assert_shape_err(be().mul(&row, &a), "mul");
     assert_shape_err(be().div(&a, &col), "div");
     assert_shape_err(be().add_row(&a, &col), "add_row");
     assert_shape_err(be().linear(&a, &a, &row), "linear");
-    assert_shape_err(be().linear(&a, &t(&[1.; 6], 2, 3), &row), "linear");
+    assert_shape_err(be().linear(&a, &t(&be(), &[1.; 6], 2, 3), &row), "linear");
     assert_shape_err(be().concat_cols(&[&a, &row]), "concat_cols");
     assert_shape_err(be().concat_cols(&[]), "concat_cols");
     assert_shape_err(be().mean(&be().zeros(0, 3).unwrap()), "mean");
@@ -110,72 +95,74 @@ fn shape_checks_refuse_what_libtorch_would_broadcast() {
 
 #[test]
 fn non_contiguous_tensors_from_libtorch() {
-    let x = t(&[1., 2., 3., 4., 5., 6.], 2, 3);
+    let x = t(&be(), &[1., 2., 3., 4., 5., 6.], 2, 3);
     let xt = transposed(&x);
     assert_eq!(be().shape(&xt), (3, 2));
-    assert_eq!(vals(&xt), vec![1., 4., 2., 5., 3., 6.]);
-    let b = t(&[10., 20.], 1, 2);
+    assert_eq!(vals(&be(), &xt), vec![1., 4., 2., 5., 3., 6.]);
+    let b = t(&be(), &[10., 20.], 1, 2);
     assert_eq!(
-        vals(&be().add_row(&xt, &b).unwrap()),
+        vals(&be(), &be().add_row(&xt, &b).unwrap()),
         vec![11., 24., 12., 25., 13., 26.]
     );
     // The fused optimiser steps read non-contiguous operands too.
-    let mut target = t(&[0.; 6], 3, 2);
+    let mut target = t(&be(), &[0.; 6], 3, 2);
     be().soft_update(&mut target, &xt, 0.5).unwrap();
-    assert_eq!(vals(&target), vec![0.5, 2., 1., 2.5, 1.5, 3.]);
+    assert_eq!(vals(&be(), &target), vec![0.5, 2., 1., 2.5, 1.5, 3.]);
 }
 
 #[test]
 fn gradients_of_leaves_libtorch_would_refuse_are_zeros() {
-    let w = be().require_grad(&t(&[1., 2.], 1, 2)).unwrap();
-    let plain = t(&[3., 4.], 1, 2);
+    let w = be().require_grad(&t(&be(), &[1., 2.], 1, 2)).unwrap();
+    let plain = t(&be(), &[3., 4.], 1, 2);
     // A loss that depends on no leaf at all.
     let constant = be().mean(&plain).unwrap();
     let g = be().grads(&constant, &[&w, &plain]).unwrap();
-    assert_eq!(vals(&g[0]), vec![0., 0.]);
-    assert_eq!(vals(&g[1]), vec![0., 0.]);
+    assert_eq!(vals(&be(), &g[0]), vec![0., 0.]);
+    assert_eq!(vals(&be(), &g[1]), vec![0., 0.]);
     // A leaf that is not a gradient leaf, next to one that is.
     let loss = be().mean(&be().mul(&w, &plain).unwrap()).unwrap();
     let g = be().grads(&loss, &[&plain, &w, &w]).unwrap();
-    assert_eq!(vals(&g[0]), vec![0., 0.]);
-    assert_eq!(vals(&g[1]), vec![1.5, 2.]);
-    assert_eq!(vals(&g[2]), vec![1.5, 2.]);
+    assert_eq!(vals(&be(), &g[0]), vec![0., 0.]);
+    assert_eq!(vals(&be(), &g[1]), vec![1.5, 2.]);
+    assert_eq!(vals(&be(), &g[2]), vec![1.5, 2.]);
     assert!(!g[1].tensor().requires_grad());
     // The graph is kept: the same loss can be differentiated again.
     let again = be().grads(&loss, &[&w]).unwrap();
-    assert_eq!(vals(&again[0]), vec![1.5, 2.]);
+    assert_eq!(vals(&be(), &again[0]), vec![1.5, 2.]);
     assert_shape_err(be().grads(&w, &[&w]), "grads");
 }
 
 #[test]
 fn require_grad_makes_a_fresh_leaf() {
-    let w = be().require_grad(&t(&[1., 2.], 1, 2)).unwrap();
+    let w = be().require_grad(&t(&be(), &[1., 2.], 1, 2)).unwrap();
     let w2 = be().require_grad(&w).unwrap();
     let loss = be().mean(&be().affine(&w, 3., 0.).unwrap()).unwrap();
     let g = be().grads(&loss, &[&w, &w2]).unwrap();
-    assert_eq!(vals(&g[0]), vec![1.5, 1.5]);
-    assert_eq!(vals(&g[1]), vec![0., 0.]);
+    assert_eq!(vals(&be(), &g[0]), vec![1.5, 1.5]);
+    assert_eq!(vals(&be(), &g[1]), vec![0., 0.]);
     // A leaf made from an intermediate result does not pass gradients back.
     let mid = be().affine(&w, 2., 0.).unwrap();
     let leaf = be().require_grad(&mid).unwrap();
     let loss = be().mean(&be().mul(&leaf, &w).unwrap()).unwrap();
     let g = be().grads(&loss, &[&w, &leaf]).unwrap();
-    assert_eq!(vals(&g[0]), vec![1., 2.]);
-    assert_eq!(vals(&g[1]), vec![0.5, 1.]);
+    assert_eq!(vals(&be(), &g[0]), vec![1., 2.]);
+    assert_eq!(vals(&be(), &g[1]), vec![0.5, 1.]);
 }
 
 #[test]
 fn relu_gradient_is_zero_at_zero() {
-    let x = be().require_grad(&t(&[0., 1., -1., 2.], 1, 4)).unwrap();
+    let x = be()
+        .require_grad(&t(&be(), &[0., 1., -1., 2.], 1, 4))
+        .unwrap();
     let loss = be().mean(&be().relu(&x).unwrap()).unwrap();
     let g = be().grads(&loss, &[&x]).unwrap();
-    assert_eq!(vals(&g[0]), vec![0., 0.25, 0., 0.25]);
+    assert_eq!(vals(&be(), &g[0]), vec![0., 0.25, 0., 0.25]);
 }
 
 #[test]
 fn fused_steps_leave_clones_alone() {
     let p0 = [0.5f32, -1., 2., 0.25];
-    let mut p = be().require_grad(&t(&p0, 2, 2)).unwrap();
+    let mut p = be().require_grad(&t(&be(), &p0, 2, 2)).unwrap();
     let (mut m, mut v) = (be().zeros(2, 2).unwrap(), be().zeros(2, 2).unwrap());
     let (p_before, m_before) = (p.clone(), m.clone());
     let s = AdamStep {
@@ -187,17 +174,17 @@ fn fused_steps_leave_clones_alone() {
         bias_correction1: 0.1,
         bias_correction2: 0.001,
     };
-    let g = t(&[0.1, -0.2, 0.0, 3.0], 2, 2);
+    let g = t(&be(), &[0.1, -0.2, 0.0, 3.0], 2, 2);
     be().adamw_step(&mut p, &g, &mut m, &mut v, &s).unwrap();
-    assert_eq!(vals(&p_before), p0.to_vec());
-    assert_eq!(vals(&m_before), vec![0.; 4]);
-    assert_ne!(vals(&p), p0.to_vec());
+    assert_eq!(vals(&be(), &p_before), p0.to_vec());
+    assert_eq!(vals(&be(), &m_before), vec![0.; 4]);
+    assert_ne!(vals(&be(), &p), p0.to_vec());
     assert!(p.tensor().requires_grad());
     assert!(p.tensor().is_leaf());
-    let mut target = t(&[1., 2., 3., 4.], 2, 2);
+    let mut target = t(&be(), &[1., 2., 3., 4.], 2, 2);
     let target_before = target.clone();
     be().soft_update(&mut target, &p_before, 0.5).unwrap();
-    assert_eq!(vals(&target_before), vec![1., 2., 3., 4.]);
+    assert_eq!(vals(&be(), &target_before), vec![1., 2., 3., 4.]);
     assert!(!target.tensor().requires_grad());
 }
 
@@ -207,7 +194,7 @@ fn sqrt_is_correctly_rounded() {
     let values: Vec<f32> = (0..20_000)
         .map(|i| (i as f32 * 0.618_034).fract() * 10f32.powi(i % 9 - 4))
         .collect();
-    let got = vals(&be().sqrt(&t(&values, 100, 200)).unwrap());
+    let got = vals(&be(), &be().sqrt(&t(&be(), &values, 100, 200)).unwrap());
     for (x, g) in values.iter().zip(&got) {
         assert_eq!(g.to_bits(), x.sqrt().to_bits(), "sqrt({x:e})");
     }

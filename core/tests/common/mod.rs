@@ -1,0 +1,93 @@
+//! A scripted env for the agent's tests: it ignores the actions and moves along the x axis
+//! by a fixed step, optionally producing a NaN position at one step.
+
+use hgb_core::agent::Agent;
+use hgb_core::ddpg::DdpgConfig;
+use hgb_core::env::{EnvError, EnvSpec, GoalEnv, Obs, Step};
+use hgb_core::native::NativeBackend;
+use hgb_core::noise::NoiseConfig;
+use hgb_core::planner::PlannerConfig;
+use hgb_core::sgm::SgmConfig;
+use hgb_core::{Rng, rng_for};
+
+/// Starts at the origin and moves right by `speed` each step, whatever the action; the goal
+/// is at `(goal_x, 0)` and is never reached; the episode is truncated after `limit` steps.
+pub struct Scripted {
+    pub speed: f32,
+    pub goal_x: f32,
+    pub limit: usize,
+    /// The step whose observation is NaN.
+    pub nan_at: Option<usize>,
+    /// Steps taken in this episode.
+    pub steps: usize,
+}
+
+impl GoalEnv for Scripted {
+    fn name(&self) -> &str {
+        "scripted"
+    }
+    fn spec(&self) -> EnvSpec {
+        EnvSpec {
+            obs_dim: 2,
+            goal_dim: 2,
+            action_dim: 2,
+            action_bound: 1.0,
+        }
+    }
+    fn reset(&mut self, _rng: &mut Rng) -> Obs {
+        self.steps = 0;
+        self.obs()
+    }
+    fn step(&mut self, _action: &[f32]) -> Result<Step, EnvError> {
+        self.steps += 1;
+        Ok(Step {
+            obs: self.obs(),
+            reward: -1.0,
+            terminated: false,
+            truncated: self.steps == self.limit,
+        })
+    }
+    fn compute_reward(&self, _a: &[f32], _d: &[f32]) -> f32 {
+        -1.0
+    }
+    fn true_distance(&self, a: &[f32], b: &[f32]) -> f32 {
+        hgb_core::graph::euclidean(a, b)
+    }
+    fn random_action(&self, _rng: &mut Rng) -> Vec<f32> {
+        vec![self.speed, 0.0]
+    }
+}
+
+impl Scripted {
+    fn obs(&self) -> Obs {
+        let x = if self.nan_at == Some(self.steps) {
+            f32::NAN
+        } else {
+            self.speed * self.steps as f32
+        };
+        Obs {
+            observation: vec![x, 0.0],
+            achieved_goal: vec![x, 0.0],
+            desired_goal: vec![self.goal_x, 0.0],
+        }
+    }
+}
+
+/// A native agent with one hidden layer of 8 for `env`, with a graph memory (SGM and planner
+/// defaults) when `graph` is set.
+pub fn small_agent(env: &impl GoalEnv, graph: bool) -> Agent<NativeBackend> {
+    let config = DdpgConfig {
+        hidden: vec![8],
+        ..DdpgConfig::default()
+    };
+    let memory = graph.then(|| (SgmConfig::default(), PlannerConfig::default()));
+    Agent::new(
+        NativeBackend,
+        env.spec(),
+        config,
+        NoiseConfig::default(),
+        memory,
+        &mut rng_for(0, 0),
+    )
+    .unwrap()
+}
