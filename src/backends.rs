@@ -88,6 +88,25 @@ pub unsafe fn init_process(flush_denormals: bool) {
     }
 }
 
+/// What [`init_worker_thread`] set up; keep it while the thread runs jobs.
+pub struct WorkerThread {
+    #[cfg(feature = "burn")]
+    _burn: Option<hgb_burn::WorkerPool>,
+}
+
+/// Readies a thread that runs jobs beside others (a sweep's job runners), after
+/// [`init_process`] on the main thread: with burn, the thread becomes the only worker of a
+/// rayon pool of its own, so that the operations it starts run on it (rayon's global pool
+/// has one thread, the main one, which is busy waiting for the runners).
+pub fn init_worker_thread() -> WorkerThread {
+    WorkerThread {
+        #[cfg(feature = "burn")]
+        _burn: hgb_burn::init_worker_thread()
+            .map_err(|e| tracing::warn!("{e}; burn may wait for the main thread"))
+            .ok(),
+    }
+}
+
 /// Work to run on whichever backend is chosen.
 pub trait BackendJob {
     type Output;

@@ -321,6 +321,7 @@ pub fn run_all(jobs: &[Job], root: &Path, budget: &Budget, workers: usize) -> Sw
         std::thread::scope(|scope| {
             for _ in 0..workers.max(1) {
                 scope.spawn(|| {
+                    let _thread = hgb::backends::init_worker_thread();
                     loop {
                         let Some(job) = queue.lock().expect("queue").pop_front() else {
                             break;

@@ -64,7 +64,7 @@
 mod raw;
 mod threads;
 
-pub use threads::{ThreadsError, in_pool, init_threads, threads};
+pub use threads::{ThreadsError, WorkerPool, in_pool, init_threads, init_worker_thread, threads};
 
 /// The version of burn this crate was built against (from the build's `Cargo.lock`), e.g.
 /// `0.22.1`.

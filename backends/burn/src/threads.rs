@@ -35,3 +35,23 @@ pub fn threads() -> usize {
 pub fn in_pool() -> bool {
     rayon::current_thread_index().is_some()
 }
+
+/// A thread pool whose only worker is the thread that made it ([`init_worker_thread`]); keep it
+/// for as long as that thread runs burn's operations.
+pub struct WorkerPool {
+    _pool: rayon::ThreadPool,
+}
+
+/// Makes the calling thread the only worker of a thread pool of its own, for threads other
+/// than the one [`init_threads`] was called from (a sweep's job runners): burn's operations
+/// started on it then run on it. Without this, with `init_threads(1)` they would wait for the
+/// `init_threads` thread to run rayon work, which a thread waiting for its job runners never
+/// does. Rayon keeps the pool's bookkeeping until the process ends (a leak of a few hundred
+/// bytes per call): call it once per thread.
+pub fn init_worker_thread() -> Result<WorkerPool, ThreadsError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .use_current_thread()
+        .build()?;
+    Ok(WorkerPool { _pool: pool })
+}
