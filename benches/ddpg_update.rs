@@ -62,7 +62,8 @@ impl BackendJob for Bench<'_> {
 
 fn main() {
     // SAFETY: no other thread exists yet.
-    unsafe { hgb::backends::init_process(std::env::var("HGB_FTZ").map_or(true, |v| v != "0")) };
+    unsafe { hgb::backends::init_process(std::env::var("HGB_FTZ").map_or(true, |v| v != "0")) }
+        .expect("the first thing in main");
     let mut c = Criterion::default().configure_from_args();
     for name in compiled() {
         run_on(name, Bench { c: &mut c, name }).expect("a compiled backend");

@@ -71,10 +71,13 @@ pub fn describe() -> Vec<String> {
 /// - with burn, this thread inside rayon's global pool, so that burn's operations run on it
 ///   instead of waking a pool thread and waiting for it.
 ///
+/// It fails only when rayon's global pool was built before (by an earlier call, say): burn
+/// then runs, slower.
+///
 /// # Safety
 ///
 /// It sets environment variables: no other thread may exist yet.
-pub unsafe fn init_process(flush_denormals: bool) {
+pub unsafe fn init_process(flush_denormals: bool) -> Result<(), Error> {
     for var in ["RAYON_NUM_THREADS", "CANDLE_NUM_THREADS"] {
         if std::env::var_os(var).is_none() {
             // SAFETY: the caller guarantees that no other thread exists.
@@ -83,28 +86,26 @@ pub unsafe fn init_process(flush_denormals: bool) {
     }
     hgb_core::fpu::set_flush_denormals(flush_denormals);
     #[cfg(feature = "burn")]
-    if let Err(e) = hgb_burn::init_threads(0) {
-        tracing::warn!("{e}; burn will run slower");
-    }
+    hgb_burn::init_threads(0).map_err(|e| Error::Threads(e.to_string()))?;
+    Ok(())
 }
 
 /// What [`init_worker_thread`] set up; keep it while the thread runs jobs.
 pub struct WorkerThread {
     #[cfg(feature = "burn")]
-    _burn: Option<hgb_burn::WorkerPool>,
+    _burn: hgb_burn::WorkerPool,
 }
 
 /// Readies a thread that runs jobs beside others (a sweep's job runners), after
 /// [`init_process`] on the main thread: with burn, the thread becomes the only worker of a
 /// rayon pool of its own, so that the operations it starts run on it (rayon's global pool
-/// has one thread, the main one, which is busy waiting for the runners).
-pub fn init_worker_thread() -> WorkerThread {
-    WorkerThread {
+/// has one thread, the main one, which is busy waiting for the runners: without this,
+/// they would wait forever).
+pub fn init_worker_thread() -> Result<WorkerThread, Error> {
+    Ok(WorkerThread {
         #[cfg(feature = "burn")]
-        _burn: hgb_burn::init_worker_thread()
-            .map_err(|e| tracing::warn!("{e}; burn may wait for the main thread"))
-            .ok(),
-    }
+        _burn: hgb_burn::init_worker_thread().map_err(|e| Error::Threads(e.to_string()))?,
+    })
 }
 
 /// Work to run on whichever backend is chosen.

@@ -15,6 +15,9 @@ pub enum Error {
     BackendNotCompiled { name: String, feature: String },
     #[error("config: {0}")]
     Config(String),
+    /// The process or a thread could not be readied for the backends' thread pools.
+    #[error("thread pools: {0}")]
+    Threads(String),
     #[error("{}: {source}", path.display())]
     Io {
         path: PathBuf,

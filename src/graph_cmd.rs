@@ -204,7 +204,7 @@ impl fmt::Display for Stats {
         )?;
         match (&self.walls_of, &self.crossing_walls) {
             (Some(env), Some(edges)) => {
-                writeln!(f, "{} edges cross a wall of {env}:", edges.len())?;
+                writeln!(f, "edges crossing a wall of {env}: {}", edges.len())?;
                 for e in edges {
                     writeln!(f, "  {} -> {}  weight {}", e.from, e.to, e.weight)?;
                 }
@@ -459,7 +459,7 @@ mod tests {
         assert_eq!(s.crossing_walls.as_ref().unwrap().len(), 5);
         let text = s.to_string();
         assert!(
-            text.contains("5 edges cross a wall of oneline-far"),
+            text.contains("edges crossing a wall of oneline-far: 5"),
             "{text}"
         );
         assert!(text.contains("2 -> 1"), "{text}");

@@ -230,7 +230,9 @@ fn signal_status(signal: usize) -> u8 {
 
 fn main() -> ExitCode {
     // SAFETY: no other thread exists yet.
-    unsafe { hgb::backends::init_process(true) };
+    if let Err(e) = unsafe { hgb::backends::init_process(true) } {
+        eprintln!("warning: {e}; burn will run slower");
+    }
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
@@ -401,7 +403,7 @@ fn graph_command(command: GraphCommand) -> anyhow::Result<ExitCode> {
             let loaded = g::read(&graph)?;
             let mut edited = loaded.graph.clone();
             let gone = g::remove_node(&mut edited, n)?;
-            let what = format!("removed node {n} and its {gone} edges");
+            let what = format!("removed node {n} and its edges ({gone})");
             (graph, out, loaded, edited, what)
         }
         GraphCommand::PruneWalls {

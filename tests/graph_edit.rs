@@ -197,7 +197,7 @@ fn prune_walls_removes_exactly_the_crossing_edges_and_eval_measures_both_graphs(
     ]);
     assert!(
         text.contains(&format!(
-            "{} edges cross a wall of oneline-mid",
+            "edges crossing a wall of oneline-mid: {}",
             crossing.len()
         )),
         "{text}"

@@ -299,18 +299,29 @@ pub struct SweepOutcome {
     pub failed: Vec<(Job, String)>,
 }
 
+/// How far a sweep is, shared by its job runners.
+#[derive(Default)]
+struct Progress {
+    /// Jobs run, failed ones included.
+    ran: usize,
+    failed: Vec<(Job, String)>,
+    /// Jobs another process on the same directory finished while this one ran.
+    finished_elsewhere: usize,
+}
+
 /// Runs `jobs` on `workers` threads, in-distribution jobs before the others (so the
 /// pretraining runs exist when they are needed); finished jobs are skipped, also those that
-/// another process working on the same directory finishes while this one runs.
-pub fn run_all(jobs: &[Job], root: &Path, budget: &Budget, workers: usize) -> SweepOutcome {
-    let mut outcome = SweepOutcome::default();
+/// another process working on the same directory finishes while this one runs. A job that
+/// fails is reported in the outcome; a runner thread that cannot be readied for the
+/// backends' pools stops the sweep.
+pub fn run_all(jobs: &[Job], root: &Path, budget: &Budget, workers: usize) -> Result<SweepOutcome> {
     let todo: Vec<&Job> = jobs.iter().filter(|j| !j.is_done(root)).collect();
-    outcome.skipped = jobs.len() - todo.len();
-    if outcome.skipped > 0 {
-        eprintln!("{} job(s) already finished, skipped", outcome.skipped);
+    let skipped = jobs.len() - todo.len();
+    if skipped > 0 {
+        eprintln!("{skipped} job(s) already finished, skipped");
     }
     let total = todo.len();
-    let done = Mutex::new((0usize, Vec::new(), 0usize));
+    let progress = Mutex::new(Progress::default());
     for phase in [true, false] {
         let queue: Mutex<VecDeque<&Job>> = Mutex::new(
             todo.iter()
@@ -318,46 +329,50 @@ pub fn run_all(jobs: &[Job], root: &Path, budget: &Budget, workers: usize) -> Sw
                 .filter(|j| (j.protocol == Protocol::Indist) == phase)
                 .collect(),
         );
-        std::thread::scope(|scope| {
-            for _ in 0..workers.max(1) {
-                scope.spawn(|| {
-                    let _thread = hgb::backends::init_worker_thread();
-                    loop {
-                        let Some(job) = queue.lock().expect("queue").pop_front() else {
-                            break;
-                        };
-                        // Finished meanwhile by another process on the same directory.
-                        if job.is_done(root) {
-                            done.lock().expect("progress").2 += 1;
-                            continue;
-                        }
-                        let start = Instant::now();
-                        let result = run_job(job, root, budget);
-                        let mut d = done.lock().expect("progress");
-                        d.0 += 1;
-                        match result {
-                            Ok(s) => eprintln!(
-                                "[{}/{total}] {}: success rate {:.3} ({:.1} s)",
-                                d.0,
-                                job.label(),
-                                s.success_rate,
-                                start.elapsed().as_secs_f64()
-                            ),
-                            Err(e) => {
-                                eprintln!("[{}/{total}] {}: FAILED: {e:#}", d.0, job.label());
-                                d.1.push((job.clone(), format!("{e:#}")));
-                            }
-                        }
+        let run_queue = || -> Result<()> {
+            let _thread = hgb::backends::init_worker_thread()?;
+            loop {
+                let Some(job) = queue.lock().expect("queue").pop_front() else {
+                    return Ok(());
+                };
+                if job.is_done(root) {
+                    progress.lock().expect("progress").finished_elsewhere += 1;
+                    continue;
+                }
+                let start = Instant::now();
+                let result = run_job(job, root, budget);
+                let mut p = progress.lock().expect("progress");
+                p.ran += 1;
+                match result {
+                    Ok(s) => eprintln!(
+                        "[{}/{total}] {}: success rate {:.3} ({:.1} s)",
+                        p.ran,
+                        job.label(),
+                        s.success_rate,
+                        start.elapsed().as_secs_f64()
+                    ),
+                    Err(e) => {
+                        eprintln!("[{}/{total}] {}: FAILED: {e:#}", p.ran, job.label());
+                        p.failed.push((job.clone(), format!("{e:#}")));
                     }
-                });
+                }
             }
-        });
+        };
+        std::thread::scope(|scope| {
+            let runners: Vec<_> = (0..workers.max(1))
+                .map(|_| scope.spawn(run_queue))
+                .collect();
+            runners
+                .into_iter()
+                .try_for_each(|r| r.join().expect("a job runner panicked"))
+        })?;
     }
-    let (n, failed, finished_elsewhere) = done.into_inner().expect("progress");
-    outcome.skipped += finished_elsewhere;
-    outcome.ran = n - failed.len();
-    outcome.failed = failed;
-    outcome
+    let p = progress.into_inner().expect("progress");
+    Ok(SweepOutcome {
+        ran: p.ran - p.failed.len(),
+        skipped: skipped + p.finished_elsewhere,
+        failed: p.failed,
+    })
 }
 
 #[cfg(test)]

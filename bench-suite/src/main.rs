@@ -2,8 +2,8 @@
 //!
 //! - `hgb-bench speed [--quick] [--backends LIST] --out DIR`: speed per compiled backend and
 //!   PyTorch's (see [`speed`]);
-//! - `hgb-bench results [--quick] [--seeds N] [--shard i/n] [--backends LIST] --out DIR`: the
-//!   SPEC §5 protocols as independent, resumable jobs (see [`jobs`]);
+//! - `hgb-bench results [--quick] [--seeds N] [--shard i/n] [--backends LIST] [--set K=V]
+//!   --out DIR`: the SPEC §5 protocols as independent, resumable jobs (see [`jobs`]);
 //! - `hgb-bench merge DIR... [--out OUT]`: one report over every run found under the DIRs
 //!   (shards, earlier sweeps, runs made with `hgb train`; see [`merge`]).
 //!
@@ -72,6 +72,18 @@ enum Command {
         /// jobs first.
         #[arg(long, value_delimiter = ',')]
         protocols: Option<Vec<String>>,
+        /// Comma-separated variants (default: all nine). An ood job needs the indist
+        /// empty-close run of its seed in the same --out.
+        #[arg(long, value_delimiter = ',')]
+        variants: Option<Vec<String>>,
+        /// Comma-separated agents: hddpg, hgb (default: both).
+        #[arg(long, value_delimiter = ',')]
+        agents: Option<Vec<String>>,
+        /// KEY=VALUE, as `hgb train --set`, applied to every run of the sweep after the
+        /// budget's (e.g. `experiment.collection=reference`); repeatable. Part of the budget
+        /// that suite.json records.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
         /// Jobs run at once (default: one per core).
         #[arg(long)]
         jobs: Option<usize>,
@@ -135,7 +147,7 @@ fn main() -> Result<()> {
     // SAFETY: no other thread exists yet. The same process settings as `hgb train` (one
     // thread per framework pool, flush-to-zero), so that a job's numbers are a `hgb train`
     // run's and the speeds are the ones users get.
-    unsafe { hgb::backends::init_process(true) };
+    unsafe { hgb::backends::init_process(true) }?;
     let cli = Cli::parse();
     let started = Instant::now();
     match cli.command {
@@ -158,18 +170,40 @@ fn main() -> Result<()> {
             shard,
             backends: list,
             protocols,
+            variants,
+            agents,
+            set,
             jobs: workers,
             list: print,
             out,
         } => {
             let names = backends(list)?;
             let seeds = seeds.unwrap_or(if quick { 2 } else { 10 });
-            let budget = if quick {
+            let mut budget = if quick {
                 jobs::Budget::quick()
             } else {
                 jobs::Budget::full()
             };
+            budget.overrides.extend(set);
+            // a bad key or value is refused here, naming it, before any job starts
+            hgb::config::RunConfig::from_toml("", &budget.overrides)?.validate()?;
             let mut todo = jobs::all_jobs(&names, seeds);
+            if let Some(list) = &variants {
+                let known: Vec<&str> = thesis::variants().collect();
+                if let Some(v) = list.iter().find(|v| !known.contains(&v.as_str())) {
+                    bail!("--variants: unknown `{v}`; known: {}", known.join(", "));
+                }
+                todo.retain(|j| list.contains(&j.env));
+            }
+            if let Some(list) = &agents {
+                if let Some(a) = list.iter().find(|a| !jobs::AGENTS.contains(&a.as_str())) {
+                    bail!(
+                        "--agents: unknown `{a}`; known: {}",
+                        jobs::AGENTS.join(", ")
+                    );
+                }
+                todo.retain(|j| list.contains(&j.agent));
+            }
             if let Some(list) = &protocols {
                 let mut wanted = Vec::new();
                 for p in list {
@@ -200,7 +234,7 @@ fn main() -> Result<()> {
                 todo.len(),
                 out.display()
             );
-            let outcome = jobs::run_all(&todo, &out, &budget, workers);
+            let outcome = jobs::run_all(&todo, &out, &budget, workers)?;
             let failed: Vec<String> = outcome
                 .failed
                 .iter()

@@ -213,3 +213,91 @@ fn quick_suites_write_complete_reports() {
     let m = json(&merged.join("report.json"));
     assert_eq!(m["groups"], r["groups"]);
 }
+
+/// Runs hgb-bench expecting it to fail; returns its stderr.
+fn bench_fails(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_hgb-bench"))
+        .args(args)
+        .output()
+        .expect("hgb-bench runs");
+    assert!(!out.status.success(), "hgb-bench {args:?} succeeded");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn results_runs_a_part_of_the_table_with_overrides() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("part");
+    let dir = out.to_str().unwrap();
+    let part = [
+        "results",
+        "--quick",
+        "--backends",
+        "native",
+        "--protocols",
+        "indist",
+        "--variants",
+        "oneline-mid",
+        "--agents",
+        "hgb",
+        "--seeds",
+        "1",
+        "--out",
+        dir,
+    ];
+
+    // refused before anything is written, naming what was wrong
+    for (extra, named) in [
+        (
+            ["--set", "experiment.nonsense=1"],
+            "unknown field `nonsense`",
+        ),
+        (["--set", "ddpg.gamma=1.5"], "ddpg.gamma"),
+        (["--variants", "nowhere-far"], "nowhere-far"),
+        (["--agents", "ppo"], "ppo"),
+    ] {
+        let err = bench_fails(&[&part[..], &extra[..]].concat());
+        assert!(err.contains(named), "{extra:?}: {err}");
+        assert!(!out.exists(), "{extra:?} wrote {dir}");
+    }
+
+    bench(&[&part[..], &["--set", "experiment.collection=reference"]].concat());
+    let suite = json(&out.join("suite.json"));
+    assert!(
+        suite["overrides"]
+            .as_array()
+            .unwrap()
+            .contains(&"experiment.collection=reference".into()),
+        "{suite}"
+    );
+    let jobs = out.join("jobs/native/indist");
+    let ran: Vec<_> = walk(&jobs);
+    assert_eq!(ran, ["oneline-mid/hgb/seed0"]);
+    let config = std::fs::read_to_string(jobs.join("oneline-mid/hgb/seed0/config.toml")).unwrap();
+    assert!(
+        config.contains("collection = \"reference\""),
+        "the override did not reach the run:\n{config}"
+    );
+    // the same directory with other overrides is refused: its jobs would not match
+    let err = bench_fails(&part);
+    assert!(err.contains("budget"), "{err}");
+}
+
+/// The `{env}/{agent}/seed{s}` directories with a summary.json under `root`.
+fn walk(root: &Path) -> Vec<String> {
+    let mut found = Vec::new();
+    for env in std::fs::read_dir(root).unwrap() {
+        let env = env.unwrap().path();
+        for agent in std::fs::read_dir(&env).unwrap() {
+            let agent = agent.unwrap().path();
+            for seed in std::fs::read_dir(&agent).unwrap() {
+                let seed = seed.unwrap().path();
+                if seed.join("summary.json").is_file() {
+                    found.push(seed.strip_prefix(root).unwrap().display().to_string());
+                }
+            }
+        }
+    }
+    found.sort();
+    found
+}

@@ -294,6 +294,80 @@ pub fn check_gradients<B: Backend>(b: &B) {
     );
 }
 
+/// Gradients worked out by hand where autodiff engines differ: ReLU's gradient at exactly
+/// zero is 0 (PyTorch's convention), the bias of `add_row` sums its column's gradients, and
+/// `require_grad` makes a fresh leaf, also from a leaf or from an intermediate result, through
+/// which no gradient flows back.
+pub fn check_leaves<B: Backend>(b: &B) {
+    let name = b.name();
+    let leaf = |data: &[f32], rows, cols| b.require_grad(&t(b, data, rows, cols)).expect("leaf");
+    let mean = |x: B::Tensor| b.mean(&x).expect("mean");
+
+    let x = leaf(&[0., 1., -1., 2.], 1, 4);
+    let g = b
+        .grads(&mean(b.relu(&x).expect("relu")), &[&x])
+        .expect("grads");
+    assert_eq!(v(b, &g[0]), [0., 0.25, 0., 0.25], "{name}: relu's gradient");
+
+    // loss = mean((x + bias) * c): d/dx = c / 6, d/dbias_j = sum_i c_ij / 6.
+    let x = leaf(&[1., 2., 3., 4., 5., 6.], 2, 3);
+    let bias = leaf(&[0.5, -1., 2.], 1, 3);
+    let c = t(b, &[1., 2., 3., -4., 6., 12.], 2, 3);
+    let shifted = b.add_row(&x, &bias).expect("add_row");
+    let loss = mean(b.mul(&shifted, &c).expect("mul"));
+    let g = b.grads(&loss, &[&x, &bias]).expect("grads");
+    let want_x = [1. / 6., 2. / 6., 0.5, -4. / 6., 1., 2.];
+    assert_close(
+        &format!("{name} add_row's x gradient"),
+        &v(b, &g[0]),
+        &want_x,
+        1e-6,
+    );
+    assert_eq!(
+        b.shape(&g[1]),
+        (1, 3),
+        "{name}: add_row's bias gradient shape"
+    );
+    let want_bias = [-0.5, 8. / 6., 2.5];
+    assert_close(
+        &format!("{name} add_row's bias gradient"),
+        &v(b, &g[1]),
+        &want_bias,
+        1e-6,
+    );
+
+    let w = leaf(&[1., 2.], 1, 2);
+    let w2 = b.require_grad(&w).expect("require_grad");
+    assert_eq!(
+        v(b, &w2),
+        [1., 2.],
+        "{name}: a leaf made from a leaf keeps its values"
+    );
+    let loss = mean(b.affine(&w, 3., 0.).expect("affine"));
+    let g = b.grads(&loss, &[&w, &w2]).expect("grads");
+    assert_eq!(v(b, &g[0]), [1.5, 1.5], "{name}: gradient of the used leaf");
+    assert_eq!(
+        v(b, &g[1]),
+        [0., 0.],
+        "{name}: a leaf made from a leaf is a new one"
+    );
+    let mid = b.affine(&w, 2., 0.).expect("affine");
+    let from_mid = b.require_grad(&mid).expect("require_grad");
+    let loss = mean(b.mul(&from_mid, &w).expect("mul"));
+    let g = b.grads(&loss, &[&w, &from_mid]).expect("grads");
+    // d/dw = from_mid / 2 only: nothing flows back through `mid`.
+    assert_eq!(
+        v(b, &g[0]),
+        [1., 2.],
+        "{name}: a gradient went back through a new leaf"
+    );
+    assert_eq!(
+        v(b, &g[1]),
+        [0.5, 1.],
+        "{name}: gradient of a leaf made from a result"
+    );
+}
+
 /// One AdamW step and one soft update against the formula computed here in `f64`.
 pub fn check_optimiser<B: Backend>(b: &B) {
     let name = b.name();
@@ -754,6 +828,11 @@ macro_rules! conformance_tests {
         #[test]
         fn conformance_gradients() {
             $crate::conformance::check_gradients(&$backend);
+        }
+
+        #[test]
+        fn conformance_leaves() {
+            $crate::conformance::check_leaves(&$backend);
         }
 
         #[test]

@@ -1,6 +1,6 @@
 //! What the conformance suite does not cover, on both kinds: names, refusals, gradients at
-//! the edges (no leaf reached, a consumed graph, relu at zero, fresh leaves), and that the
-//! in-place optimiser and soft update never write into values another tensor still holds.
+//! the edges (no leaf reached, a consumed graph), and that the in-place optimiser and soft
+//! update never write into values another tensor still holds.
 
 use hgb_burn::{BurnBackend, BurnKind};
 use hgb_core::conformance::{assert_shape_err, t, v as vals};
@@ -83,60 +83,6 @@ fn a_second_backward_through_the_same_graph_is_an_error_not_a_panic() {
         // The leaf itself is still usable.
         let loss = b.mean(&b.affine(&w, 2., 0.).unwrap()).unwrap();
         assert_eq!(vals(&b, &b.grads(&loss, &[&w]).unwrap()[0]), vec![1., 1.]);
-    }
-}
-
-#[test]
-fn relu_gradient_is_zero_at_zero() {
-    for b in both() {
-        let x = b.require_grad(&t(&b, &[0., 1., -1., 2.], 1, 4)).unwrap();
-        let loss = b.mean(&b.relu(&x).unwrap()).unwrap();
-        let g = b.grads(&loss, &[&x]).unwrap();
-        assert_eq!(vals(&b, &g[0]), vec![0., 0.25, 0., 0.25], "{}", b.name());
-    }
-}
-
-#[test]
-fn add_row_gradients_by_hand() {
-    for b in both() {
-        let x = b
-            .require_grad(&t(&b, &[1., 2., 3., 4., 5., 6.], 2, 3))
-            .unwrap();
-        let bias = b.require_grad(&t(&b, &[0.5, -1., 2.], 1, 3)).unwrap();
-        let c = t(&b, &[1., 2., 3., -4., 6., 12.], 2, 3);
-        // loss = mean((x + b) * c): d/dx = c / 6, d/db_j = sum_i c_ij / 6.
-        let loss = b
-            .mean(&b.mul(&b.add_row(&x, &bias).unwrap(), &c).unwrap())
-            .unwrap();
-        let g = b.grads(&loss, &[&x, &bias]).unwrap();
-        let want_x = [1. / 6., 2. / 6., 0.5, -4. / 6., 1., 2.];
-        for (got, want) in vals(&b, &g[0]).iter().zip(want_x) {
-            assert!((got - want).abs() < 1e-6, "{}: {got} vs {want}", b.name());
-        }
-        assert_eq!(b.shape(&g[1]), (1, 3));
-        for (got, want) in vals(&b, &g[1]).iter().zip([-0.5, 8. / 6., 2.5]) {
-            assert!((got - want).abs() < 1e-6, "{}: {got} vs {want}", b.name());
-        }
-    }
-}
-
-#[test]
-fn require_grad_makes_a_fresh_leaf() {
-    for b in both() {
-        let w = b.require_grad(&t(&b, &[1., 2.], 1, 2)).unwrap();
-        let w2 = b.require_grad(&w).unwrap();
-        assert_eq!(vals(&b, &w2), vec![1., 2.]);
-        let loss = b.mean(&b.affine(&w, 3., 0.).unwrap()).unwrap();
-        let g = b.grads(&loss, &[&w, &w2]).unwrap();
-        assert_eq!(vals(&b, &g[0]), vec![1.5, 1.5]);
-        assert_eq!(vals(&b, &g[1]), vec![0., 0.]);
-        // A leaf made from an intermediate result does not pass gradients back.
-        let mid = b.affine(&w, 2., 0.).unwrap();
-        let leaf = b.require_grad(&mid).unwrap();
-        let loss = b.mean(&b.mul(&leaf, &w).unwrap()).unwrap();
-        let g = b.grads(&loss, &[&w, &leaf]).unwrap();
-        assert_eq!(vals(&b, &g[0]), vec![1., 2.]); // leaf / 2
-        assert_eq!(vals(&b, &g[1]), vec![0.5, 1.]); // w / 2
     }
 }
 

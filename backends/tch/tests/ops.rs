@@ -133,33 +133,6 @@ fn gradients_of_leaves_libtorch_would_refuse_are_zeros() {
 }
 
 #[test]
-fn require_grad_makes_a_fresh_leaf() {
-    let w = be().require_grad(&t(&be(), &[1., 2.], 1, 2)).unwrap();
-    let w2 = be().require_grad(&w).unwrap();
-    let loss = be().mean(&be().affine(&w, 3., 0.).unwrap()).unwrap();
-    let g = be().grads(&loss, &[&w, &w2]).unwrap();
-    assert_eq!(vals(&be(), &g[0]), vec![1.5, 1.5]);
-    assert_eq!(vals(&be(), &g[1]), vec![0., 0.]);
-    // A leaf made from an intermediate result does not pass gradients back.
-    let mid = be().affine(&w, 2., 0.).unwrap();
-    let leaf = be().require_grad(&mid).unwrap();
-    let loss = be().mean(&be().mul(&leaf, &w).unwrap()).unwrap();
-    let g = be().grads(&loss, &[&w, &leaf]).unwrap();
-    assert_eq!(vals(&be(), &g[0]), vec![1., 2.]);
-    assert_eq!(vals(&be(), &g[1]), vec![0.5, 1.]);
-}
-
-#[test]
-fn relu_gradient_is_zero_at_zero() {
-    let x = be()
-        .require_grad(&t(&be(), &[0., 1., -1., 2.], 1, 4))
-        .unwrap();
-    let loss = be().mean(&be().relu(&x).unwrap()).unwrap();
-    let g = be().grads(&loss, &[&x]).unwrap();
-    assert_eq!(vals(&be(), &g[0]), vec![0., 0.25, 0., 0.25]);
-}
-
-#[test]
 fn fused_steps_leave_clones_alone() {
     let p0 = [0.5f32, -1., 2., 0.25];
     let mut p = be().require_grad(&t(&be(), &p0, 2, 2)).unwrap();
