@@ -143,6 +143,31 @@ fn check_budget(out: &std::path::Path, budget: &jobs::Budget) -> Result<()> {
     Ok(())
 }
 
+/// The overrides the sweeps among `dirs` were started with (their `suite.json`), when any
+/// is; sweeps of different budgets are not merged into one table.
+fn sweep_budget(dirs: &[PathBuf]) -> Result<Option<Vec<String>>> {
+    let mut found: Option<(Vec<String>, &PathBuf)> = None;
+    for dir in dirs {
+        let Ok(text) = std::fs::read_to_string(dir.join("suite.json")) else {
+            continue;
+        };
+        let suite: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", dir.join("suite.json").display()))?;
+        let overrides: Vec<String> = serde_json::from_value(suite["overrides"].clone())
+            .map_err(|e| anyhow::anyhow!("{}: overrides: {e}", dir.join("suite.json").display()))?;
+        match &found {
+            Some((first, from)) if *first != overrides => bail!(
+                "{} and {} were run with different budgets ({first:?} vs {overrides:?}); merge them separately",
+                from.display(),
+                dir.display()
+            ),
+            Some(_) => {}
+            None => found = Some((overrides, dir)),
+        }
+    }
+    Ok(found.map(|(o, _)| o))
+}
+
 fn main() -> Result<()> {
     // SAFETY: no other thread exists yet. The same process settings as `hgb train` (one
     // thread per framework pool, flush-to-zero), so that a job's numbers are a `hgb train`
@@ -269,11 +294,12 @@ fn main() -> Result<()> {
         }
         Command::Merge { dirs, out } => {
             let out = out.unwrap_or_else(|| dirs[0].clone());
+            let budget = sweep_budget(&dirs)?;
             let runs = merge::collect(&dirs)?;
             if runs.is_empty() {
                 bail!("no run (a directory with a summary.json) under the given directories");
             }
-            report::write_results(&out, &dirs, None, &runs, Vec::new())?;
+            report::write_results(&out, &dirs, budget, &runs, Vec::new())?;
             eprintln!(
                 "{} runs; report in {}",
                 runs.len(),

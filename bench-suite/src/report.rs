@@ -230,6 +230,31 @@ pub struct ResultsReport<'a> {
 const THESIS_SOURCE: &str = "Tables 6 and 7 of \"Combining Graph-Based Planning and Deep Reinforcement Learning\" (section VII; means over 50 runs), as in SPEC §5";
 
 /// Writes `report.md`, `report.json` and one plot per (backend, protocol).
+/// The runs' wall times summed, in all and per backend: the compute a sweep took, however
+/// many jobs ran at once.
+fn compute_time(runs: &[RunResult]) -> String {
+    fn hours<'a>(runs: impl Iterator<Item = &'a RunResult>) -> f64 {
+        runs.map(|r| r.wall_seconds).sum::<f64>() / 3600.0
+    }
+    let mut backends: Vec<&str> = runs.iter().map(|r| r.backend.as_str()).collect();
+    backends.sort();
+    backends.dedup();
+    let per: Vec<String> = backends
+        .iter()
+        .map(|b| {
+            format!(
+                "{b} {:.1} h",
+                hours(runs.iter().filter(|r| r.backend == *b))
+            )
+        })
+        .collect();
+    format!(
+        "Compute: the runs' wall times sum to {:.1} h ({}).",
+        hours(runs.iter()),
+        per.join(", ")
+    )
+}
+
 pub fn write_results(
     out: &Path,
     sources: &[PathBuf],
@@ -261,10 +286,11 @@ pub fn write_results(
             if b.is_empty() {
                 "SPEC §5 (3000 collection episodes, 300 episodes, 200 updates each)".to_string()
             } else {
-                format!("`{}` (reduced)", b.join(" "))
+                format!("SPEC §5 with `{}`", b.join(" "))
             }
         );
     }
+    let _ = writeln!(md, "{}\n", compute_time(runs));
     let mut backends: Vec<&str> = groups.iter().map(|g| g.backend.as_str()).collect();
     backends.sort();
     backends.dedup();

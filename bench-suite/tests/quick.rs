@@ -175,6 +175,7 @@ fn quick_suites_write_complete_reports() {
         "finetune",
         "hooks-far",
         "0.46 ± 0.07",
+        "Compute: the runs' wall times sum to",
     ] {
         assert!(md.contains(needle), "results report.md lacks {needle}");
     }
@@ -281,6 +282,18 @@ fn results_runs_a_part_of_the_table_with_overrides() {
     // the same directory with other overrides is refused: its jobs would not match
     let err = bench_fails(&part);
     assert!(err.contains("budget"), "{err}");
+
+    // its report names the overrides; sweeps of different budgets are not merged
+    let merged = tmp.path().join("merged");
+    bench(&["merge", dir, "--out", merged.to_str().unwrap()]);
+    let md = std::fs::read_to_string(merged.join("report.md")).unwrap();
+    assert!(md.contains("experiment.collection=reference`"), "{md}");
+    let plain = tmp.path().join("plain");
+    let mut plain_part = part.to_vec();
+    *plain_part.last_mut().unwrap() = plain.to_str().unwrap();
+    bench(&plain_part);
+    let err = bench_fails(&["merge", dir, plain.to_str().unwrap()]);
+    assert!(err.contains("different budgets"), "{err}");
 }
 
 /// The `{env}/{agent}/seed{s}` directories with a summary.json under `root`.
