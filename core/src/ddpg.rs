@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::Rng;
 use crate::env::EnvSpec;
 use crate::error::{Result, check};
-use crate::nn::{AdamConfig, AdamW, Mlp, Output, scalar};
+use crate::nn::{AdamConfig, AdamW, Init, Mlp, Output, scalar};
 use crate::replay::Batch;
 use crate::tensor::Backend;
 use crate::tensor_file::TensorFile;
@@ -34,6 +34,8 @@ pub struct DdpgConfig {
     pub batch_size: usize,
     /// Transitions the replay buffer keeps.
     pub buffer_capacity: usize,
+    /// How both networks' weights are drawn.
+    pub init: Init,
 }
 
 impl Default for DdpgConfig {
@@ -46,6 +48,7 @@ impl Default for DdpgConfig {
             tau: 0.005,
             batch_size: 64,
             buffer_capacity: 10_000,
+            init: Init::Pytorch,
         }
     }
 }
@@ -143,9 +146,16 @@ impl<B: Backend> Ddpg<B> {
             Output::Tanh {
                 scale: spec.action_bound,
             },
+            config.init,
             rng,
         )?;
-        let critic = Mlp::new(b, &sizes(input + spec.action_dim, 1), Output::Linear, rng)?;
+        let critic = Mlp::new(
+            b,
+            &sizes(input + spec.action_dim, 1),
+            Output::Linear,
+            config.init,
+            rng,
+        )?;
         Ok(Ddpg {
             actor_target: actor.detached(b),
             critic_target: critic.detached(b),

@@ -10,6 +10,7 @@
 use std::collections::HashMap;
 
 use rand::RngExt;
+use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use crate::Rng;
@@ -26,6 +27,21 @@ pub enum Output {
     Tanh { scale: f32 },
 }
 
+/// How a linear layer's weights are drawn; its bias is uniform in `±1/sqrt(fan_in)` either way.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Init {
+    /// PyTorch's `nn.Linear` (SPEC §2): uniform in `±1/sqrt(fan_in)` (Kaiming-uniform with
+    /// `a = sqrt 5`).
+    #[default]
+    Pytorch,
+    /// candle-nn's `linear`, which the thesis's reference code used: normal with standard
+    /// deviation `sqrt(2 / fan_in)` (Kaiming-normal with ReLU's gain), sqrt 6 times
+    /// PyTorch's spread. With PointEnv's unnormalised positions (up to 10) it starts the
+    /// actor saturated in most states.
+    Candle,
+}
+
 /// A fully connected network: linear layers with ReLU between them.
 #[derive(Debug, Clone)]
 pub struct Mlp<B: Backend> {
@@ -36,21 +52,29 @@ pub struct Mlp<B: Backend> {
 }
 
 impl<B: Backend> Mlp<B> {
-    /// A network with layer widths `sizes` (input first), initialised as PyTorch's and
-    /// candle's `linear`: weights, then biases, layer by layer, uniform in
-    /// `±1/sqrt(fan_in)`, drawn from `rng`. Parameters are gradient leaves.
-    pub fn new(b: &B, sizes: &[usize], output: Output, rng: &mut Rng) -> Result<Self> {
+    /// A network with layer widths `sizes` (input first), initialised as `init` says:
+    /// weights, then biases, layer by layer, drawn from `rng`. Parameters are gradient
+    /// leaves.
+    pub fn new(b: &B, sizes: &[usize], output: Output, init: Init, rng: &mut Rng) -> Result<Self> {
         let mut params = Vec::with_capacity(2 * sizes.len());
         for pair in sizes.windows(2) {
             let (fan_in, fan_out) = (pair[0], pair[1]);
             let bound = 1.0 / (fan_in as f32).sqrt();
-            let mut uniform = |n: usize| -> Vec<f32> {
+            let uniform = |rng: &mut Rng, n: usize| -> Vec<f32> {
                 (0..n)
                     .map(|_| (rng.random::<f32>() * 2.0 - 1.0) * bound)
                     .collect()
             };
-            let w = uniform(fan_out * fan_in);
-            let bias = uniform(fan_out);
+            let w = match init {
+                Init::Pytorch => uniform(rng, fan_out * fan_in),
+                Init::Candle => {
+                    let std = (2.0 / fan_in as f32).sqrt();
+                    (0..fan_out * fan_in)
+                        .map(|_| std * Distribution::<f32>::sample(&StandardNormal, &mut *rng))
+                        .collect()
+                }
+            };
+            let bias = uniform(rng, fan_out);
             params.push(b.require_grad(&b.from_slice(&w, fan_out, fan_in)?)?);
             params.push(b.require_grad(&b.from_slice(&bias, 1, fan_out)?)?);
         }
@@ -365,4 +389,67 @@ pub fn named_values<B: Backend>(
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::native::NativeBackend;
+
+    /// Mean and standard deviation of every weight and every bias of `net`.
+    fn spread(net: &Mlp<NativeBackend>) -> [(f64, f64, f32); 2] {
+        [0, 1].map(|k| {
+            let xs: Vec<f32> = net
+                .params()
+                .iter()
+                .skip(k)
+                .step_by(2)
+                .flat_map(|p| NativeBackend.to_vec(p).unwrap())
+                .collect();
+            let n = xs.len() as f64;
+            let mean = xs.iter().map(|&x| f64::from(x)).sum::<f64>() / n;
+            let var = xs
+                .iter()
+                .map(|&x| (f64::from(x) - mean).powi(2))
+                .sum::<f64>()
+                / n;
+            let max = xs.iter().fold(0f32, |m, x| m.max(x.abs()));
+            (mean, var.sqrt(), max)
+        })
+    }
+
+    #[test]
+    fn initialisations_have_their_spread() {
+        // one layer of fan-in 256: PyTorch's weights are uniform in ±1/16 (std 1/16/sqrt 3),
+        // candle's normal with std sqrt(2/256); biases uniform in ±1/16 for both
+        let make = |init| {
+            Mlp::new(
+                &NativeBackend,
+                &[256, 256],
+                Output::Linear,
+                init,
+                &mut crate::rng_for(3, 0),
+            )
+            .unwrap()
+        };
+        let [(wm, ws, wmax), (_, bs, bmax)] = spread(&make(Init::Pytorch));
+        assert!(
+            wm.abs() < 1e-3 && (ws - 1.0 / 16.0 / 3f64.sqrt()).abs() < 1e-3,
+            "{wm} {ws}"
+        );
+        assert!(wmax <= 1.0 / 16.0 && bmax <= 1.0 / 16.0);
+        let [(cm, cs, cmax), (_, cbs, cbmax)] = spread(&make(Init::Candle));
+        assert!(
+            cm.abs() < 1e-3 && (cs - (2.0f64 / 256.0).sqrt()).abs() < 1e-3,
+            "{cm} {cs}"
+        );
+        assert!(
+            cmax > 1.0 / 16.0 * 4.0,
+            "normal tails reach beyond 4 bounds: {cmax}"
+        );
+        assert!(
+            cbmax <= 1.0 / 16.0 && (cbs - bs).abs() < 5e-3,
+            "{cbs} vs {bs}"
+        );
+    }
 }
