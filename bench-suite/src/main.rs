@@ -119,24 +119,32 @@ fn backends(list: Option<Vec<String>>) -> Result<Vec<String>> {
     Ok(names)
 }
 
+/// The budget a results directory was started with, from its `suite.json`; `None` when it
+/// has none (a directory of runs made otherwise).
+fn read_suite(dir: &std::path::Path) -> Result<Option<serde_json::Value>> {
+    let path = dir.join("suite.json");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(None);
+    };
+    let suite =
+        serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(Some(suite))
+}
+
 /// `suite.json`: the budget a results directory was started with; a later run into the same
 /// directory must use the same one, so that skipped jobs match the rest.
 fn check_budget(out: &std::path::Path, budget: &jobs::Budget) -> Result<()> {
-    let path = out.join("suite.json");
     let want =
         serde_json::json!({ "overrides": budget.overrides, "ood_episodes": budget.ood_episodes });
-    match std::fs::read_to_string(&path) {
-        Ok(text) => {
-            let have: serde_json::Value = serde_json::from_str(&text)?;
-            if have != want {
-                bail!(
-                    "{} was started with the budget {have}, not {want} (--quick differs?); use another --out",
-                    out.display()
-                );
-            }
-        }
-        Err(_) => {
+    match read_suite(out)? {
+        Some(have) if have != want => bail!(
+            "{} was started with the budget {have}, not {want} (--quick differs?); use another --out",
+            out.display()
+        ),
+        Some(_) => {}
+        None => {
             std::fs::create_dir_all(out)?;
+            let path = out.join("suite.json");
             hgb::run_dir::write_atomic(&path, serde_json::to_string_pretty(&want)?.as_bytes())?;
         }
     }
@@ -146,26 +154,28 @@ fn check_budget(out: &std::path::Path, budget: &jobs::Budget) -> Result<()> {
 /// The overrides the sweeps among `dirs` were started with (their `suite.json`), when any
 /// is; sweeps of different budgets are not merged into one table.
 fn sweep_budget(dirs: &[PathBuf]) -> Result<Option<Vec<String>>> {
-    let mut found: Option<(Vec<String>, &PathBuf)> = None;
+    let mut found: Option<(serde_json::Value, &PathBuf)> = None;
     for dir in dirs {
-        let Ok(text) = std::fs::read_to_string(dir.join("suite.json")) else {
+        let Some(suite) = read_suite(dir)? else {
             continue;
         };
-        let suite: serde_json::Value = serde_json::from_str(&text)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", dir.join("suite.json").display()))?;
-        let overrides: Vec<String> = serde_json::from_value(suite["overrides"].clone())
-            .map_err(|e| anyhow::anyhow!("{}: overrides: {e}", dir.join("suite.json").display()))?;
         match &found {
-            Some((first, from)) if *first != overrides => bail!(
-                "{} and {} were run with different budgets ({first:?} vs {overrides:?}); merge them separately",
+            Some((first, from)) if *first != suite => bail!(
+                "{} and {} were run with different budgets ({first} vs {suite}); merge them separately",
                 from.display(),
                 dir.display()
             ),
             Some(_) => {}
-            None => found = Some((overrides, dir)),
+            None => found = Some((suite, dir)),
         }
     }
-    Ok(found.map(|(o, _)| o))
+    found
+        .map(|(suite, dir)| {
+            serde_json::from_value(suite["overrides"].clone()).map_err(|e| {
+                anyhow::anyhow!("{}: overrides: {e}", dir.join("suite.json").display())
+            })
+        })
+        .transpose()
 }
 
 fn main() -> Result<()> {

@@ -229,7 +229,6 @@ pub struct ResultsReport<'a> {
 
 const THESIS_SOURCE: &str = "Tables 6 and 7 of \"Combining Graph-Based Planning and Deep Reinforcement Learning\" (section VII; means over 50 runs), as in SPEC §5";
 
-/// Writes `report.md`, `report.json` and one plot per (backend, protocol).
 /// The runs' wall times summed, in all and per backend: the compute a sweep took, however
 /// many jobs ran at once.
 fn compute_time(runs: &[RunResult]) -> String {
@@ -255,6 +254,7 @@ fn compute_time(runs: &[RunResult]) -> String {
     )
 }
 
+/// Writes `report.md`, `report.json` and one plot per (backend, protocol).
 pub fn write_results(
     out: &Path,
     sources: &[PathBuf],

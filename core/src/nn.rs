@@ -396,7 +396,8 @@ mod tests {
     use super::*;
     use crate::native::NativeBackend;
 
-    /// Mean and standard deviation of every weight and every bias of `net`.
+    /// Mean, standard deviation and largest magnitude of all the weights, then of all the
+    /// biases, of `net`.
     fn spread(net: &Mlp<NativeBackend>) -> [(f64, f64, f32); 2] {
         [0, 1].map(|k| {
             let xs: Vec<f32> = net
