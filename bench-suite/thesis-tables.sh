@@ -3,7 +3,8 @@
 #
 #   1. in-distribution, native, 10 seeds            (180 runs)
 #   2. out-of-distribution frozen and finetune,
-#      native, 5 seeds                              (180 runs, from 10 of the runs of 1)
+#      native, 5 seeds                              (180 runs, from 5 of the H-DDPG
+#                                                   empty-close runs of 1, for both agents)
 #   3. in-distribution, every framework backend,
 #      2 seeds                                      (36 runs per backend)
 #

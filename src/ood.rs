@@ -2,8 +2,10 @@
 //! continued on another env from its checkpoint — its networks, optimiser moments, replay
 //! buffer, graph and random generators — for a number of episodes, either `frozen` (no
 //! training, no noise: the thesis text's zero-shot) or `finetune` (noise and training as in a
-//! training run: what the reference code's scripts ran). The graph is rebuilt from the replay
-//! buffer at the start (and on the run's schedule) and cleaned up in both modes.
+//! training run: what the reference code's scripts ran). The run may continue as the other
+//! agent: the thesis pretrains one low-level controller, an H-DDPG run, and deploys it as
+//! both H-DDPG and HGB-DDPG. The graph is rebuilt from the replay buffer at the start (and
+//! on the run's schedule) and cleaned up in both modes.
 //!
 //! The result is a run directory like `hgb train`'s: `config.toml` (the pretraining config
 //! with `run.env` set to the new env), `episodes.csv` (the new episodes, numbered from 0,
@@ -13,6 +15,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use hgb_core::agent::AgentKind;
 use hgb_core::env::GoalEnv;
 use hgb_core::experiment::{EpisodeRecord, Phase, Runner};
 use hgb_core::tensor::Backend;
@@ -59,6 +62,8 @@ pub struct OodOptions {
     pub pretrained: PathBuf,
     /// The new env: a variant name or a custom map file (`.toml`).
     pub env: String,
+    /// The agent on the new env; `None`: the pretrained run's.
+    pub agent: Option<AgentKind>,
     pub mode: OodMode,
     /// Episodes on the new env.
     pub episodes: usize,
@@ -75,10 +80,14 @@ pub struct OodRecord {
     pub pretrained: PathBuf,
     /// The env the weights were trained on.
     pub pretrained_env: String,
+    /// The agent the weights were trained as.
+    pub pretrained_agent: AgentKind,
     /// Training episodes of the pretraining run.
     pub pretrained_episodes: usize,
     /// The new env.
     pub env: String,
+    /// The agent on the new env.
+    pub agent: AgentKind,
     pub mode: OodMode,
     pub episodes: usize,
 }
@@ -101,6 +110,9 @@ pub fn continue_on(opts: &OodOptions) -> Result<Summary> {
     let checkpoint = std::fs::read(&checkpoint_path).map_err(Error::io(&checkpoint_path))?;
 
     let mut config = pretrained.clone();
+    if let Some(agent) = opts.agent {
+        config.algorithm.agent = agent;
+    }
     if opts.env.ends_with(".toml") {
         config.run.map = Some(env_config);
     } else {
@@ -114,8 +126,10 @@ pub fn continue_on(opts: &OodOptions) -> Result<Summary> {
         &OodRecord {
             pretrained: opts.pretrained.clone(),
             pretrained_env: pretrained.run.env_name().into(),
+            pretrained_agent: pretrained.algorithm.agent,
             pretrained_episodes: pretrained.algorithm.experiment.episodes,
             env: config.run.env_name().into(),
+            agent: config.algorithm.agent,
             mode: opts.mode,
             episodes: opts.episodes,
         },
@@ -124,6 +138,7 @@ pub fn continue_on(opts: &OodOptions) -> Result<Summary> {
     run_on(
         &config.run.backend,
         OodJob {
+            pretrained: &pretrained,
             config: &config,
             opts,
             env,
@@ -134,6 +149,7 @@ pub fn continue_on(opts: &OodOptions) -> Result<Summary> {
 }
 
 struct OodJob<'a> {
+    pretrained: &'a RunConfig,
     config: &'a RunConfig,
     opts: &'a OodOptions,
     env: PointEnv,
@@ -146,23 +162,32 @@ impl BackendJob for OodJob<'_> {
 
     fn run<B: Backend>(self, backend: B) -> Result<Summary> {
         let OodJob {
+            pretrained,
             config,
             opts,
             mut env,
             mut dir,
             checkpoint,
         } = self;
-        let mut runner = Runner::resume(backend, config.algorithm.clone(), env.spec(), &checkpoint)
-            .map_err(|e| Error::Run {
-                path: opts.pretrained.clone(),
-                reason: e.to_string(),
-            })?;
+        let mut runner = Runner::resume(
+            backend,
+            pretrained.algorithm.clone(),
+            env.spec(),
+            &checkpoint,
+        )
+        .map_err(|e| Error::Run {
+            path: opts.pretrained.clone(),
+            reason: e.to_string(),
+        })?;
         if runner.collected().is_none() {
             return Err(Error::Run {
                 path: opts.pretrained.clone(),
                 reason: "the checkpoint was taken before the collection phase ended".into(),
             });
         }
+        runner.switch_agent(config.algorithm.agent);
+        let d = |a: &[f32], b: &[f32]| env.true_distance(a, b);
+        runner.agent_mut().rebuild_graph(&d);
         let first = runner.next_episode();
         let updates_before = runner.updates();
         let started = Instant::now();

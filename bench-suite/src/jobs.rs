@@ -14,6 +14,7 @@ use anyhow::{Context, Result, bail};
 use hgb::config::RunConfig;
 use hgb::ood::{OodMode, OodOptions};
 use hgb::train::{Outcome, Summary, TrainOptions};
+use hgb_core::agent::AgentKind;
 
 /// The three protocols of SPEC §5.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -45,10 +46,10 @@ impl Protocol {
         match self {
             Protocol::Indist => "In-distribution (thesis Table 6)",
             Protocol::OodFrozen => {
-                "Out-of-distribution, frozen: pretrained on empty-close, no training, no noise (thesis Table 7)"
+                "Out-of-distribution, frozen: H-DDPG pretrained on empty-close, no training, no noise (thesis Table 7)"
             }
             Protocol::OodFinetune => {
-                "Out-of-distribution, finetune: pretrained on empty-close, trained as in a training run (thesis Table 7)"
+                "Out-of-distribution, finetune: H-DDPG pretrained on empty-close, trained as in a training run (thesis Table 7)"
             }
         }
     }
@@ -57,8 +58,20 @@ impl Protocol {
 /// The two agents, in the order of the thesis's tables.
 pub const AGENTS: [&str; 2] = ["hddpg", "hgb"];
 
+/// An agent's name as the thesis writes it.
+pub fn agent_title(agent: &str) -> &'static str {
+    if agent == "hddpg" {
+        "H-DDPG"
+    } else {
+        "HGB-DDPG"
+    }
+}
+
 /// The env the out-of-distribution runs are pretrained on.
 pub const PRETRAIN_ENV: &str = "empty-close";
+
+/// The agent the out-of-distribution runs are pretrained as (see [`Job::pretrain`]).
+pub const PRETRAIN_AGENT: &str = "hddpg";
 
 /// The budget of every run of a sweep.
 #[derive(Debug, Clone, PartialEq)]
@@ -118,11 +131,15 @@ impl Job {
         self.dir(root).join("summary.json").is_file()
     }
 
-    /// The in-distribution run an out-of-distribution job starts from.
+    /// The in-distribution run an out-of-distribution job starts from: the H-DDPG run on
+    /// [`PRETRAIN_ENV`] with the job's seed, for both agents. The thesis pretrains the
+    /// low-level controller and deploys it as H-DDPG and as HGB-DDPG (its reference code
+    /// loads one saved DDPG model for both); an HGB-DDPG job adds the graph to it.
     pub fn pretrain(&self) -> Job {
         Job {
             protocol: Protocol::Indist,
             env: PRETRAIN_ENV.into(),
+            agent: PRETRAIN_AGENT.into(),
             ..self.clone()
         }
     }
@@ -248,11 +265,7 @@ fn indist_overrides(job: &Job, budget: &Budget) -> Vec<String> {
 pub fn run_job(job: &Job, root: &Path, budget: &Budget) -> Result<Summary> {
     let dir = job.dir(root);
     match job.protocol {
-        Protocol::Indist => train_run(
-            &dir,
-            &indist_overrides(job, budget),
-            job.env == PRETRAIN_ENV,
-        ),
+        Protocol::Indist => train_run(&dir, &indist_overrides(job, budget), *job == job.pretrain()),
         Protocol::OodFrozen | Protocol::OodFinetune => {
             let pre = job.pretrain();
             let mut pre_dir = pre.dir(root);
@@ -273,6 +286,10 @@ pub fn run_job(job: &Job, root: &Path, budget: &Budget) -> Result<Summary> {
             let summary = hgb::ood::continue_on(&OodOptions {
                 pretrained: pre_dir,
                 env: job.env.clone(),
+                agent: Some(
+                    AgentKind::from_name(&job.agent)
+                        .with_context(|| format!("unknown agent `{}`", job.agent))?,
+                ),
                 mode: if job.protocol == Protocol::OodFrozen {
                     OodMode::Frozen
                 } else {

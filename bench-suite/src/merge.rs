@@ -225,6 +225,46 @@ pub fn aggregate(runs: &[RunResult]) -> Vec<Group> {
         .collect()
 }
 
+/// The backend every other backend is compared with: the reference implementation.
+pub const REFERENCE_BACKEND: &str = "native";
+
+/// A backend's success rate against the reference backend's, for one protocol, variant and
+/// agent: the "backends side by side" table. Same protocol and seeds 0..n, but not the same
+/// numbers: floating-point differences between frameworks grow over a run, so only the
+/// distributions can agree.
+#[derive(Debug, Clone, Serialize)]
+pub struct VsReference {
+    pub protocol: String,
+    pub env: String,
+    pub agent: String,
+    pub backend: String,
+    /// (mean - reference mean) / sqrt(sem^2 + reference sem^2).
+    pub z: Option<f64>,
+}
+
+/// Every non-reference group that has a reference group to compare with.
+pub fn versus_reference(groups: &[Group]) -> Vec<VsReference> {
+    groups
+        .iter()
+        .filter(|g| g.backend != REFERENCE_BACKEND)
+        .filter_map(|g| {
+            let r = groups.iter().find(|r| {
+                r.backend == REFERENCE_BACKEND
+                    && r.protocol == g.protocol
+                    && r.env == g.env
+                    && r.agent == g.agent
+            })?;
+            Some(VsReference {
+                protocol: g.protocol.clone(),
+                env: g.env.clone(),
+                agent: g.agent.clone(),
+                backend: g.backend.clone(),
+                z: r.sem.and_then(|se| z_difference(g.mean, g.sem, r.mean, se)),
+            })
+        })
+        .collect()
+}
+
 /// The success rate over the trailing window ending at each episode.
 fn trailing(successes: &[f64]) -> Vec<f64> {
     (0..successes.len())
@@ -261,5 +301,21 @@ mod tests {
         assert_eq!((g.n, g.mean, g.sem), (2, 0.5, Some(0.5)));
         assert_eq!(g.thesis_mean, Some(0.46));
         assert_eq!(g.curve_mean, vec![0.5, 0.5]);
+
+        // candle 0.8 ± 0.2 against native 0.5 ± 0.1: 0.3 / sqrt(0.05) = 1.342 standard errors
+        let mut candle = groups[0].clone();
+        (candle.backend, candle.mean, candle.sem) = ("candle".into(), 0.8, Some(0.2));
+        let mut native = groups[0].clone();
+        (native.mean, native.sem) = (0.5, Some(0.1));
+        // a backend's group without a native one has nothing to be compared with
+        let mut other = candle.clone();
+        other.env = "hooks-far".into();
+        let vs = versus_reference(&[native, candle, other]);
+        assert_eq!(vs.len(), 1);
+        assert_eq!(
+            (vs[0].backend.as_str(), vs[0].env.as_str()),
+            ("candle", "oneline-far")
+        );
+        assert!((vs[0].z.unwrap() - 0.3 / 0.05f64.sqrt()).abs() < 1e-12);
     }
 }

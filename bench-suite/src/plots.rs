@@ -68,11 +68,8 @@ pub fn learning_curves(path: &Path, title: &str, groups: &[&Group]) -> Result<()
             .draw()
             .map_err(fail)?;
         for g in here {
-            let (color, name) = if g.agent == "hddpg" {
-                (ORANGE, "H-DDPG")
-            } else {
-                (BLUE, "HGB-DDPG")
-            };
+            let color = if g.agent == "hddpg" { ORANGE } else { BLUE };
+            let name = crate::jobs::agent_title(&g.agent);
             let line: Vec<(f64, f64)> = g
                 .curve_mean
                 .iter()

@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use anyhow::Result;
 use serde::Serialize;
 
-use crate::jobs::{AGENTS, Protocol};
-use crate::merge::{Group, RunResult};
+use crate::jobs::{AGENTS, Protocol, agent_title};
+use crate::merge::{Group, REFERENCE_BACKEND, RunResult, VsReference};
 use crate::plots::{self, BarPanel};
 use crate::speed::{SpeedReport, TorchSpeed};
 use crate::stats::Spread;
@@ -223,6 +223,8 @@ pub struct ResultsReport<'a> {
     pub budget: Option<Vec<String>>,
     pub runs: &'a [RunResult],
     pub groups: &'a [Group],
+    /// Each backend against the reference backend (native), per protocol, variant and agent.
+    pub versus_reference: &'a [VsReference],
     pub failed: Vec<String>,
     pub thesis_source: &'static str,
 }
@@ -254,6 +256,88 @@ fn compute_time(runs: &[RunResult]) -> String {
     )
 }
 
+/// The "backends side by side" table of one protocol: every backend's mean ± SEM per variant
+/// and agent, and each one's Δ against the reference backend. Written when the protocol has
+/// the reference and at least one other backend.
+fn side_by_side(
+    md: &mut String,
+    protocol: &str,
+    backends: &[&str],
+    groups: &[Group],
+    versus: &[VsReference],
+) {
+    let ran = |b: &str| {
+        groups
+            .iter()
+            .any(|g| g.protocol == protocol && g.backend == b)
+    };
+    let others: Vec<&str> = backends
+        .iter()
+        .copied()
+        .filter(|b| *b != REFERENCE_BACKEND && ran(b))
+        .collect();
+    if !ran(REFERENCE_BACKEND) || others.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        md,
+        "### Backends side by side\n\nMean ± SEM over runs (n); Δ: against {REFERENCE_BACKEND}, \
+         (backend − {REFERENCE_BACKEND}) / sqrt(SEM² + {REFERENCE_BACKEND} SEM²). Each \
+         backend's runs are its own: the same seeds do not give the same numbers on different \
+         frameworks, so only the distributions can agree.\n"
+    );
+    let mut head = format!("| variant | agent | {REFERENCE_BACKEND} |");
+    let mut rule = String::from("|---|---|---|");
+    for b in &others {
+        let _ = write!(head, " {b} | Δ |");
+        rule.push_str("---|---|");
+    }
+    let _ = writeln!(md, "{head}\n{rule}");
+    let cell = |backend: &str, env: &str, agent: &str| {
+        groups
+            .iter()
+            .find(|g| {
+                g.protocol == protocol && g.backend == backend && g.env == env && g.agent == agent
+            })
+            .map_or("—".to_string(), |g| {
+                format!(
+                    "{} ± {} ({})",
+                    f3(g.mean),
+                    g.sem.map_or("—".into(), f3),
+                    g.n
+                )
+            })
+    };
+    for env in crate::thesis::variants() {
+        for agent in AGENTS {
+            let mut line = format!(
+                "| {env} | {} | {} |",
+                agent_title(agent),
+                cell(REFERENCE_BACKEND, env, agent)
+            );
+            for b in &others {
+                let z = versus
+                    .iter()
+                    .find(|v| {
+                        v.protocol == protocol
+                            && v.backend == *b
+                            && v.env == env
+                            && v.agent == agent
+                    })
+                    .and_then(|v| v.z);
+                let _ = write!(
+                    line,
+                    " {} | {} |",
+                    cell(b, env, agent),
+                    z.map_or("—".into(), |z| format!("{z:+.1}"))
+                );
+            }
+            let _ = writeln!(md, "{line}");
+        }
+    }
+    let _ = writeln!(md);
+}
+
 /// Writes `report.md`, `report.json` and one plot per (backend, protocol).
 pub fn write_results(
     out: &Path,
@@ -263,6 +347,7 @@ pub fn write_results(
     failed: Vec<String>,
 ) -> Result<()> {
     let groups = crate::merge::aggregate(runs);
+    let versus = crate::merge::versus_reference(&groups);
     std::fs::create_dir_all(out.join("plots"))?;
     let mut md = String::new();
     let _ = writeln!(md, "# hgb-bench results\n");
@@ -363,6 +448,7 @@ pub fn write_results(
                     .join(", ")
             );
         }
+        side_by_side(&mut md, protocol, &backends, &groups, &versus);
     }
     if !failed.is_empty() {
         let _ = writeln!(md, "## Failed jobs\n");
@@ -376,6 +462,7 @@ pub fn write_results(
         budget,
         runs,
         groups: &groups,
+        versus_reference: &versus,
         failed,
         thesis_source: THESIS_SOURCE,
     };

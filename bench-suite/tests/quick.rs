@@ -167,7 +167,20 @@ fn quick_suites_write_complete_reports() {
             assert!((0.0..=1.0).contains(&num(c, "curve")));
         }
     }
+    // every other backend against native, per protocol, variant and agent
+    let versus = r["versus_reference"].as_array().unwrap();
+    assert_eq!(versus.len(), (compiled.len() - 1) * 3 * 9 * 2);
+    for v in versus {
+        assert_ne!(v["backend"], "native");
+        if !v["z"].is_null() {
+            num(&v["z"], "z against native");
+        }
+    }
     let md = std::fs::read_to_string(results.join("report.md")).unwrap();
+    assert_eq!(
+        md.matches("### Backends side by side").count(),
+        if compiled.len() > 1 { 3 } else { 0 }
+    );
     for needle in [
         "Table 6",
         "Table 7",
@@ -192,11 +205,18 @@ fn quick_suites_write_complete_reports() {
         .collect();
     files.sort();
     assert_eq!(files, ["config.toml", "episodes.csv", "summary.json"]);
-    assert!(
+    let checkpoint = |agent: &str| {
         results
-            .join("jobs/native/indist/empty-close/hgb/seed1/checkpoint.safetensors")
+            .join(format!(
+                "jobs/native/indist/empty-close/{agent}/seed1/checkpoint.safetensors"
+            ))
             .is_file()
-    );
+    };
+    assert!(checkpoint("hddpg") && !checkpoint("hgb"));
+    // both agents' out-of-distribution runs start from the H-DDPG pretraining run
+    let ood = json(&results.join("jobs/native/ood-finetune/hooks-far/hgb/seed1/ood.json"));
+    assert_eq!(ood["pretrained_agent"], "hddpg");
+    assert_eq!(ood["agent"], "hgb");
     assert!(
         results
             .join("jobs/native/ood-frozen/hooks-far/hgb/seed1/ood.json")

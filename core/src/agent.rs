@@ -27,6 +27,14 @@ pub enum AgentKind {
 }
 
 impl AgentKind {
+    /// Both agents.
+    pub const ALL: [AgentKind; 2] = [AgentKind::Hddpg, AgentKind::Hgb];
+
+    /// The agent called `name` (`hddpg` or `hgb`).
+    pub fn from_name(name: &str) -> Option<AgentKind> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+
     /// The name used on the command line and in files.
     pub fn name(self) -> &'static str {
         match self {
@@ -205,6 +213,23 @@ impl<B: Backend> Agent<B> {
             *memory.sgm.graph_mut() = graph;
         }
         Ok(())
+    }
+
+    /// Gives the agent a graph memory (`Some`: HGB-DDPG) or takes it away (`None`: H-DDPG),
+    /// keeping the networks, noise and replay buffer. A new memory starts with an empty graph:
+    /// [`Agent::rebuild_graph`] fills it from the replay buffer. An agent that already has a
+    /// memory keeps it, graph included.
+    pub fn set_memory(&mut self, memory: Option<(SgmConfig, PlannerConfig)>) {
+        match (memory, self.memory.is_some()) {
+            (Some((sgm, planner)), false) => {
+                self.memory = Some(Memory {
+                    sgm: Sgm::new(sgm),
+                    planner,
+                })
+            }
+            (None, true) => self.memory = None,
+            _ => {}
+        }
     }
 
     /// Which agent this is.

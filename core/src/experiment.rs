@@ -319,6 +319,17 @@ impl<B: Backend> Runner<B> {
         Ok(runner)
     }
 
+    /// Continues as `kind` from here on, with the networks, optimiser, noise, replay buffer
+    /// and counters as they are: a finished H-DDPG run's low-level controller continues as
+    /// HGB-DDPG (the thesis's out-of-distribution protocol) with this config's SGM and
+    /// planner and an empty graph, until [`Agent::rebuild_graph`] fills it from the replay
+    /// buffer; HGB-DDPG continues as H-DDPG without its graph.
+    pub fn switch_agent(&mut self, kind: AgentKind) {
+        self.config.agent = kind;
+        self.agent
+            .set_memory((kind == AgentKind::Hgb).then_some((self.config.sgm, self.config.planner)));
+    }
+
     /// The collection phase's statistics, once it has run.
     pub fn collected(&self) -> Option<CollectStats> {
         self.collected
