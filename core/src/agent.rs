@@ -421,9 +421,12 @@ impl<B: Backend> Agent<B> {
                 _ => None,
             };
             if opts.store {
-                let reward = match (reached, &self.memory) {
-                    (Some(true), Some(memory)) => memory.planner.waypoint_reward,
-                    _ => step.reward,
+                let (reward, terminated) = match (reached, &self.memory) {
+                    (Some(true), Some(memory)) => (
+                        memory.planner.waypoint_reward,
+                        step.terminated || memory.planner.waypoint_terminal,
+                    ),
+                    _ => (step.reward, step.terminated),
                 };
                 self.replay.push(Transition {
                     obs: obs.observation.clone(),
@@ -433,7 +436,7 @@ impl<B: Backend> Agent<B> {
                     reward,
                     next_obs: step.obs.observation.clone(),
                     next_achieved_goal: step.obs.achieved_goal.clone(),
-                    terminated: step.terminated,
+                    terminated,
                 });
             }
             if let (true, Some(memory)) = (opts.grow_graph, &mut self.memory) {

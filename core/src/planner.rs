@@ -17,6 +17,10 @@ pub struct PlannerConfig {
     pub max_tries: usize,
     /// The reward stored for a transition that reached the waypoint it headed for.
     pub waypoint_reward: f32,
+    /// Store a transition that reached its waypoint as terminated, as H-DDPG's transitions
+    /// that reach their goal are. Off (SPEC §4, the reference code): `terminated` stays the
+    /// env's, so the critic bootstraps from a state at its goal, where it is never trained.
+    pub waypoint_terminal: bool,
 }
 
 impl Default for PlannerConfig {
@@ -25,6 +29,7 @@ impl Default for PlannerConfig {
             close_enough: 0.5,
             max_tries: 5,
             waypoint_reward: 0.0,
+            waypoint_terminal: false,
         }
     }
 }
