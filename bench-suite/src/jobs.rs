@@ -46,10 +46,10 @@ impl Protocol {
         match self {
             Protocol::Indist => "In-distribution (thesis Table 6)",
             Protocol::OodFrozen => {
-                "Out-of-distribution, frozen: H-DDPG pretrained on empty-close, no training, no noise (thesis Table 7)"
+                "Out-of-distribution, frozen: pretrained on empty-close, no training, no noise (thesis Table 7)"
             }
             Protocol::OodFinetune => {
-                "Out-of-distribution, finetune: H-DDPG pretrained on empty-close, trained as in a training run (thesis Table 7)"
+                "Out-of-distribution, finetune: pretrained on empty-close, trained as in a training run (thesis Table 7)"
             }
         }
     }

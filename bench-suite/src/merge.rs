@@ -30,6 +30,9 @@ struct SummaryFile {
 #[derive(Debug, Clone, Deserialize)]
 struct OodFile {
     mode: String,
+    /// Missing in runs made before hgb recorded it: those continued a run of their own agent.
+    #[serde(default)]
+    pretrained_agent: Option<String>,
 }
 
 /// One finished run.
@@ -44,6 +47,8 @@ pub struct RunResult {
     pub success_rate: f64,
     pub success_rate_last_50: f64,
     pub wall_seconds: f64,
+    /// Out-of-distribution runs: the agent of the run they continued.
+    pub pretrained_agent: Option<String>,
     pub dir: PathBuf,
     /// The `success` column of `episodes.csv` (0 or 1 per episode).
     #[serde(skip)]
@@ -103,8 +108,10 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
 
 fn read_run(dir: &Path) -> Result<RunResult> {
     let s: SummaryFile = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json"))?)?;
+    let mut pretrained_agent = None;
     let protocol = if let Ok(text) = std::fs::read_to_string(dir.join("ood.json")) {
         let ood: OodFile = serde_json::from_str(&text)?;
+        pretrained_agent = Some(ood.pretrained_agent.unwrap_or_else(|| s.agent.clone()));
         format!("ood-{}", ood.mode)
     } else {
         dir.components()
@@ -139,6 +146,7 @@ fn read_run(dir: &Path) -> Result<RunResult> {
         success_rate: s.success_rate,
         success_rate_last_50: s.success_rate_last_50,
         wall_seconds: s.wall_seconds,
+        pretrained_agent,
         dir: dir.to_path_buf(),
         successes,
     })
@@ -292,6 +300,7 @@ mod tests {
             success_rate: rate,
             success_rate_last_50: rate,
             wall_seconds: 1.0,
+            pretrained_agent: None,
             dir: PathBuf::new(),
             successes: vec![rate, rate],
         };

@@ -256,6 +256,28 @@ fn compute_time(runs: &[RunResult]) -> String {
     )
 }
 
+/// Which runs the out-of-distribution runs of `protocol` on `backend` continued, per agent,
+/// e.g. "Pretraining: H-DDPG runs continue H-DDPG runs; HGB-DDPG runs continue H-DDPG runs."
+fn pretraining(runs: &[RunResult], protocol: &str, backend: &str) -> Option<String> {
+    let mut pairs: Vec<(&str, &str)> = runs
+        .iter()
+        .filter(|r| r.protocol == protocol && r.backend == backend)
+        .filter_map(|r| Some((r.agent.as_str(), r.pretrained_agent.as_deref()?)))
+        .collect();
+    pairs.sort();
+    pairs.dedup();
+    (!pairs.is_empty()).then(|| {
+        let parts: Vec<String> = pairs
+            .iter()
+            .map(|(a, p)| format!("{} runs continue {} runs", agent_title(a), agent_title(p)))
+            .collect();
+        format!(
+            "Pretraining (empty-close, in-distribution protocol): {}.",
+            parts.join("; ")
+        )
+    })
+}
+
 /// The "backends side by side" table of one protocol: every backend's mean ± SEM per variant
 /// and agent, and each one's Δ against the reference backend. Written when the protocol has
 /// the reference and at least one other backend.
@@ -439,6 +461,9 @@ pub fn write_results(
                 ),
                 &here,
             )?;
+            if let Some(line) = pretraining(runs, protocol, backend) {
+                let _ = writeln!(md, "\n{line}");
+            }
             let _ = writeln!(
                 md,
                 "\nEpisodes per run: {}. Learning curves: ![{protocol} {backend}]({plot})\n",

@@ -189,6 +189,7 @@ fn quick_suites_write_complete_reports() {
         "hooks-far",
         "0.46 ± 0.07",
         "Compute: the runs' wall times sum to",
+        "HGB-DDPG runs continue H-DDPG runs",
     ] {
         assert!(md.contains(needle), "results report.md lacks {needle}");
     }
