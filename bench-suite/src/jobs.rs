@@ -55,23 +55,20 @@ impl Protocol {
     }
 }
 
-/// The two agents, in the order of the thesis's tables.
-pub const AGENTS: [&str; 2] = ["hddpg", "hgb"];
+/// The two agents' names, in the order of the thesis's tables.
+pub const AGENTS: [&str; 2] = [AgentKind::ALL[0].name(), AgentKind::ALL[1].name()];
 
-/// An agent's name as the thesis writes it.
-pub fn agent_title(agent: &str) -> &'static str {
-    if agent == "hddpg" {
-        "H-DDPG"
-    } else {
-        "HGB-DDPG"
-    }
+/// The thesis's name for the agent called `agent` in result files (the name itself when it
+/// is unknown).
+pub fn agent_title(agent: &str) -> &str {
+    AgentKind::from_name(agent).map_or(agent, |k| k.title())
 }
 
 /// The env the out-of-distribution runs are pretrained on.
 pub const PRETRAIN_ENV: &str = "empty-close";
 
 /// The agent the out-of-distribution runs are pretrained as (see [`Job::pretrain`]).
-pub const PRETRAIN_AGENT: &str = "hddpg";
+pub const PRETRAIN_AGENT: &str = AgentKind::Hddpg.name();
 
 /// The budget of every run of a sweep.
 #[derive(Debug, Clone, PartialEq)]

@@ -36,10 +36,18 @@ impl AgentKind {
     }
 
     /// The name used on the command line and in files.
-    pub fn name(self) -> &'static str {
+    pub const fn name(self) -> &'static str {
         match self {
             AgentKind::Hddpg => "hddpg",
             AgentKind::Hgb => "hgb",
+        }
+    }
+
+    /// The name as the thesis writes it, for reports.
+    pub const fn title(self) -> &'static str {
+        match self {
+            AgentKind::Hddpg => "H-DDPG",
+            AgentKind::Hgb => "HGB-DDPG",
         }
     }
 }

@@ -12,6 +12,7 @@ use crate::agent::{
 use crate::ddpg::DdpgConfig;
 use crate::env::GoalEnv;
 use crate::error::{Error, Result, check};
+use crate::graph::Distance;
 use crate::noise::NoiseConfig;
 use crate::planner::PlannerConfig;
 use crate::sgm::SgmConfig;
@@ -204,6 +205,9 @@ pub struct Runner<B: Backend> {
     collected: Option<CollectStats>,
     records: Vec<EpisodeRecord>,
     started: Instant,
+    /// The episode index at which [`Runner::rebuild_graph`] last ran, so that the schedule
+    /// does not rebuild the same buffer twice.
+    graph_rebuilt_at: Option<usize>,
 }
 
 /// Everything of a run but its tensors, as a checkpoint stores it.
@@ -245,6 +249,7 @@ impl<B: Backend> Runner<B> {
             collected: None,
             records: Vec::new(),
             started: Instant::now(),
+            graph_rebuilt_at: None,
         })
     }
 
@@ -322,12 +327,20 @@ impl<B: Backend> Runner<B> {
     /// Continues as `kind` from here on, with the networks, optimiser, noise, replay buffer
     /// and counters as they are: a finished H-DDPG run's low-level controller continues as
     /// HGB-DDPG (the thesis's out-of-distribution protocol) with this config's SGM and
-    /// planner and an empty graph, until [`Agent::rebuild_graph`] fills it from the replay
+    /// planner and an empty graph, until [`Runner::rebuild_graph`] fills it from the replay
     /// buffer; HGB-DDPG continues as H-DDPG without its graph.
     pub fn switch_agent(&mut self, kind: AgentKind) {
         self.config.agent = kind;
         self.agent
             .set_memory((kind == AgentKind::Hgb).then_some((self.config.sgm, self.config.planner)));
+    }
+
+    /// Rebuilds HGB-DDPG's graph from the replay buffer now (nothing for H-DDPG), before the
+    /// next episode; the schedule in [`Runner::episode`] then skips a rebuild due at the same
+    /// episode, which would give the same graph again.
+    pub fn rebuild_graph(&mut self, d: &Distance) {
+        self.agent.rebuild_graph(d);
+        self.graph_rebuilt_at = Some(self.next_episode);
     }
 
     /// The collection phase's statistics, once it has run.
@@ -402,11 +415,13 @@ impl<B: Backend> Runner<B> {
         env: &mut E,
         phase: Phase,
     ) -> Result<(EpisodeRecord, EpisodeOutcome)> {
-        let e = &self.config.experiment;
-        if self.next_episode % e.graph_reconstruct_freq == 0 {
+        if self.next_episode % self.config.experiment.graph_reconstruct_freq == 0
+            && self.graph_rebuilt_at != Some(self.next_episode)
+        {
             let d = |a: &[f32], b: &[f32]| env.true_distance(a, b);
-            self.agent.rebuild_graph(&d);
+            self.rebuild_graph(&d);
         }
+        let e = &self.config.experiment;
         let opts = match phase {
             Phase::Train => EpisodeOptions::TRAIN,
             Phase::Frozen => EpisodeOptions {
