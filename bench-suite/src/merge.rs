@@ -12,7 +12,7 @@ use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 
 use crate::jobs::Protocol;
-use crate::stats::{mean_sem, z_difference};
+use crate::stats::{Sample, mean_sem, pooled_t, z_difference};
 
 /// The part of `summary.json` the report uses.
 #[derive(Debug, Clone, Deserialize)]
@@ -246,12 +246,20 @@ pub struct VsReference {
     pub env: String,
     pub agent: String,
     pub backend: String,
-    /// (mean - reference mean) / sqrt(sem^2 + reference sem^2).
-    pub z: Option<f64>,
+    /// Student's t of the difference from the reference, with the two groups' variances
+    /// pooled ([`pooled_t`]).
+    pub t: Option<f64>,
 }
 
 /// Every non-reference group that has a reference group to compare with.
 pub fn versus_reference(groups: &[Group]) -> Vec<VsReference> {
+    let sample = |g: &Group| {
+        Some(Sample {
+            mean: g.mean,
+            sem: g.sem?,
+            n: g.n,
+        })
+    };
     groups
         .iter()
         .filter(|g| g.backend != REFERENCE_BACKEND)
@@ -267,7 +275,7 @@ pub fn versus_reference(groups: &[Group]) -> Vec<VsReference> {
                 env: g.env.clone(),
                 agent: g.agent.clone(),
                 backend: g.backend.clone(),
-                z: r.sem.and_then(|se| z_difference(g.mean, g.sem, r.mean, se)),
+                t: sample(g).zip(sample(r)).and_then(|(g, r)| pooled_t(g, r)),
             })
         })
         .collect()
@@ -311,11 +319,12 @@ mod tests {
         assert_eq!(g.thesis_mean, Some(0.46));
         assert_eq!(g.curve_mean, vec![0.5, 0.5]);
 
-        // candle 0.8 ± 0.2 against native 0.5 ± 0.1: 0.3 / sqrt(0.05) = 1.342 standard errors
+        // candle 0.8 ± 0.2 (2 runs) against native 0.5 ± 0.1 (10 runs): t = 1.2372 (the
+        // hand-worked example of stats::pooled_t)
         let mut candle = groups[0].clone();
         (candle.backend, candle.mean, candle.sem) = ("candle".into(), 0.8, Some(0.2));
         let mut native = groups[0].clone();
-        (native.mean, native.sem) = (0.5, Some(0.1));
+        (native.mean, native.sem, native.n) = (0.5, Some(0.1), 10);
         // a backend's group without a native one has nothing to be compared with
         let mut other = candle.clone();
         other.env = "hooks-far".into();
@@ -325,6 +334,6 @@ mod tests {
             (vs[0].backend.as_str(), vs[0].env.as_str()),
             ("candle", "oneline-far")
         );
-        assert!((vs[0].z.unwrap() - 0.3 / 0.05f64.sqrt()).abs() < 1e-12);
+        assert!((vs[0].t.unwrap() - 1.2372).abs() < 1e-4);
     }
 }

@@ -303,15 +303,17 @@ fn side_by_side(
     }
     let _ = writeln!(
         md,
-        "### Backends side by side\n\nMean ± SEM over runs (n); Δ: against {REFERENCE_BACKEND}, \
-         (backend − {REFERENCE_BACKEND}) / sqrt(SEM² + {REFERENCE_BACKEND} SEM²). Each \
+        "### Backends side by side\n\nMean ± SEM over runs (n); t: the backend against \
+         {REFERENCE_BACKEND}, Student's two-sample t with the two groups' variances pooled, \
+         (backend − {REFERENCE_BACKEND}) / (s_p sqrt(1/n + 1/n_{REFERENCE_BACKEND})). Each \
          backend's runs are its own: the same seeds do not give the same numbers on different \
-         frameworks, so only the distributions can agree.\n"
+         frameworks, so only the distributions can agree, and pooling is the test of that \
+         (a 2-run group's own SEM rests on one degree of freedom).\n"
     );
     let mut head = format!("| variant | agent | {REFERENCE_BACKEND} |");
     let mut rule = String::from("|---|---|---|");
     for b in &others {
-        let _ = write!(head, " {b} | Δ |");
+        let _ = write!(head, " {b} | t |");
         rule.push_str("---|---|");
     }
     let _ = writeln!(md, "{head}\n{rule}");
@@ -338,7 +340,7 @@ fn side_by_side(
                 cell(REFERENCE_BACKEND, env, agent)
             );
             for b in &others {
-                let z = versus
+                let t = versus
                     .iter()
                     .find(|v| {
                         v.protocol == protocol
@@ -346,12 +348,12 @@ fn side_by_side(
                             && v.env == env
                             && v.agent == agent
                     })
-                    .and_then(|v| v.z);
+                    .and_then(|v| v.t);
                 let _ = write!(
                     line,
                     " {} | {} |",
                     cell(b, env, agent),
-                    z.map_or("—".into(), |z| format!("{z:+.1}"))
+                    t.map_or("—".into(), |t| format!("{t:+.1}"))
                 );
             }
             let _ = writeln!(md, "{line}");

@@ -69,6 +69,34 @@ pub fn z_difference(a: f64, se_a: Option<f64>, b: f64, se_b: f64) -> Option<f64>
     }
 }
 
+/// A sample's mean, standard error of the mean and size.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample {
+    pub mean: f64,
+    pub sem: f64,
+    pub n: usize,
+}
+
+/// Student's two-sample t with pooled variance: `(a - b) / (s_p sqrt(1/n_a + 1/n_b))`, where
+/// `s_p^2` pools both samples' variances (`sem^2 n`) by their degrees of freedom. The right
+/// test when both samples are expected to come from one distribution, and the one that
+/// stays usable when a sample has two values, whose own variance rests on one degree of
+/// freedom. 0 when the difference and the spread are both 0, `None` when undefined.
+pub fn pooled_t(a: Sample, b: Sample) -> Option<f64> {
+    let df = (a.n + b.n).checked_sub(2).filter(|&df| df > 0)? as f64;
+    let ss = |s: Sample| s.sem.powi(2) * s.n as f64 * s.n.saturating_sub(1) as f64;
+    let pooled = (ss(a) + ss(b)) / df;
+    let se = (pooled * (1.0 / a.n as f64 + 1.0 / b.n as f64)).sqrt();
+    let diff = a.mean - b.mean;
+    if se > 0.0 {
+        Some(diff / se)
+    } else if diff == 0.0 {
+        Some(0.0)
+    } else {
+        None
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -91,5 +119,14 @@ mod tests {
         );
         assert_eq!(z_difference(0.0, Some(0.0), 0.0, 0.0), Some(0.0));
         assert_eq!(z_difference(0.1, Some(0.0), 0.0, 0.0), None);
+
+        // 0.8 ± 0.2 (n = 2) against 0.5 ± 0.1 (n = 10): variances 0.08 and 0.1, pooled
+        // (1 · 0.08 + 9 · 0.1) / 10 = 0.098, so t = 0.3 / sqrt(0.098 · (1/2 + 1/10)) = 1.2372
+        let s = |mean, sem, n| Sample { mean, sem, n };
+        let t = pooled_t(s(0.8, 0.2, 2), s(0.5, 0.1, 10)).unwrap();
+        assert!((t - 1.2372).abs() < 1e-4, "{t}");
+        assert_eq!(pooled_t(s(0.8, 0.2, 1), s(0.5, 0.1, 1)), None);
+        assert_eq!(pooled_t(s(0.5, 0.0, 2), s(0.5, 0.0, 2)), Some(0.0));
+        assert_eq!(pooled_t(s(0.6, 0.0, 2), s(0.5, 0.0, 2)), None);
     }
 }

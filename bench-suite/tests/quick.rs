@@ -172,8 +172,8 @@ fn quick_suites_write_complete_reports() {
     assert_eq!(versus.len(), (compiled.len() - 1) * 3 * 9 * 2);
     for v in versus {
         assert_ne!(v["backend"], "native");
-        if !v["z"].is_null() {
-            num(&v["z"], "z against native");
+        if !v["t"].is_null() {
+            num(&v["t"], "t against native");
         }
     }
     let md = std::fs::read_to_string(results.join("report.md")).unwrap();
