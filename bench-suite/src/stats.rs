@@ -58,8 +58,11 @@ fn quantile(v: &[f64], q: f64) -> f64 {
 /// How many standard errors apart two means are: `(a - b) / sqrt(se_a^2 + se_b^2)`; 0 when
 /// both the difference and the errors are 0, `None` when undefined.
 pub fn z_difference(a: f64, se_a: Option<f64>, b: f64, se_b: f64) -> Option<f64> {
-    let se = (se_a?.powi(2) + se_b.powi(2)).sqrt();
-    let diff = a - b;
+    in_errors(a - b, (se_a?.powi(2) + se_b.powi(2)).sqrt())
+}
+
+/// `diff` in units of `se`: 0 when both are 0, `None` when only `se` is.
+fn in_errors(diff: f64, se: f64) -> Option<f64> {
     if se > 0.0 {
         Some(diff / se)
     } else if diff == 0.0 {
@@ -86,15 +89,10 @@ pub fn pooled_t(a: Sample, b: Sample) -> Option<f64> {
     let df = (a.n + b.n).checked_sub(2).filter(|&df| df > 0)? as f64;
     let ss = |s: Sample| s.sem.powi(2) * s.n as f64 * s.n.saturating_sub(1) as f64;
     let pooled = (ss(a) + ss(b)) / df;
-    let se = (pooled * (1.0 / a.n as f64 + 1.0 / b.n as f64)).sqrt();
-    let diff = a.mean - b.mean;
-    if se > 0.0 {
-        Some(diff / se)
-    } else if diff == 0.0 {
-        Some(0.0)
-    } else {
-        None
-    }
+    in_errors(
+        a.mean - b.mean,
+        (pooled * (1.0 / a.n as f64 + 1.0 / b.n as f64)).sqrt(),
+    )
 }
 
 #[cfg(test)]
