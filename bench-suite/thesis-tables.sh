@@ -11,7 +11,7 @@
 # then one report over all of it. Each step skips the jobs already finished, so the script
 # resumes where it stopped; a job killed mid-run resumes from its checkpoint. One job per
 # core. On 2 cores this takes many hours (a native run is about 2 minutes, a framework run
-# 2 to 5): run it in the background, or as a Slurm array (slurm-results.sbatch).
+# 2 to 10): run it in the background, or as a Slurm array (slurm-results.sbatch).
 #
 #   bench-suite/thesis-tables.sh [OUT]     (default: bench-suite/results)
 set -euo pipefail
