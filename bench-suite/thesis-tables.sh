@@ -18,7 +18,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 out="${1:-bench-suite/results}"
 eval "$(scripts/setup-tch.sh)"
-cargo build --release -p hgb-bench --features candle,burn,tch
+cargo build --release -p hgb-bench --features all-backends
 bench="${CARGO_TARGET_DIR:-target}/release/hgb-bench"
 
 "$bench" results --backends native --protocols indist --seeds 10 --out "$out"

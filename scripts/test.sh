@@ -5,4 +5,4 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 eval "$(scripts/setup-tch.sh)"
-exec cargo test --release --workspace --features candle,burn,tch "$@"
+exec cargo test --release --workspace --features all-backends "$@"

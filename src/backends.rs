@@ -1,72 +1,92 @@
-//! The backends compiled into this build, selected by name at run time.
+//! The backends hgb knows, in one table, and the one selected by name at run time.
 //!
 //! A run is written once, generic over [`Backend`], as a [`BackendJob`]; [`run_on`] picks the
-//! backend by name and runs the job on it.
+//! backend by name and runs the job on it. [`KNOWN`], [`compiled`], [`describe`] and
+//! [`run_on`] all follow from the table in the `registry!` call below: a backend is one line
+//! there (its name, the cargo feature that compiles it, its constructor and its description).
 
 use hgb_core::tensor::Backend;
 
 use crate::error::Error;
 
-/// Every backend hgb knows, with the cargo feature that compiles it (`None`: always built).
-pub const KNOWN: &[(&str, Option<&str>)] = &[
-    ("native", None),
-    ("candle", Some("candle")),
-    ("burn-ndarray", Some("burn")),
-    ("burn-flex", Some("burn")),
-    ("tch", Some("tch")),
-];
-
-/// The names of the backends compiled into this build.
-pub fn compiled() -> Vec<&'static str> {
-    let mut names = vec!["native"];
-    if cfg!(feature = "candle") {
-        names.push("candle");
-    }
-    if cfg!(feature = "burn") {
-        names.extend(["burn-ndarray", "burn-flex"]);
-    }
-    if cfg!(feature = "tch") {
-        names.push("tch");
-    }
-    names
+/// A backend hgb knows, compiled into this build or not.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Known {
+    /// The name users select it by (`--backend`), which is also its [`Backend::name`].
+    pub name: &'static str,
+    /// The cargo feature that compiles it (`None`: always built).
+    pub feature: Option<&'static str>,
+    /// Whether this build has it.
+    pub compiled: bool,
 }
 
-/// One line per compiled backend: its name, version and thread settings.
-pub fn describe() -> Vec<String> {
-    #[cfg_attr(
-        not(any(feature = "candle", feature = "burn", feature = "tch")),
-        allow(unused_mut)
-    )]
-    let mut lines = vec![format!(
-        "native  hgb-core {} (faer matrix products, single-threaded)",
-        env!("CARGO_PKG_VERSION")
-    )];
-    #[cfg(feature = "candle")]
-    lines.push(format!(
-        "candle  candle-core {} on CPU, {} thread(s) (RAYON_NUM_THREADS / CANDLE_NUM_THREADS)",
-        env!("HGB_CANDLE_CORE_VERSION"),
-        hgb_candle::CandleBackend::threads()
-    ));
-    #[cfg(feature = "burn")]
-    for name in ["burn-ndarray", "burn-flex"] {
-        lines.push(format!("{name:<13}{}", hgb_burn::describe()));
-    }
-    #[cfg(feature = "tch")]
-    lines.push(format!(
-        "tch     tch {} over libtorch {} on CPU, {} thread(s)",
-        env!("HGB_TCH_VERSION"),
-        hgb_tch::TchBackend::version(),
-        hgb_tch::TchBackend::threads()
-    ));
-    lines
+/// Defines [`KNOWN`], [`run_on`] and [`describe`] from one table:
+/// `"name" [feature] => constructor, description;` where `[feature]` is `["feature"]` or `[]`
+/// (always built). The constructor and the description are compiled only with the feature,
+/// and a name that matches no compiled backend is refused: no arm falls back to another
+/// backend.
+macro_rules! registry {
+    ($($name:literal [$($feature:literal)?] => $backend:expr, $describe:expr;)+) => {
+        /// Every backend hgb knows, in the order `hgb backends` lists them.
+        pub const KNOWN: &[Known] = &[$(Known {
+            name: $name,
+            feature: registry!(@feature $($feature)?),
+            compiled: registry!(@compiled $($feature)?),
+        }),+];
+
+        /// Runs `job` on the backend called `name`, refusing a name that is unknown or not
+        /// compiled in ([`check`]).
+        pub fn run_on<J: BackendJob>(name: &str, job: J) -> Result<J::Output, Error> {
+            $(registry!(@when [$($feature)?] if name == $name {
+                return Ok(job.run($backend));
+            });)+
+            Err(refusal(name))
+        }
+
+        /// One line per compiled backend: its name, version and thread settings.
+        pub fn describe() -> Vec<String> {
+            #[allow(unused_mut)]
+            let mut lines = Vec::new();
+            $(registry!(@when [$($feature)?] {
+                lines.push(format!("{:<13}{}", $name, $describe));
+            });)+
+            lines
+        }
+    };
+    (@feature) => { None };
+    (@feature $feature:literal) => { Some($feature) };
+    (@compiled) => { true };
+    (@compiled $feature:literal) => { cfg!(feature = $feature) };
+    (@when [] $($body:tt)+) => { $($body)+ };
+    (@when [$feature:literal] $($body:tt)+) => { #[cfg(feature = $feature)] $($body)+ };
+}
+
+registry! {
+    "native" [] => hgb_core::native::NativeBackend,
+        format!("hgb-core {} (faer matrix products, single-threaded)", env!("CARGO_PKG_VERSION"));
+    "candle" ["candle"] => hgb_candle::CandleBackend::cpu(),
+        format!(
+            "candle-core {} on CPU, {} thread(s) (RAYON_NUM_THREADS / CANDLE_NUM_THREADS)",
+            env!("HGB_CANDLE_CORE_VERSION"),
+            hgb_candle::CandleBackend::threads()
+        );
+    "burn-ndarray" ["burn"] => hgb_burn::BurnBackend::ndarray(), hgb_burn::describe();
+    "burn-flex" ["burn"] => hgb_burn::BurnBackend::flex(), hgb_burn::describe();
+    "tch" ["tch"] => hgb_tch::TchBackend::cpu(),
+        format!(
+            "tch {} over libtorch {} on CPU, {} thread(s)",
+            env!("HGB_TCH_VERSION"),
+            hgb_tch::TchBackend::version(),
+            hgb_tch::TchBackend::threads()
+        );
 }
 
 /// Readies the process for the backends; call it first thing in `main`:
 ///
 /// - one thread for candle's and rayon's pools, unless `RAYON_NUM_THREADS` or
 ///   `CANDLE_NUM_THREADS` say otherwise (with more, their spin-waiting pools fight for the
-///   cores on these small networks: 31 updates/s for candle's defaults on 2 cores, against
-///   about 200 with one);
+///   cores on these small networks; `RAYON_NUM_THREADS=2 CANDLE_NUM_THREADS=2 cargo bench
+///   --bench ddpg_update` measures the difference);
 /// - flush-to-zero and denormals-are-zero when `flush_denormals` (new threads inherit it);
 /// - with burn, this thread inside rayon's global pool, so that burn's operations run on it
 ///   instead of waking a pool thread and waiting for it.
@@ -115,35 +135,74 @@ pub trait BackendJob {
     fn run<B: Backend>(self, backend: B) -> Self::Output;
 }
 
+/// The names of the backends compiled into this build.
+pub fn compiled() -> Vec<&'static str> {
+    KNOWN
+        .iter()
+        .filter(|k| k.compiled)
+        .map(|k| k.name)
+        .collect()
+}
+
 /// Refuses a backend name that is unknown or not compiled in, naming what is allowed.
 pub fn check(name: &str) -> Result<(), Error> {
-    if compiled().contains(&name) {
-        return Ok(());
-    }
-    match KNOWN.iter().find(|(n, _)| *n == name) {
-        Some((_, Some(feature))) => Err(Error::BackendNotCompiled {
-            name: name.to_string(),
-            feature: feature.to_string(),
-        }),
-        _ => Err(Error::UnknownBackend {
-            name: name.to_string(),
-            compiled: compiled().join(", "),
-        }),
+    match KNOWN.iter().find(|k| k.name == name) {
+        Some(k) if k.compiled => Ok(()),
+        _ => Err(refusal(name)),
     }
 }
 
-/// Runs `job` on the backend called `name`.
-pub fn run_on<J: BackendJob>(name: &str, job: J) -> Result<J::Output, Error> {
-    check(name)?;
-    match name {
-        #[cfg(feature = "candle")]
-        "candle" => Ok(job.run(hgb_candle::CandleBackend::cpu())),
-        #[cfg(feature = "burn")]
-        "burn-ndarray" => Ok(job.run(hgb_burn::BurnBackend::ndarray())),
-        #[cfg(feature = "burn")]
-        "burn-flex" => Ok(job.run(hgb_burn::BurnBackend::flex())),
-        #[cfg(feature = "tch")]
-        "tch" => Ok(job.run(hgb_tch::TchBackend::cpu())),
-        _ => Ok(job.run(hgb_core::native::NativeBackend)),
+/// Why `name` cannot run: the feature that compiles it, or the names that can.
+fn refusal(name: &str) -> Error {
+    match KNOWN.iter().find(|k| k.name == name) {
+        Some(Known {
+            feature: Some(feature),
+            compiled: false,
+            ..
+        }) => Error::BackendNotCompiled {
+            name: name.to_string(),
+            feature: feature.to_string(),
+        },
+        _ => Error::UnknownBackend {
+            name: name.to_string(),
+            compiled: compiled().join(", "),
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The name of the backend a job runs on.
+    struct Name;
+
+    impl BackendJob for Name {
+        type Output = &'static str;
+        fn run<B: Backend>(self, backend: B) -> &'static str {
+            backend.name()
+        }
+    }
+
+    #[test]
+    fn every_compiled_backend_runs_under_its_own_name_and_no_other_name_runs() {
+        let compiled = compiled();
+        assert_eq!(compiled[0], "native");
+        for name in &compiled {
+            assert_eq!(run_on(name, Name).unwrap(), *name);
+        }
+        assert_eq!(describe().len(), compiled.len());
+        for k in KNOWN.iter().filter(|k| !k.compiled) {
+            match run_on(k.name, Name) {
+                Err(Error::BackendNotCompiled { feature, .. }) => {
+                    assert_eq!(Some(feature.as_str()), k.feature)
+                }
+                other => panic!("{}: {other:?}", k.name),
+            }
+        }
+        assert!(matches!(
+            run_on("jax", Name),
+            Err(Error::UnknownBackend { .. })
+        ));
     }
 }

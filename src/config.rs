@@ -15,6 +15,9 @@
 //! gamma = 0.99
 //! ```
 
+use std::path::PathBuf;
+
+use hgb_core::agent::AgentKind;
 use hgb_core::experiment::Config;
 use hgb_envs::PointEnvConfig;
 use serde::{Deserialize, Serialize};
@@ -82,6 +85,97 @@ pub fn env_config(name_or_map: &str) -> Result<PointEnvConfig> {
     }
 }
 
+/// Where a run's config comes from on the command line (`hgb train`'s config flags), in
+/// order of precedence: the SPEC's defaults, `--config`, `--set`, then the named flags.
+#[derive(Debug, Clone, Default, PartialEq, clap::Args)]
+pub struct ConfigArgs {
+    /// A TOML config; flags override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Any config field, as `dotted.key=value` (e.g. `ddpg.gamma=0.98`); repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    #[command(flatten)]
+    pub flags: RunFlags,
+}
+
+/// The named flags of `hgb train`, each setting one config field.
+#[derive(Debug, Clone, Default, PartialEq, clap::Args)]
+pub struct RunFlags {
+    /// The agent.
+    #[arg(long, value_enum)]
+    pub agent: Option<AgentKind>,
+    /// The env variant (see `hgb envs`), or a custom map file (`.toml`).
+    #[arg(long)]
+    pub env: Option<String>,
+    /// The backend (see `hgb backends`); native by default.
+    #[arg(long)]
+    pub backend: Option<String>,
+    /// Training episodes (300).
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    /// Collection-phase episodes (3000).
+    #[arg(long)]
+    pub collect_episodes: Option<usize>,
+    /// DDPG updates after each episode (200).
+    #[arg(long)]
+    pub iterations: Option<usize>,
+    /// Seed of every random generator (0).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Snapshot the graph, trajectory and plan of the first episode, every K episodes and of
+    /// the last one, into RUN_DIR/snapshots/ (10; 0: none).
+    #[arg(long, value_name = "K")]
+    pub snapshot_every: Option<usize>,
+}
+
+impl RunFlags {
+    /// Sets the fields the flags name; `--env` names a variant, or a map file (`.toml`),
+    /// read here.
+    pub fn apply(&self, config: &mut RunConfig) -> Result<()> {
+        let (run, algorithm) = (&mut config.run, &mut config.algorithm);
+        let experiment = &mut algorithm.experiment;
+        set(&mut algorithm.agent, self.agent);
+        set(&mut run.backend, self.backend.clone());
+        set(&mut experiment.episodes, self.episodes);
+        set(&mut experiment.collect_episodes, self.collect_episodes);
+        set(&mut experiment.iterations, self.iterations);
+        set(&mut experiment.seed, self.seed);
+        set(&mut run.snapshot_every, self.snapshot_every);
+        match &self.env {
+            Some(map) if map.ends_with(".toml") => run.map = Some(env_config(map)?),
+            Some(name) => {
+                run.env = name.clone();
+                run.map = None;
+            }
+            None => {}
+        }
+        Ok(())
+    }
+}
+
+/// `*field = value` when there is a value.
+fn set<T>(field: &mut T, value: Option<T>) {
+    if let Some(value) = value {
+        *field = value;
+    }
+}
+
+impl ConfigArgs {
+    /// The resolved, validated config: the defaults, the `--config` file, the `--set`
+    /// overrides, then the named flags.
+    pub fn resolve(&self) -> Result<RunConfig> {
+        let text = match &self.config {
+            Some(path) => std::fs::read_to_string(path).map_err(Error::io(path))?,
+            None => String::new(),
+        };
+        let mut config = RunConfig::from_toml(&text, &self.set)?;
+        self.flags.apply(&mut config)?;
+        config.validate()?;
+        Ok(config)
+    }
+}
+
 /// Everything a run needs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunConfig {
@@ -102,8 +196,10 @@ impl RunConfig {
     /// The defaults with `text` (a TOML document) and then `overrides` (`dotted.key=value`)
     /// applied on top. Unknown keys are refused, naming the key.
     pub fn from_toml(text: &str, overrides: &[String]) -> Result<Self> {
-        let mut table: toml::Table =
-            toml::from_str(text).map_err(|e| Error::Config(e.to_string()))?;
+        let mut table: toml::Table = toml::from_str(text).map_err(|source| Error::ConfigToml {
+            what: "not a valid TOML document".into(),
+            source,
+        })?;
         for o in overrides {
             apply_override(&mut table, o)?;
         }
@@ -114,15 +210,22 @@ impl RunConfig {
         let run = match table.remove("run") {
             Some(value) => value
                 .try_into::<RunSection>()
-                .map_err(|e| Error::Config(format!("[run]: {e}")))?,
+                .map_err(|source| Error::ConfigToml {
+                    what: "[run]".into(),
+                    source,
+                })?,
             None => RunSection::default(),
         };
         table
             .entry("agent")
             .or_insert_with(|| toml::Value::String("hgb".into()));
-        let algorithm: Config = toml::Value::Table(table)
-            .try_into()
-            .map_err(|e| Error::Config(e.to_string()))?;
+        let algorithm: Config =
+            toml::Value::Table(table)
+                .try_into()
+                .map_err(|source| Error::ConfigToml {
+                    what: "the algorithm's fields".into(),
+                    source,
+                })?;
         Ok(RunConfig { run, algorithm })
     }
 
@@ -141,11 +244,10 @@ impl RunConfig {
     /// The TOML form (written as the run's `config.toml`); reading it back gives the same
     /// config.
     pub fn to_toml(&self) -> Result<String> {
-        let mut table =
-            toml::Table::try_from(&self.algorithm).map_err(|e| Error::Config(e.to_string()))?;
-        let run = toml::Table::try_from(&self.run).map_err(|e| Error::Config(e.to_string()))?;
+        let mut table = toml::Table::try_from(&self.algorithm).map_err(Error::ConfigWrite)?;
+        let run = toml::Table::try_from(&self.run).map_err(Error::ConfigWrite)?;
         table.insert("run".into(), toml::Value::Table(run));
-        toml::to_string_pretty(&table).map_err(|e| Error::Config(e.to_string()))
+        toml::to_string_pretty(&table).map_err(Error::ConfigWrite)
     }
 }
 
@@ -183,7 +285,6 @@ fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hgb_core::agent::AgentKind;
 
     #[test]
     fn defaults_are_the_spec_numbers_and_round_trip() {
@@ -217,14 +318,12 @@ mod tests {
 
     #[test]
     fn unknown_keys_and_bad_values_are_refused_by_name() {
-        let err = RunConfig::from_toml("[ddpg]\ngama = 0.9\n", &[])
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains("gama"), "{err}");
-        let err = RunConfig::from_toml("[run]\nbackand = \"x\"\n", &[])
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains("backand"), "{err}");
+        // the key is named by the TOML error, the source of the config error
+        let chain = |e: Error| format!("{:#}", anyhow::Error::new(e));
+        let err = chain(RunConfig::from_toml("[ddpg]\ngama = 0.9\n", &[]).unwrap_err());
+        assert!(err.starts_with("config: ") && err.contains("gama"), "{err}");
+        let err = chain(RunConfig::from_toml("[run]\nbackand = \"x\"\n", &[]).unwrap_err());
+        assert!(err.contains("[run]") && err.contains("backand"), "{err}");
         let c = RunConfig::from_toml("[ddpg]\ngamma = 1.5\n", &[]).unwrap();
         let err = c.validate().unwrap_err().to_string();
         assert!(err.contains("ddpg.gamma") && err.contains("1.5"), "{err}");
@@ -237,5 +336,68 @@ mod tests {
         let c = RunConfig::from_toml("[run]\nbackend = \"jax\"\n", &[]).unwrap();
         let err = c.validate().unwrap_err().to_string();
         assert!(err.contains("jax") && err.contains("native"), "{err}");
+    }
+
+    #[test]
+    fn named_flags_set_their_fields_over_the_file_and_the_overrides() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("run.toml");
+        std::fs::write(
+            &file,
+            "agent = \"hgb\"\n[experiment]\nepisodes = 7\nseed = 3\n[ddpg]\ngamma = 0.9\n",
+        )
+        .unwrap();
+        let map = dir.path().join("box.toml");
+        std::fs::write(
+            &map,
+            "name = \"box\"\nsampling = { mode = \"disks\", radius = 1.0 }\n",
+        )
+        .unwrap();
+        let mut args = ConfigArgs {
+            config: Some(file),
+            set: vec!["experiment.episodes=8".into(), "ddpg.gamma=0.95".into()],
+            flags: RunFlags::default(),
+        };
+        // the file, then --set
+        let c = args.resolve().unwrap();
+        assert_eq!(c.algorithm.experiment.episodes, 8);
+        assert_eq!(c.algorithm.experiment.seed, 3);
+        assert_eq!(c.algorithm.ddpg.gamma, 0.95);
+        // then every named flag, each over both
+        args.flags = RunFlags {
+            agent: Some(AgentKind::Hddpg),
+            env: Some("oneline-far".into()),
+            backend: Some("native".into()),
+            episodes: Some(9),
+            collect_episodes: Some(11),
+            iterations: Some(12),
+            seed: Some(13),
+            snapshot_every: Some(0),
+        };
+        let c = args.resolve().unwrap();
+        let e = &c.algorithm.experiment;
+        assert_eq!(c.algorithm.agent, AgentKind::Hddpg);
+        assert_eq!((c.run.env.as_str(), &c.run.map), ("oneline-far", &None));
+        assert_eq!(c.run.backend, "native");
+        assert_eq!((e.episodes, e.collect_episodes, e.iterations), (9, 11, 12));
+        assert_eq!((e.seed, c.run.snapshot_every), (13, 0));
+        assert_eq!(c.algorithm.ddpg.gamma, 0.95);
+        // a map file for --env
+        args.flags.env = Some(map.display().to_string());
+        let c = args.resolve().unwrap();
+        assert_eq!(c.run.env_name(), "box");
+        // a flag out of range is refused by name
+        args.flags.episodes = Some(0);
+        let err = args.resolve().unwrap_err().to_string();
+        assert!(err.contains("experiment.episodes"), "{err}");
+    }
+
+    #[test]
+    fn the_command_line_names_agents_as_the_files_do() {
+        use clap::ValueEnum;
+        for kind in AgentKind::value_variants() {
+            let value = kind.to_possible_value().unwrap();
+            assert_eq!(value.get_name(), kind.name());
+        }
     }
 }

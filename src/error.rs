@@ -13,12 +13,31 @@ pub enum Error {
     UnknownBackend { name: String, compiled: String },
     #[error("backend `{name}` is not compiled in; rebuild with `--features {feature}`")]
     BackendNotCompiled { name: String, feature: String },
+    /// A config that hgb refuses (an override that is not `key=value`, a value out of range).
     #[error("config: {0}")]
     Config(String),
+    /// A config file or override that is not TOML, or does not fit the config's fields (an
+    /// unknown key, a value of the wrong type); `source` names the key.
+    #[error("config: {what}")]
+    ConfigToml {
+        what: String,
+        #[source]
+        source: toml::de::Error,
+    },
+    /// A config that cannot be written as TOML.
+    #[error("config: writing it as TOML")]
+    ConfigWrite(#[source] toml::ser::Error),
+    /// A file's content that cannot be serialised as JSON.
+    #[error("writing {what} as JSON")]
+    JsonWrite {
+        what: String,
+        #[source]
+        source: serde_json::Error,
+    },
     /// The process or a thread could not be readied for the backends' thread pools.
     #[error("thread pools: {0}")]
     Threads(String),
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         path: PathBuf,
         #[source]
@@ -27,7 +46,7 @@ pub enum Error {
     #[error("output directory {} already exists and is not empty; choose another --out, pass --force, or --resume it", .0.display())]
     OutputExists(PathBuf),
     /// A graph file that cannot be read or is invalid; `source` names the problem.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     GraphFile {
         path: PathBuf,
         #[source]
@@ -46,16 +65,24 @@ pub enum Error {
     /// Drawing a picture failed.
     #[error("render: {0}")]
     Render(String),
-    /// Training failed part way; what was written before stays as it was.
-    #[error("training stopped in episode {episode}: {source}; the last good checkpoint is {} (continue with `hgb train --resume {}`)", checkpoint.display(), checkpoint.parent().unwrap_or(checkpoint).display())]
+    /// Training failed part way; what was written before stays as it was, and `source` says
+    /// what failed.
+    #[error("training stopped in episode {episode} (the last good checkpoint is {}; continue with `hgb train --resume {}`)", checkpoint.display(), checkpoint.parent().unwrap_or(checkpoint).display())]
     Stopped {
         episode: usize,
+        #[source]
         source: Box<Error>,
         checkpoint: PathBuf,
     },
 }
 
 impl Error {
+    /// A JSON serialisation error writing `what`.
+    pub fn json_write(what: impl Into<String>) -> impl FnOnce(serde_json::Error) -> Error {
+        let what = what.into();
+        move |source| Error::JsonWrite { what, source }
+    }
+
     /// An I/O error on `path`.
     pub fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> Error {
         let path = path.into();

@@ -4,8 +4,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use clap::{Args, Parser, Subcommand, ValueEnum};
-use hgb::config::RunConfig;
+use clap::{Args, Parser, Subcommand};
+use hgb::config::ConfigArgs;
 use std::sync::Arc;
 use std::sync::atomic::AtomicUsize;
 
@@ -23,51 +23,14 @@ struct Cli {
     command: Command,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum Agent {
-    /// HGB-DDPG: H-DDPG with Sparse Graphical Memory and a Dijkstra planner.
-    Hgb,
-    /// H-DDPG: goal-conditioned DDPG alone.
-    Hddpg,
-}
-
 /// `hgb train`'s flags.
 #[derive(Args)]
 struct TrainArgs {
-    /// The agent.
-    #[arg(long, value_enum)]
-    agent: Option<Agent>,
-    /// The env variant (see `hgb envs`), or a custom map file (`.toml`).
-    #[arg(long)]
-    env: Option<String>,
-    /// The backend (see `hgb backends`); native by default.
-    #[arg(long)]
-    backend: Option<String>,
-    /// Training episodes (300).
-    #[arg(long)]
-    episodes: Option<usize>,
-    /// Collection-phase episodes (3000).
-    #[arg(long)]
-    collect_episodes: Option<usize>,
-    /// DDPG updates after each episode (200).
-    #[arg(long)]
-    iterations: Option<usize>,
-    /// Seed of every random generator (0).
-    #[arg(long)]
-    seed: Option<u64>,
-    /// A TOML config; flags override it.
-    #[arg(long)]
-    config: Option<PathBuf>,
-    /// Any config field, as `dotted.key=value` (e.g. `ddpg.gamma=0.98`); repeatable.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    set: Vec<String>,
+    #[command(flatten)]
+    config: ConfigArgs,
     /// The run directory (runs/{agent}-{env}-seed{seed}).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Snapshot the graph, trajectory and plan of the first episode, every K episodes and of
-    /// the last one, into RUN_DIR/snapshots/ (10; 0: none).
-    #[arg(long, value_name = "K")]
-    snapshot_every: Option<usize>,
     /// Overwrite a run directory that is not empty.
     #[arg(long, conflicts_with = "resume")]
     force: bool,
@@ -432,61 +395,6 @@ fn graph_command(command: GraphCommand) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The resolved config of `hgb train`: defaults, `--config`, `--set`, then the named flags.
-fn run_config(args: &TrainArgs) -> anyhow::Result<RunConfig> {
-    let text = match &args.config {
-        Some(path) => {
-            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?
-        }
-        None => String::new(),
-    };
-    let mut overrides = args.set.clone();
-    let agent = args.agent.map(|a| match a {
-        Agent::Hgb => "\"hgb\"",
-        Agent::Hddpg => "\"hddpg\"",
-    });
-    let flags = [
-        ("agent", agent.map(str::to_string)),
-        (
-            "run.backend",
-            args.backend.as_ref().map(|b| format!("{b:?}")),
-        ),
-        ("experiment.episodes", args.episodes.map(|v| v.to_string())),
-        (
-            "experiment.collect_episodes",
-            args.collect_episodes.map(|v| v.to_string()),
-        ),
-        (
-            "experiment.iterations",
-            args.iterations.map(|v| v.to_string()),
-        ),
-        ("experiment.seed", args.seed.map(|v| v.to_string())),
-        (
-            "run.snapshot_every",
-            args.snapshot_every.map(|v| v.to_string()),
-        ),
-    ];
-    for (key, value) in flags {
-        if let Some(v) = value {
-            overrides.push(format!("{key}={v}"));
-        }
-    }
-    let mut config = RunConfig::from_toml(&text, &overrides)?;
-    match &args.env {
-        Some(map) if map.ends_with(".toml") => {
-            let text = std::fs::read_to_string(map).with_context(|| format!("reading {map}"))?;
-            config.run.map = Some(hgb_envs::PointEnvConfig::from_toml_str(&text)?);
-        }
-        Some(name) => {
-            config.run.env = name.clone();
-            config.run.map = None;
-        }
-        None => {}
-    }
-    config.validate()?;
-    Ok(config)
-}
-
 fn train_command(args: TrainArgs) -> anyhow::Result<ExitCode> {
     let mut opts = TrainOptions {
         out: PathBuf::new(),
@@ -498,7 +406,7 @@ fn train_command(args: TrainArgs) -> anyhow::Result<ExitCode> {
         let outcome = hgb::train::resume(dir, &opts)?;
         return Ok(report(outcome, dir));
     }
-    let config = run_config(&args)?;
+    let config = args.config.resolve()?;
     opts.out = args.out.clone().unwrap_or_else(|| default_out(&config));
     let outcome = train(&config, &opts)?;
     Ok(report(outcome, &opts.out))

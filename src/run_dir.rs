@@ -42,7 +42,8 @@ pub fn write_atomic_with(
 
 /// Writes `value` as pretty JSON to `path`, atomically.
 pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
-    let text = serde_json::to_vec_pretty(value).map_err(|e| Error::Config(e.to_string()))?;
+    let text =
+        serde_json::to_vec_pretty(value).map_err(Error::json_write(path.display().to_string()))?;
     write_atomic(path, &text)
 }
 
@@ -169,7 +170,11 @@ mod tests {
             Err(std::io::Error::other("injected: disk full"))
         })
         .unwrap_err();
-        assert!(err.to_string().contains("injected"), "{err}");
+        let err = format!("{:#}", anyhow::Error::new(err));
+        assert!(
+            err.contains("checkpoint.safetensors") && err.contains("injected"),
+            "{err}"
+        );
         assert_eq!(std::fs::read(&path).unwrap(), b"the good checkpoint");
         let files: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().collect();
         assert_eq!(files.len(), 1, "a temporary file was left behind");

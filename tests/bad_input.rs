@@ -74,7 +74,11 @@ fn unknown_keys_and_wrong_types_are_refused_by_name() {
         ("[ddpg]\ngamma = \"high\"\n", "gamma"),
         ("[ddpg\n", "TOML"),
     ] {
-        let err = RunConfig::from_toml(text, &[]).unwrap_err().to_string();
+        // the key is named by the TOML error, the source of the config error
+        let err = format!(
+            "{:#}",
+            anyhow::Error::new(RunConfig::from_toml(text, &[]).unwrap_err())
+        );
         assert!(err.contains(want), "{text:?}: {err}");
     }
 }

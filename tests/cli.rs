@@ -158,11 +158,12 @@ fn bad_input_is_refused_by_name_and_nothing_is_written() {
         &out,
     );
     // A known backend left out of this build names its feature (every one is compiled in
-    // with `--features candle,burn,tch`; the default build leaves out burn and tch).
-    let compiled = hgb::backends::compiled();
-    if let Some((name, Some(feature))) = hgb::backends::KNOWN
-        .iter()
-        .find(|(name, _)| !compiled.contains(name))
+    // with `--features all-backends`; the default build leaves out burn and tch).
+    if let Some(hgb::backends::Known {
+        name,
+        feature: Some(feature),
+        ..
+    }) = hgb::backends::KNOWN.iter().find(|k| !k.compiled)
     {
         refused(
             &["train", "--backend", name, "--out", o],

@@ -69,7 +69,7 @@ fn svg(path: &Path) {
 fn quick_suites_write_complete_reports() {
     let tmp = tempfile::tempdir().unwrap();
     // the backends of this build (features unify across a workspace build: with
-    // `--workspace --features candle,burn,tch` the bench binary has all five)
+    // `--workspace --features all-backends` the bench binary has all five)
     let compiled = hgb::backends::compiled();
 
     // speed

@@ -18,6 +18,7 @@ use crate::tensor_file::TensorFile;
 
 /// Which agent to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum AgentKind {
     /// Goal-conditioned DDPG alone.

@@ -20,15 +20,52 @@ pub enum Error {
     /// A network, loss or env produced NaN or infinity.
     #[error("{what} is not finite ({value})")]
     NonFinite { what: String, value: f32 },
-    /// A weights file that cannot be read or does not fit the network.
+    /// A weights file that does not fit the network (a tensor missing, of another shape or
+    /// dtype, non-finite) or whose checksum does not match.
     #[error("weights: {0}")]
     Weights(String),
-    /// A checkpoint that cannot be read or does not fit the run.
+    /// Bytes the safetensors format refuses, or tensors it cannot write.
+    #[error("weights: {what}")]
+    Safetensors {
+        what: &'static str,
+        #[source]
+        source: safetensors::SafeTensorError,
+    },
+    /// A checkpoint that does not fit the run.
     #[error("checkpoint: {0}")]
     Checkpoint(String),
+    /// A checkpoint whose tensors or state cannot be read or restored; `source` says why.
+    #[error("checkpoint: {what}")]
+    CheckpointPart {
+        what: &'static str,
+        #[source]
+        source: Box<Error>,
+    },
+    /// JSON that cannot be written or read (a checkpoint's run state).
+    #[error("{what}")]
+    Json {
+        what: &'static str,
+        #[source]
+        source: serde_json::Error,
+    },
     /// A graph file or graph edit that is invalid.
     #[error("graph: {0}")]
     Graph(String),
+}
+
+impl Error {
+    /// Wraps `source`, an error met reading part `what` of a checkpoint.
+    pub fn in_checkpoint(what: &'static str) -> impl FnOnce(Error) -> Error {
+        move |source| Error::CheckpointPart {
+            what,
+            source: Box::new(source),
+        }
+    }
+
+    /// Wraps a JSON error met doing `what`.
+    pub fn json(what: &'static str) -> impl FnOnce(serde_json::Error) -> Error {
+        move |source| Error::Json { what, source }
+    }
 }
 
 /// Shorthand for results of the core.

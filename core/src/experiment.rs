@@ -268,7 +268,7 @@ impl<B: Backend> Runner<B> {
             rngs: self.rngs.clone(),
             agent: self.agent.save(&mut file)?,
         };
-        let json = serde_json::to_string(&state).map_err(|e| Error::Checkpoint(e.to_string()))?;
+        let json = serde_json::to_string(&state).map_err(Error::json("writing a run state"))?;
         file.set_metadata(STATE_KEY, json);
         file.to_bytes()
     }
@@ -281,13 +281,13 @@ impl<B: Backend> Runner<B> {
         spec: crate::env::EnvSpec,
         checkpoint: &[u8],
     ) -> Result<Self> {
-        let file =
-            TensorFile::from_bytes(checkpoint).map_err(|e| Error::Checkpoint(e.to_string()))?;
+        let file = TensorFile::from_bytes(checkpoint).map_err(Error::in_checkpoint("its file"))?;
         let json = file.metadata(STATE_KEY).ok_or_else(|| {
             Error::Checkpoint(format!("no `{STATE_KEY}` entry: not an hgb checkpoint"))
         })?;
-        let state: RunState =
-            serde_json::from_str(json).map_err(|e| Error::Checkpoint(e.to_string()))?;
+        let state: RunState = serde_json::from_str(json)
+            .map_err(Error::json("reading a run state"))
+            .map_err(Error::in_checkpoint("its run state"))?;
         if state.config != config {
             return Err(Error::Checkpoint(
                 "the checkpoint was written with a different config than the run's config.toml"
@@ -310,7 +310,7 @@ impl<B: Backend> Runner<B> {
         runner
             .agent
             .restore(state.agent, &file)
-            .map_err(|e| Error::Checkpoint(e.to_string()))?;
+            .map_err(Error::in_checkpoint("restoring the agent"))?;
         runner.rngs = state.rngs;
         runner.next_episode = state.next_episode;
         runner.updates = state.updates;

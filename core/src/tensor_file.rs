@@ -108,19 +108,27 @@ impl TensorFile {
                     .map(|v| (name.to_string(), v))
             })
             .collect::<std::result::Result<Vec<_>, _>>()
-            .map_err(|e| Error::Weights(e.to_string()))?;
+            .map_err(|source| Error::Safetensors {
+                what: "a tensor safetensors cannot hold",
+                source,
+            })?;
         let mut metadata = self.metadata.clone();
         metadata.insert(CHECKSUM_KEY.into(), format!("{:08x}", self.checksum()));
-        safetensors::serialize(views, Some(metadata)).map_err(|e| Error::Weights(e.to_string()))
+        safetensors::serialize(views, Some(metadata)).map_err(|source| Error::Safetensors {
+            what: "the tensors cannot be written as safetensors",
+            source,
+        })
     }
 
     /// Reads safetensors bytes; refuses anything but `F32` tensors, and a file whose hgb
     /// checksum does not match (files from elsewhere, without one, are accepted).
     pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
-        let (_, header) = safetensors::SafeTensors::read_metadata(bytes)
-            .map_err(|e| Error::Weights(format!("not a valid safetensors file: {e}")))?;
-        let file = safetensors::SafeTensors::deserialize(bytes)
-            .map_err(|e| Error::Weights(format!("not a valid safetensors file: {e}")))?;
+        let invalid = |source| Error::Safetensors {
+            what: "not a valid safetensors file",
+            source,
+        };
+        let (_, header) = safetensors::SafeTensors::read_metadata(bytes).map_err(invalid)?;
+        let file = safetensors::SafeTensors::deserialize(bytes).map_err(invalid)?;
         let mut out = TensorFile::new();
         for (name, view) in file.tensors() {
             if view.dtype() != safetensors::Dtype::F32 {
