@@ -12,7 +12,9 @@
 //! trait boundary as a slice. A batch is `[batch, features]`; a bias is `[1, features]`; a
 //! scalar (a loss) is `[1, 1]`.
 
-use std::fmt::Debug;
+pub mod check;
+
+use std::fmt::{Debug, Display};
 
 /// What a backend reports when an operation cannot be carried out.
 #[derive(Debug, thiserror::Error)]
@@ -31,35 +33,27 @@ pub enum BackendError {
 /// Shorthand for the results of backend operations.
 pub type BackendResult<T> = Result<T, BackendError>;
 
-/// Refuses `len` values for a `[rows, cols]` tensor unless there are exactly `rows * cols`:
-/// the check of every backend's `from_slice`.
-pub fn check_len(len: usize, rows: usize, cols: usize) -> BackendResult<()> {
-    if Some(len) == rows.checked_mul(cols) {
-        return Ok(());
+impl BackendError {
+    /// The error of framework `backend` (the backend's name): `err`'s message.
+    pub fn framework(backend: &'static str, err: impl Display) -> Self {
+        BackendError::Framework {
+            backend,
+            message: err.to_string(),
+        }
     }
-    Err(BackendError::Shape {
-        op: "from_slice",
-        detail: format!(
-            "{len} values for a [{rows}, {cols}] tensor ({} expected)",
-            rows.saturating_mul(cols)
-        ),
-    })
 }
 
-/// Refuses operands of shapes `a` and `b` for the elementwise operation `op` unless they are
-/// equal; returns the shape.
-pub fn check_same_dims(
-    op: &'static str,
-    a: (usize, usize),
-    b: (usize, usize),
-) -> BackendResult<(usize, usize)> {
-    if a == b {
-        return Ok(a);
+/// `?` for a framework's results inside a backend: `candle_op().framework(NAME)?` maps the
+/// error with [`BackendError::framework`].
+pub trait FrameworkResult<T> {
+    /// The value, or the error as `backend`'s [`BackendError::Framework`].
+    fn framework(self, backend: &'static str) -> BackendResult<T>;
+}
+
+impl<T, E: Display> FrameworkResult<T> for Result<T, E> {
+    fn framework(self, backend: &'static str) -> BackendResult<T> {
+        self.map_err(|e| BackendError::framework(backend, e))
     }
-    Err(BackendError::Shape {
-        op,
-        detail: format!("{a:?} vs {b:?}"),
-    })
 }
 
 /// The scalars of one AdamW step, bias corrections included.
@@ -229,5 +223,26 @@ pub fn soft_update_in_place(target: &mut [f32], source: &[f32], tau: f32) {
     let keep = 1.0 - tau;
     for (t, &s) in target.iter_mut().zip(source) {
         *t = (s * tau + 0.0) + (*t * keep + 0.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn framework_errors_name_the_backend_and_keep_the_message() {
+        let e = BackendError::framework("candle", "unexpected dtype");
+        assert!(matches!(
+            &e,
+            BackendError::Framework { backend: "candle", message } if message == "unexpected dtype"
+        ));
+        assert_eq!(e.to_string(), "candle backend: unexpected dtype");
+        let r: Result<(), std::fmt::Error> = Err(std::fmt::Error);
+        assert_eq!(
+            r.framework("tch").unwrap_err().to_string(),
+            format!("tch backend: {}", std::fmt::Error)
+        );
+        assert_eq!(Ok::<_, std::fmt::Error>(3).framework("tch").unwrap(), 3);
     }
 }

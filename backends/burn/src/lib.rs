@@ -56,10 +56,10 @@
 //! # Shapes
 //!
 //! Every tensor the backend makes is `[rows, cols]`, `f32`. Every operation checks the shapes
-//! of its operands before calling burn (which panics on a mismatch) and answers
-//! [`BackendError::Shape`] when they do not fit; what burn itself refuses comes back as
-//! [`BackendError::Framework`] with the backend's name. Tensors of one kind must not be mixed
-//! with a backend of the other kind.
+//! of its operands with the core's [`hgb_core::tensor::check`] before calling burn (which
+//! panics on a mismatch), so that its refusals ([`BackendError::Shape`]) are every backend's;
+//! what burn itself refuses comes back as [`BackendError::Framework`] with the backend's name.
+//! Tensors of one kind must not be mixed with a backend of the other kind.
 
 mod raw;
 mod threads;
@@ -93,9 +93,9 @@ pub fn describe() -> String {
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use burn::tensor::{Device, Tensor, TensorData, activation};
+use hgb_core::tensor::check::{self, Dims};
 use hgb_core::tensor::{
-    AdamStep, Backend, BackendError, BackendResult, adamw_in_place, check_len, check_same_dims,
-    soft_update_in_place,
+    AdamStep, Backend, BackendError, BackendResult, adamw_in_place, soft_update_in_place,
 };
 use raw::Prim;
 
@@ -170,13 +170,6 @@ impl BurnBackend {
         &self.plain
     }
 
-    fn framework(&self, message: impl Into<String>) -> BackendError {
-        BackendError::Framework {
-            backend: self.kind.name(),
-            message: message.into(),
-        }
-    }
-
     /// The backend primitive of `t` (see [`raw`]).
     fn prim(&self, t: Tensor<2>) -> BackendResult<Prim> {
         Prim::of(self.kind, t)
@@ -189,14 +182,14 @@ impl BurnBackend {
 }
 
 /// `[rows, cols]` of a tensor.
-fn dims(t: &Tensor<2>) -> (usize, usize) {
+fn dims(t: &Tensor<2>) -> Dims {
     let [r, c] = t.dims();
     (r, c)
 }
 
 /// Refuses operands of different shapes for the elementwise operation `op`.
-fn same_shape(op: &'static str, a: &Tensor<2>, b: &Tensor<2>) -> BackendResult<(usize, usize)> {
-    check_same_dims(op, dims(a), dims(b))
+fn same_shape(op: &'static str, a: &Tensor<2>, b: &Tensor<2>) -> BackendResult<Dims> {
+    check::same(op, dims(a), dims(b))
 }
 
 impl Backend for BurnBackend {
@@ -207,7 +200,7 @@ impl Backend for BurnBackend {
     }
 
     fn from_slice(&self, data: &[f32], rows: usize, cols: usize) -> BackendResult<Tensor<2>> {
-        check_len(data.len(), rows, cols)?;
+        check::len(data.len(), rows, cols)?;
         Ok(self.upload(data.to_vec(), rows, cols))
     }
 
@@ -220,24 +213,12 @@ impl Backend for BurnBackend {
     }
 
     fn matmul_t(&self, x: &Tensor<2>, w: &Tensor<2>) -> BackendResult<Tensor<2>> {
-        let ((n, k), (m, kw)) = (dims(x), dims(w));
-        if k != kw {
-            return Err(BackendError::Shape {
-                op: "matmul_t",
-                detail: format!("x [{n}, {k}] · wᵀ with w [{m}, {kw}]"),
-            });
-        }
+        check::matmul_t(dims(x), dims(w))?;
         Ok(x.clone().matmul(w.clone().transpose()))
     }
 
     fn add_row(&self, x: &Tensor<2>, b: &Tensor<2>) -> BackendResult<Tensor<2>> {
-        let ((n, m), (br, bc)) = (dims(x), dims(b));
-        if br != 1 || bc != m {
-            return Err(BackendError::Shape {
-                op: "add_row",
-                detail: format!("a [{br}, {bc}] row on [{n}, {m}]"),
-            });
-        }
+        check::add_row(dims(x), dims(b))?;
         Ok(x.clone().add(b.clone()))
     }
 
@@ -250,21 +231,9 @@ impl Backend for BurnBackend {
     }
 
     fn concat_cols(&self, parts: &[&Tensor<2>]) -> BackendResult<Tensor<2>> {
-        let Some(first) = parts.first() else {
-            return Err(BackendError::Shape {
-                op: "concat_cols",
-                detail: "no tensors to concatenate".to_string(),
-            });
-        };
-        let rows = dims(first).0;
-        if let Some(bad) = parts.iter().find(|p| dims(p).0 != rows) {
-            return Err(BackendError::Shape {
-                op: "concat_cols",
-                detail: format!("{:?} next to {rows} rows", dims(bad)),
-            });
-        }
-        if parts.len() == 1 {
-            return Ok((*first).clone());
+        check::concat_cols(&parts.iter().map(|p| dims(p)).collect::<Vec<_>>())?;
+        if let [only] = parts {
+            return Ok((*only).clone());
         }
         Ok(Tensor::cat(parts.iter().map(|p| (*p).clone()).collect(), 1))
     }
@@ -291,6 +260,7 @@ impl Backend for BurnBackend {
     }
 
     fn mean(&self, a: &Tensor<2>) -> BackendResult<Tensor<2>> {
+        check::nonempty("mean", dims(a))?;
         Ok(a.clone().mean().reshape([1, 1]))
     }
 
@@ -313,12 +283,7 @@ impl Backend for BurnBackend {
     }
 
     fn grads(&self, loss: &Tensor<2>, wrt: &[&Tensor<2>]) -> BackendResult<Vec<Tensor<2>>> {
-        if dims(loss) != (1, 1) {
-            return Err(BackendError::Shape {
-                op: "grads",
-                detail: format!("the loss must be [1, 1], got {:?}", dims(loss)),
-            });
-        }
+        check::loss("grads", dims(loss))?;
         let zeros = |t: &Tensor<2>| Tensor::<2>::zeros(t.dims(), &self.plain);
         if !(loss.is_autodiff() && loss.is_tracked()) {
             // The loss depends on no leaf.
@@ -331,7 +296,7 @@ impl Backend for BurnBackend {
                 .map(String::as_str)
                 .or_else(|| panic.downcast_ref::<&str>().copied())
                 .unwrap_or("backward panicked");
-            self.framework(format!("backward: {why}"))
+            BackendError::framework(self.kind.name(), format!("backward: {why}"))
         })?;
         Ok(wrt
             .iter()
@@ -351,9 +316,7 @@ impl Backend for BurnBackend {
         v: &mut Tensor<2>,
         s: &AdamStep,
     ) -> BackendResult<()> {
-        same_shape("adamw_step", param, grad)?;
-        same_shape("adamw_step", param, m)?;
-        same_shape("adamw_step", param, v)?;
+        check::adamw_step(dims(param), dims(grad), dims(m), dims(v))?;
         // Taken out of the caller's tensors, so that each is written in place when nothing
         // else holds it (the optimiser is the only holder of its moments).
         let mut p = self.prim(param.extract())?;

@@ -27,10 +27,7 @@ pub(crate) enum Prim {
 }
 
 fn error(kind: BurnKind, message: String) -> BackendError {
-    BackendError::Framework {
-        backend: kind.name(),
-        message,
-    }
+    BackendError::framework(kind.name(), message)
 }
 
 impl Prim {

@@ -38,39 +38,23 @@
 //! # Shapes
 //!
 //! Every tensor the backend makes is `[rows, cols]`, `f32`, on the CPU, and every operation
-//! checks the shapes of its operands before calling candle, answering
-//! [`BackendError::Shape`] when they do not fit; what candle itself refuses comes back as
-//! [`BackendError::Framework`] with `backend: "candle"`.
+//! checks the shapes of its operands with the core's [`hgb_core::tensor::check`] before
+//! calling candle, so that its refusals ([`BackendError::Shape`]) are every backend's; what
+//! candle itself refuses comes back as [`BackendError::Framework`] with `backend: "candle"`.
+//!
+//! [`BackendError::Shape`]: hgb_core::tensor::BackendError::Shape
+//! [`BackendError::Framework`]: hgb_core::tensor::BackendError::Framework
 
 mod fused;
 
 use candle_core::{DType, Device, Tensor, Var};
+use hgb_core::tensor::check::{self, Dims};
 use hgb_core::tensor::{
-    AdamStep, Backend, BackendError, BackendResult, adamw_in_place, check_len, check_same_dims,
-    soft_update_in_place,
+    AdamStep, Backend, BackendResult, FrameworkResult, adamw_in_place, soft_update_in_place,
 };
 
 /// The name of this backend, as users select it.
 pub const NAME: &str = "candle";
-
-/// Maps a candle error into the core's error type.
-pub(crate) fn framework(e: candle_core::Error) -> BackendError {
-    BackendError::Framework {
-        backend: NAME,
-        message: e.to_string(),
-    }
-}
-
-/// `?` for candle results inside the backend.
-pub(crate) trait OrFramework<T> {
-    fn fw(self) -> BackendResult<T>;
-}
-
-impl<T> OrFramework<T> for candle_core::Result<T> {
-    fn fw(self) -> BackendResult<T> {
-        self.map_err(framework)
-    }
-}
 
 /// The candle backend, on the CPU.
 ///
@@ -107,19 +91,13 @@ impl CandleBackend {
 }
 
 /// The `[rows, cols]` of a tensor for operation `op`, refusing other ranks.
-fn dims(op: &'static str, t: &Tensor) -> BackendResult<(usize, usize)> {
-    match *t.dims() {
-        [r, c] => Ok((r, c)),
-        ref d => Err(BackendError::Shape {
-            op,
-            detail: format!("expected a rank-2 tensor, got shape {d:?}"),
-        }),
-    }
+fn dims(op: &'static str, t: &Tensor) -> BackendResult<Dims> {
+    check::rank2(op, t.dims())
 }
 
 /// Refuses operands of different shapes for the elementwise operation `op`.
-fn same_shape(op: &'static str, a: &Tensor, b: &Tensor) -> BackendResult<(usize, usize)> {
-    check_same_dims(op, dims(op, a)?, dims(op, b)?)
+fn same_shape(op: &'static str, a: &Tensor, b: &Tensor) -> BackendResult<Dims> {
+    check::same(op, dims(op, a)?, dims(op, b)?)
 }
 
 impl Backend for CandleBackend {
@@ -130,13 +108,16 @@ impl Backend for CandleBackend {
     }
 
     fn from_slice(&self, data: &[f32], rows: usize, cols: usize) -> BackendResult<Tensor> {
-        check_len(data.len(), rows, cols)?;
-        Tensor::from_slice(data, (rows, cols), &self.device).fw()
+        check::len(data.len(), rows, cols)?;
+        Tensor::from_slice(data, (rows, cols), &self.device).framework(NAME)
     }
 
     fn to_vec(&self, t: &Tensor) -> BackendResult<Vec<f32>> {
         dims("to_vec", t)?;
-        t.flatten_all().fw()?.to_vec1::<f32>().fw()
+        t.flatten_all()
+            .framework(NAME)?
+            .to_vec1::<f32>()
+            .framework(NAME)
     }
 
     /// `[rows, cols]`; a tensor of another rank (made outside this backend) reports its first
@@ -151,105 +132,70 @@ impl Backend for CandleBackend {
     }
 
     fn matmul_t(&self, x: &Tensor, w: &Tensor) -> BackendResult<Tensor> {
-        let (_, k) = dims("matmul_t", x)?;
-        let (_, kw) = dims("matmul_t", w)?;
-        if k != kw {
-            return Err(BackendError::Shape {
-                op: "matmul_t",
-                detail: format!(
-                    "x is {:?}, w is {:?}: inner sizes differ",
-                    x.dims(),
-                    w.dims()
-                ),
-            });
-        }
-        x.matmul(&w.t().fw()?).fw()
+        check::matmul_t(dims("matmul_t", x)?, dims("matmul_t", w)?)?;
+        x.matmul(&w.t().framework(NAME)?).framework(NAME)
     }
 
     fn add_row(&self, x: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
-        let (_, m) = dims("add_row", x)?;
-        let db = dims("add_row", b)?;
-        if db != (1, m) {
-            return Err(BackendError::Shape {
-                op: "add_row",
-                detail: format!("x is {:?}, b is {db:?}, expected [1, {m}]", x.dims()),
-            });
-        }
-        fused::add_row(x, b).fw()
+        check::add_row(dims("add_row", x)?, dims("add_row", b)?)?;
+        fused::add_row(x, b).framework(NAME)
     }
 
     fn relu(&self, x: &Tensor) -> BackendResult<Tensor> {
         dims("relu", x)?;
-        fused::relu(x).fw()
+        fused::relu(x).framework(NAME)
     }
 
     fn tanh(&self, x: &Tensor) -> BackendResult<Tensor> {
         dims("tanh", x)?;
-        x.tanh().fw()
+        x.tanh().framework(NAME)
     }
 
     fn concat_cols(&self, parts: &[&Tensor]) -> BackendResult<Tensor> {
-        let Some(first) = parts.first() else {
-            return Err(BackendError::Shape {
-                op: "concat_cols",
-                detail: "no tensors to concatenate".into(),
-            });
-        };
-        let (rows, _) = dims("concat_cols", first)?;
-        for p in parts {
-            let (r, _) = dims("concat_cols", p)?;
-            if r != rows {
-                return Err(BackendError::Shape {
-                    op: "concat_cols",
-                    detail: format!(
-                        "row counts differ: {:?}",
-                        parts.iter().map(|p| p.dims().to_vec()).collect::<Vec<_>>()
-                    ),
-                });
-            }
-        }
-        Tensor::cat(parts, 1).fw()
+        let shapes = parts
+            .iter()
+            .map(|p| dims("concat_cols", p))
+            .collect::<BackendResult<Vec<_>>>()?;
+        check::concat_cols(&shapes)?;
+        Tensor::cat(parts, 1).framework(NAME)
     }
 
     fn add(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
         same_shape("add", a, b)?;
-        a.add(b).fw()
+        a.add(b).framework(NAME)
     }
 
     fn sub(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
         same_shape("sub", a, b)?;
-        a.sub(b).fw()
+        a.sub(b).framework(NAME)
     }
 
     fn mul(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
         same_shape("mul", a, b)?;
-        a.mul(b).fw()
+        a.mul(b).framework(NAME)
     }
 
     fn affine(&self, a: &Tensor, scale: f32, shift: f32) -> BackendResult<Tensor> {
         dims("affine", a)?;
-        a.affine(f64::from(scale), f64::from(shift)).fw()
+        a.affine(f64::from(scale), f64::from(shift)).framework(NAME)
     }
 
     fn mean(&self, a: &Tensor) -> BackendResult<Tensor> {
-        let (r, c) = dims("mean", a)?;
-        if r * c == 0 {
-            return Err(BackendError::Shape {
-                op: "mean",
-                detail: format!("the mean of an empty [{r}, {c}] tensor"),
-            });
-        }
-        a.mean_all().fw()?.reshape((1, 1)).fw()
+        check::nonempty("mean", dims("mean", a)?)?;
+        a.mean_all()
+            .framework(NAME)?
+            .reshape((1, 1))
+            .framework(NAME)
     }
 
     fn sqrt(&self, a: &Tensor) -> BackendResult<Tensor> {
         dims("sqrt", a)?;
-        a.sqrt().fw()
+        a.sqrt().framework(NAME)
     }
 
     fn div(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
         same_shape("div", a, b)?;
-        a.div(b).fw()
+        a.div(b).framework(NAME)
     }
 
     fn detach(&self, t: &Tensor) -> Tensor {
@@ -260,28 +206,22 @@ impl Backend for CandleBackend {
         dims("require_grad", t)?;
         // `detach` first: a tensor that already is a variable would come back as itself,
         // and the fresh leaf must not keep an old graph alive.
-        Ok(Var::from_tensor(&t.detach()).fw()?.into_inner())
+        Ok(Var::from_tensor(&t.detach()).framework(NAME)?.into_inner())
     }
 
     fn grads(&self, loss: &Tensor, wrt: &[&Tensor]) -> BackendResult<Vec<Tensor>> {
-        let d = dims("grads", loss)?;
-        if d != (1, 1) {
-            return Err(BackendError::Shape {
-                op: "grads",
-                detail: format!("the loss must be [1, 1], got {d:?}"),
-            });
-        }
-        let store = loss.backward().fw()?;
+        check::loss("grads", dims("grads", loss)?)?;
+        let store = loss.backward().framework(NAME)?;
         wrt.iter()
             .map(|w| match store.get(w) {
-                Some(g) => g.contiguous().fw(),
-                None => Tensor::zeros(w.shape(), DType::F32, &self.device).fw(),
+                Some(g) => g.contiguous().framework(NAME),
+                None => Tensor::zeros(w.shape(), DType::F32, &self.device).framework(NAME),
             })
             .collect()
     }
 
     fn zeros(&self, rows: usize, cols: usize) -> BackendResult<Tensor> {
-        Tensor::zeros((rows, cols), DType::F32, &self.device).fw()
+        Tensor::zeros((rows, cols), DType::F32, &self.device).framework(NAME)
     }
 
     fn adamw_step(
@@ -292,24 +232,38 @@ impl Backend for CandleBackend {
         v: &mut Tensor,
         s: &AdamStep,
     ) -> BackendResult<()> {
-        let shape = same_shape("adamw_step", param, grad)?;
-        same_shape("adamw_step", param, m)?;
-        same_shape("adamw_step", param, v)?;
-        let values = |t: &Tensor| t.flatten_all().and_then(|t| t.to_vec1::<f32>()).fw();
+        let op = "adamw_step";
+        let shape = check::adamw_step(
+            dims(op, param)?,
+            dims(op, grad)?,
+            dims(op, m)?,
+            dims(op, v)?,
+        )?;
+        let values = |t: &Tensor| {
+            t.flatten_all()
+                .and_then(|t| t.to_vec1::<f32>())
+                .framework(NAME)
+        };
         let (mut p, mut new_m, mut new_v) = (values(param)?, values(m)?, values(v)?);
         adamw_in_place(&mut p, &mut new_m, &mut new_v, &values(grad)?, s);
-        *m = Tensor::from_vec(new_m, shape, &self.device).fw()?;
-        *v = Tensor::from_vec(new_v, shape, &self.device).fw()?;
-        *param = Var::from_vec(p, shape, &self.device).fw()?.into_inner();
+        *m = Tensor::from_vec(new_m, shape, &self.device).framework(NAME)?;
+        *v = Tensor::from_vec(new_v, shape, &self.device).framework(NAME)?;
+        *param = Var::from_vec(p, shape, &self.device)
+            .framework(NAME)?
+            .into_inner();
         Ok(())
     }
 
     fn soft_update(&self, target: &mut Tensor, source: &Tensor, tau: f32) -> BackendResult<()> {
         let shape = same_shape("soft_update", target, source)?;
-        let values = |t: &Tensor| t.flatten_all().and_then(|t| t.to_vec1::<f32>()).fw();
+        let values = |t: &Tensor| {
+            t.flatten_all()
+                .and_then(|t| t.to_vec1::<f32>())
+                .framework(NAME)
+        };
         let mut t = values(target)?;
         soft_update_in_place(&mut t, &values(source)?, tau);
-        *target = Tensor::from_vec(t, shape, &self.device).fw()?;
+        *target = Tensor::from_vec(t, shape, &self.device).framework(NAME)?;
         Ok(())
     }
 }

@@ -3,13 +3,12 @@
 //! The only `unsafe` of the crate: slices over libtorch's memory. [`Host`] reads a tensor the
 //! backend never writes again; [`Fresh`] writes a tensor nobody else has seen yet.
 
-use crate::OrFramework;
-use hgb_core::tensor::{BackendError, BackendResult};
+use hgb_core::tensor::{BackendError, BackendResult, FrameworkResult};
 use tch::{Device, Kind, Tensor};
 
 /// Refuses a tensor whose memory is not plain `f32` values in host memory.
 fn check(op: &'static str, t: &Tensor) -> BackendResult<()> {
-    let kind = t.f_kind().fw()?;
+    let kind = t.f_kind().framework(crate::NAME)?;
     let device = t.device();
     if kind != Kind::Float || device != Device::Cpu {
         return Err(BackendError::Framework {
@@ -31,7 +30,7 @@ impl Host {
     /// `t`'s values, made contiguous when they are not.
     pub(crate) fn new(op: &'static str, t: &Tensor) -> BackendResult<Self> {
         check(op, t)?;
-        let t = t.f_contiguous().fw()?;
+        let t = t.f_contiguous().framework(crate::NAME)?;
         let len = t.numel();
         Ok(Self { t, len })
     }
@@ -64,7 +63,7 @@ pub(crate) struct Fresh {
 impl Fresh {
     /// A new `shape` tensor, its values not yet written.
     pub(crate) fn new(shape: [i64; 2]) -> BackendResult<Self> {
-        let t = Tensor::f_empty(shape, (Kind::Float, Device::Cpu)).fw()?;
+        let t = Tensor::f_empty(shape, (Kind::Float, Device::Cpu)).framework(crate::NAME)?;
         let len = t.numel();
         Ok(Self { t, len, written: 0 })
     }

@@ -48,16 +48,17 @@
 //! # Shapes
 //!
 //! Every tensor the backend makes is `[rows, cols]`, `f32`, on the CPU. Every operation checks
-//! the shapes of its operands before calling libtorch (which would broadcast `[2, 3] + [2, 1]`
-//! where the trait asks for equal shapes), answering [`BackendError::Shape`] when they do not
-//! fit; what libtorch itself refuses comes back as [`BackendError::Framework`] with
-//! `backend: "tch"`.
+//! the shapes of its operands with the core's [`hgb_core::tensor::check`] before calling
+//! libtorch (which would broadcast `[2, 3] + [2, 1]` where the trait asks for equal shapes), so
+//! that its refusals ([`BackendError::Shape`]) are every backend's; what libtorch itself
+//! refuses comes back as [`BackendError::Framework`] with `backend: "tch"`.
 
 mod host;
 mod threads;
 
+use hgb_core::tensor::check::{self, Dims};
 use hgb_core::tensor::{
-    AdamStep, Backend, BackendError, BackendResult, adamw_in_place, check_len, check_same_dims,
+    AdamStep, Backend, BackendError, BackendResult, FrameworkResult, adamw_in_place,
     soft_update_in_place,
 };
 use tch::{Device, Kind, Tensor};
@@ -67,25 +68,6 @@ pub const NAME: &str = "tch";
 
 /// The values the fused optimiser steps update at a time: 4 arrays of 8 KiB stay in L1.
 const CHUNK: usize = 2048;
-
-/// Maps a tch error into the core's error type.
-pub(crate) fn framework(e: tch::TchError) -> BackendError {
-    BackendError::Framework {
-        backend: NAME,
-        message: e.to_string(),
-    }
-}
-
-/// `?` for tch results inside the backend.
-pub(crate) trait OrFramework<T> {
-    fn fw(self) -> BackendResult<T>;
-}
-
-impl<T> OrFramework<T> for Result<T, tch::TchError> {
-    fn fw(self) -> BackendResult<T> {
-        self.map_err(framework)
-    }
-}
 
 /// A rank-2 `f32` libtorch tensor, as the [`TchBackend`] makes them.
 ///
@@ -199,31 +181,30 @@ fn size(op: &'static str, rows: usize, cols: usize) -> BackendResult<[i64; 2]> {
 }
 
 /// The `[rows, cols]` of a tensor for operation `op`, refusing other ranks.
-fn dims(op: &'static str, t: &TchTensor) -> BackendResult<(usize, usize)> {
+fn dims(op: &'static str, t: &TchTensor) -> BackendResult<Dims> {
     if !t.0.defined() {
         return Err(BackendError::Shape {
             op,
             detail: "an undefined tensor".into(),
         });
     }
-    match *t.0.size() {
-        [r, c] => match (usize::try_from(r), usize::try_from(c)) {
-            (Ok(r), Ok(c)) => Ok((r, c)),
-            _ => Err(BackendError::Shape {
-                op,
-                detail: format!("negative sizes [{r}, {c}]"),
-            }),
-        },
-        ref d => Err(BackendError::Shape {
+    let size = t.0.size();
+    let Ok(shape) = size
+        .iter()
+        .map(|&s| usize::try_from(s))
+        .collect::<Result<Vec<_>, _>>()
+    else {
+        return Err(BackendError::Shape {
             op,
-            detail: format!("expected a rank-2 tensor, got shape {d:?}"),
-        }),
-    }
+            detail: format!("negative sizes {size:?}"),
+        });
+    };
+    check::rank2(op, &shape)
 }
 
 /// Refuses operands of different shapes for the elementwise operation `op`.
-fn same_shape(op: &'static str, a: &TchTensor, b: &TchTensor) -> BackendResult<(usize, usize)> {
-    check_same_dims(op, dims(op, a)?, dims(op, b)?)
+fn same_shape(op: &'static str, a: &TchTensor, b: &TchTensor) -> BackendResult<Dims> {
+    check::same(op, dims(op, a)?, dims(op, b)?)
 }
 
 impl Backend for TchBackend {
@@ -234,10 +215,13 @@ impl Backend for TchBackend {
     }
 
     fn from_slice(&self, data: &[f32], rows: usize, cols: usize) -> BackendResult<TchTensor> {
-        check_len(data.len(), rows, cols)?;
+        check::len(data.len(), rows, cols)?;
         let shape = size("from_slice", rows, cols)?;
         Ok(TchTensor(
-            Tensor::f_from_slice(data).fw()?.f_view(shape).fw()?,
+            Tensor::f_from_slice(data)
+                .framework(NAME)?
+                .f_view(shape)
+                .framework(NAME)?,
         ))
     }
 
@@ -245,7 +229,7 @@ impl Backend for TchBackend {
         let (r, c) = dims("to_vec", t)?;
         let n = r * c;
         let mut out = vec![0f32; n];
-        t.0.f_copy_data(&mut out, n).fw()?;
+        t.0.f_copy_data(&mut out, n).framework(NAME)?;
         Ok(out)
     }
 
@@ -269,77 +253,50 @@ impl Backend for TchBackend {
     }
 
     fn matmul_t(&self, x: &TchTensor, w: &TchTensor) -> BackendResult<TchTensor> {
-        let (_, k) = dims("matmul_t", x)?;
-        let dw = dims("matmul_t", w)?;
-        if k != dw.1 {
-            return Err(BackendError::Shape {
-                op: "matmul_t",
-                detail: format!(
-                    "x is {:?}, w is {dw:?}: inner sizes differ",
-                    dims("matmul_t", x)?
-                ),
-            });
-        }
-        Ok(TchTensor(x.0.f_mm(&w.0.f_tr().fw()?).fw()?))
+        check::matmul_t(dims("matmul_t", x)?, dims("matmul_t", w)?)?;
+        Ok(TchTensor(
+            x.0.f_mm(&w.0.f_tr().framework(NAME)?).framework(NAME)?,
+        ))
     }
 
     fn add_row(&self, x: &TchTensor, b: &TchTensor) -> BackendResult<TchTensor> {
-        let dx = dims("add_row", x)?;
-        let db = dims("add_row", b)?;
-        if db != (1, dx.1) {
-            return Err(BackendError::Shape {
-                op: "add_row",
-                detail: format!("x is {dx:?}, b is {db:?}, expected [1, {}]", dx.1),
-            });
-        }
-        Ok(TchTensor(x.0.f_add(&b.0).fw()?))
+        check::add_row(dims("add_row", x)?, dims("add_row", b)?)?;
+        Ok(TchTensor(x.0.f_add(&b.0).framework(NAME)?))
     }
 
     fn relu(&self, x: &TchTensor) -> BackendResult<TchTensor> {
         dims("relu", x)?;
-        Ok(TchTensor(x.0.f_relu().fw()?))
+        Ok(TchTensor(x.0.f_relu().framework(NAME)?))
     }
 
     fn tanh(&self, x: &TchTensor) -> BackendResult<TchTensor> {
         dims("tanh", x)?;
-        Ok(TchTensor(x.0.f_tanh().fw()?))
+        Ok(TchTensor(x.0.f_tanh().framework(NAME)?))
     }
 
     fn concat_cols(&self, parts: &[&TchTensor]) -> BackendResult<TchTensor> {
-        let Some(first) = parts.first() else {
-            return Err(BackendError::Shape {
-                op: "concat_cols",
-                detail: "no tensors to concatenate".into(),
-            });
-        };
-        let (rows, _) = dims("concat_cols", first)?;
-        let mut shapes = Vec::with_capacity(parts.len());
-        for p in parts {
-            shapes.push(dims("concat_cols", p)?);
-        }
-        if shapes.iter().any(|&(r, _)| r != rows) {
-            return Err(BackendError::Shape {
-                op: "concat_cols",
-                detail: format!("row counts differ: {shapes:?}"),
-            });
-        }
+        let shapes = parts
+            .iter()
+            .map(|p| dims("concat_cols", p))
+            .collect::<BackendResult<Vec<_>>>()?;
+        check::concat_cols(&shapes)?;
         let inner: Vec<&Tensor> = parts.iter().map(|p| &p.0).collect();
-        Ok(TchTensor(Tensor::f_cat(&inner, 1).fw()?))
+        Ok(TchTensor(Tensor::f_cat(&inner, 1).framework(NAME)?))
     }
 
     fn add(&self, a: &TchTensor, b: &TchTensor) -> BackendResult<TchTensor> {
         same_shape("add", a, b)?;
-        Ok(TchTensor(a.0.f_add(&b.0).fw()?))
+        Ok(TchTensor(a.0.f_add(&b.0).framework(NAME)?))
     }
 
     fn sub(&self, a: &TchTensor, b: &TchTensor) -> BackendResult<TchTensor> {
         same_shape("sub", a, b)?;
-        Ok(TchTensor(a.0.f_sub(&b.0).fw()?))
+        Ok(TchTensor(a.0.f_sub(&b.0).framework(NAME)?))
     }
 
     fn mul(&self, a: &TchTensor, b: &TchTensor) -> BackendResult<TchTensor> {
         same_shape("mul", a, b)?;
-        Ok(TchTensor(a.0.f_mul(&b.0).fw()?))
+        Ok(TchTensor(a.0.f_mul(&b.0).framework(NAME)?))
     }
 
     /// `a * scale + shift` as two libtorch operations, each rounded to `f32` (libtorch applies
@@ -347,22 +304,19 @@ impl Backend for TchBackend {
     /// provided optimiser expects.
     fn affine(&self, a: &TchTensor, scale: f32, shift: f32) -> BackendResult<TchTensor> {
         dims("affine", a)?;
-        let mut y = a.0.f_mul_scalar(f64::from(scale)).fw()?;
+        let mut y = a.0.f_mul_scalar(f64::from(scale)).framework(NAME)?;
         // In place on the fresh product: the product's backward does not need its output.
-        let _ = y.f_add_scalar_(f64::from(shift)).fw()?;
+        let _ = y.f_add_scalar_(f64::from(shift)).framework(NAME)?;
         Ok(TchTensor(y))
     }
 
     fn mean(&self, a: &TchTensor) -> BackendResult<TchTensor> {
-        let (r, c) = dims("mean", a)?;
-        if r * c == 0 {
-            return Err(BackendError::Shape {
-                op: "mean",
-                detail: format!("the mean of an empty [{r}, {c}] tensor"),
-            });
-        }
+        check::nonempty("mean", dims("mean", a)?)?;
         Ok(TchTensor(
-            a.0.f_mean(Kind::Float).fw()?.f_view([1, 1]).fw()?,
+            a.0.f_mean(Kind::Float)
+                .framework(NAME)?
+                .f_view([1, 1])
+                .framework(NAME)?,
         ))
     }
 
@@ -381,7 +335,7 @@ impl Backend for TchBackend {
 
     fn div(&self, a: &TchTensor, b: &TchTensor) -> BackendResult<TchTensor> {
         same_shape("div", a, b)?;
-        Ok(TchTensor(a.0.f_div(&b.0).fw()?))
+        Ok(TchTensor(a.0.f_div(&b.0).framework(NAME)?))
     }
 
     fn detach(&self, t: &TchTensor) -> TchTensor {
@@ -398,19 +352,13 @@ impl Backend for TchBackend {
         dims("require_grad", t)?;
         // `detach` first: the fresh leaf must not keep an old graph alive, nor pass gradients
         // back into it.
-        let mut leaf = t.0.f_detach().fw()?;
-        let _ = leaf.f_requires_grad_(true).fw()?;
+        let mut leaf = t.0.f_detach().framework(NAME)?;
+        let _ = leaf.f_requires_grad_(true).framework(NAME)?;
         Ok(TchTensor(leaf))
     }
 
     fn grads(&self, loss: &TchTensor, wrt: &[&TchTensor]) -> BackendResult<Vec<TchTensor>> {
-        let d = dims("grads", loss)?;
-        if d != (1, 1) {
-            return Err(BackendError::Shape {
-                op: "grads",
-                detail: format!("the loss must be [1, 1], got {d:?}"),
-            });
-        }
+        check::loss("grads", dims("grads", loss)?)?;
         let mut out: Vec<Option<Tensor>> = wrt.iter().map(|_| None).collect();
         // libtorch refuses inputs that do not require gradients, and a loss that does not;
         // their gradients are zeros, as are those of leaves the loss does not reach (which
@@ -422,7 +370,7 @@ impl Backend for TchBackend {
             let inputs: Vec<&Tensor> = asked.iter().map(|&i| &wrt[i].0).collect();
             // keep_graph: parts of the graph may be differentiated again for another loss,
             // as on the other backends.
-            let gs = Tensor::f_run_backward(&[&loss.0], &inputs, true, false).fw()?;
+            let gs = Tensor::f_run_backward(&[&loss.0], &inputs, true, false).framework(NAME)?;
             for (&i, g) in asked.iter().zip(gs) {
                 if g.defined() {
                     out[i] = Some(g);
@@ -443,24 +391,15 @@ impl Backend for TchBackend {
 
     fn zeros(&self, rows: usize, cols: usize) -> BackendResult<TchTensor> {
         let shape = size("zeros", rows, cols)?;
-        Ok(TchTensor(Tensor::f_zeros(shape, self.options()).fw()?))
+        Ok(TchTensor(
+            Tensor::f_zeros(shape, self.options()).framework(NAME)?,
+        ))
     }
 
     fn linear(&self, x: &TchTensor, w: &TchTensor, b: &TchTensor) -> BackendResult<TchTensor> {
-        let (_, k) = dims("linear", x)?;
-        let (m, kw) = dims("linear", w)?;
-        let db = dims("linear", b)?;
-        if k != kw || db != (1, m) {
-            return Err(BackendError::Shape {
-                op: "linear",
-                detail: format!(
-                    "x is {:?}, w is {:?}, b is {db:?}: expected [n, k], [m, k], [1, m]",
-                    dims("linear", x)?,
-                    (m, kw)
-                ),
-            });
-        }
-        Ok(TchTensor(x.0.f_linear(&w.0, Some(&b.0)).fw()?))
+        let op = "linear";
+        check::linear(dims(op, x)?, dims(op, w)?, dims(op, b)?)?;
+        Ok(TchTensor(x.0.f_linear(&w.0, Some(&b.0)).framework(NAME)?))
     }
 
     fn adamw_step(
@@ -471,9 +410,13 @@ impl Backend for TchBackend {
         v: &mut TchTensor,
         s: &AdamStep,
     ) -> BackendResult<()> {
-        let (r, c) = same_shape("adamw_step", param, grad)?;
-        same_shape("adamw_step", param, m)?;
-        same_shape("adamw_step", param, v)?;
+        let op = "adamw_step";
+        let (r, c) = check::adamw_step(
+            dims(op, param)?,
+            dims(op, grad)?,
+            dims(op, m)?,
+            dims(op, v)?,
+        )?;
         let shape = size("adamw_step", r, c)?;
         let (old_p, old_m) = (
             host::Host::new("adamw_step", &param.0)?,
@@ -506,7 +449,7 @@ impl Backend for TchBackend {
             );
         }
         let mut p = new_p.into_tensor()?;
-        let _ = p.f_requires_grad_(true).fw()?;
+        let _ = p.f_requires_grad_(true).framework(NAME)?;
         *param = TchTensor(p);
         *m = TchTensor(new_m.into_tensor()?);
         *v = TchTensor(new_v.into_tensor()?);

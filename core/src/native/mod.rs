@@ -15,10 +15,8 @@ mod kernels;
 
 use std::rc::Rc;
 
-use crate::tensor::{
-    AdamStep, Backend, BackendError, BackendResult, adamw_in_place, check_len, check_same_dims,
-    soft_update_in_place,
-};
+use crate::tensor::check::{self, Dims};
+use crate::tensor::{AdamStep, Backend, BackendResult, adamw_in_place, soft_update_in_place};
 use autodiff::{Node, Op};
 
 /// The native backend. Stateless: every tensor carries its own data and gradient record.
@@ -63,17 +61,10 @@ impl Tensor {
     fn tracked(&self) -> bool {
         self.node.is_some()
     }
-}
 
-fn shape_error(op: &'static str, a: &Tensor, b: &Tensor) -> BackendError {
-    BackendError::Shape {
-        op,
-        detail: format!("[{}, {}] and [{}, {}]", a.rows, a.cols, b.rows, b.cols),
+    fn dims(&self) -> Dims {
+        (self.rows, self.cols)
     }
-}
-
-fn same_shape(op: &'static str, a: &Tensor, b: &Tensor) -> BackendResult<()> {
-    check_same_dims(op, (a.rows, a.cols), (b.rows, b.cols)).map(|_| ())
 }
 
 /// Builds the result of an operation, recording `op` when any input is tracked.
@@ -108,7 +99,7 @@ impl Backend for NativeBackend {
     }
 
     fn from_slice(&self, data: &[f32], rows: usize, cols: usize) -> BackendResult<Tensor> {
-        check_len(data.len(), rows, cols)?;
+        check::len(data.len(), rows, cols)?;
         Ok(Tensor::new(rows, cols, data.to_vec(), None))
     }
 
@@ -121,9 +112,7 @@ impl Backend for NativeBackend {
     }
 
     fn matmul_t(&self, x: &Tensor, w: &Tensor) -> BackendResult<Tensor> {
-        if x.cols != w.cols {
-            return Err(shape_error("matmul_t", x, w));
-        }
+        check::matmul_t(x.dims(), w.dims())?;
         let out = kernels::matmul_t(&x.data, x.rows, x.cols, &w.data, w.rows);
         Ok(result(
             x.rows,
@@ -135,9 +124,7 @@ impl Backend for NativeBackend {
     }
 
     fn add_row(&self, x: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
-        if b.rows != 1 || b.cols != x.cols {
-            return Err(shape_error("add_row", x, b));
-        }
+        check::add_row(x.dims(), b.dims())?;
         let mut out = x.data.to_vec();
         kernels::add_row_in_place(&mut out, &b.data);
         Ok(result(
@@ -176,17 +163,8 @@ impl Backend for NativeBackend {
     }
 
     fn concat_cols(&self, parts: &[&Tensor]) -> BackendResult<Tensor> {
-        let Some(first) = parts.first() else {
-            return Err(BackendError::Shape {
-                op: "concat_cols",
-                detail: "no tensors".into(),
-            });
-        };
-        let rows = first.rows;
-        if let Some(bad) = parts.iter().find(|p| p.rows != rows) {
-            return Err(shape_error("concat_cols", first, bad));
-        }
-        let cols: usize = parts.iter().map(|p| p.cols).sum();
+        let dims: Vec<Dims> = parts.iter().map(|p| p.dims()).collect();
+        let (rows, cols) = check::concat_cols(&dims)?;
         let mut out = Vec::with_capacity(rows * cols);
         for r in 0..rows {
             for p in parts {
@@ -200,7 +178,7 @@ impl Backend for NativeBackend {
     }
 
     fn add(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
-        same_shape("add", a, b)?;
+        check::same("add", a.dims(), b.dims())?;
         Ok(result(
             a.rows,
             a.cols,
@@ -211,7 +189,7 @@ impl Backend for NativeBackend {
     }
 
     fn sub(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
-        same_shape("sub", a, b)?;
+        check::same("sub", a.dims(), b.dims())?;
         Ok(result(
             a.rows,
             a.cols,
@@ -222,7 +200,7 @@ impl Backend for NativeBackend {
     }
 
     fn mul(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
-        same_shape("mul", a, b)?;
+        check::same("mul", a.dims(), b.dims())?;
         Ok(result(
             a.rows,
             a.cols,
@@ -243,13 +221,8 @@ impl Backend for NativeBackend {
     }
 
     fn mean(&self, a: &Tensor) -> BackendResult<Tensor> {
+        check::nonempty("mean", a.dims())?;
         let n = a.data.len();
-        if n == 0 {
-            return Err(BackendError::Shape {
-                op: "mean",
-                detail: "empty tensor".into(),
-            });
-        }
         let sum: f32 = a.data.iter().sum();
         Ok(result(1, 1, vec![sum / n as f32], a.tracked(), || {
             Op::Mean(a.clone())
@@ -261,7 +234,7 @@ impl Backend for NativeBackend {
     }
 
     fn div(&self, a: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
-        same_shape("div", a, b)?;
+        check::same("div", a.dims(), b.dims())?;
         Ok(Tensor::new(a.rows, a.cols, zip(a, b, |x, y| x / y), None))
     }
 
@@ -280,12 +253,7 @@ impl Backend for NativeBackend {
     }
 
     fn grads(&self, loss: &Tensor, wrt: &[&Tensor]) -> BackendResult<Vec<Tensor>> {
-        if (loss.rows, loss.cols) != (1, 1) {
-            return Err(BackendError::Shape {
-                op: "grads",
-                detail: format!("loss must be [1, 1], got [{}, {}]", loss.rows, loss.cols),
-            });
-        }
+        check::loss("grads", loss.dims())?;
         let mut store = autodiff::backward(loss);
         Ok(wrt
             .iter()
@@ -302,12 +270,7 @@ impl Backend for NativeBackend {
 
     /// Fused: the bias is the product's starting value.
     fn linear(&self, x: &Tensor, w: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
-        if x.cols != w.cols {
-            return Err(shape_error("linear", x, w));
-        }
-        if b.rows != 1 || b.cols != w.rows {
-            return Err(shape_error("linear", w, b));
-        }
+        check::linear(x.dims(), w.dims(), b.dims())?;
         let out = kernels::linear(&x.data, x.rows, x.cols, &w.data, w.rows, &b.data);
         let tracked = x.tracked() || w.tracked() || b.tracked();
         Ok(result(x.rows, w.rows, out, tracked, || {
@@ -328,9 +291,7 @@ impl Backend for NativeBackend {
         v: &mut Tensor,
         s: &AdamStep,
     ) -> BackendResult<()> {
-        same_shape("adamw_step", param, grad)?;
-        same_shape("adamw_step", param, m)?;
-        same_shape("adamw_step", param, v)?;
+        check::adamw_step(param.dims(), grad.dims(), m.dims(), v.dims())?;
         adamw_in_place(
             Rc::make_mut(&mut param.data).as_mut_slice(),
             Rc::make_mut(&mut m.data).as_mut_slice(),
@@ -343,7 +304,7 @@ impl Backend for NativeBackend {
     }
 
     fn soft_update(&self, target: &mut Tensor, source: &Tensor, tau: f32) -> BackendResult<()> {
-        same_shape("soft_update", target, source)?;
+        check::same("soft_update", target.dims(), source.dims())?;
         soft_update_in_place(
             Rc::make_mut(&mut target.data).as_mut_slice(),
             &source.data,
