@@ -5,7 +5,7 @@
 
 use criterion::{Criterion, Throughput};
 use hgb::backends::{BackendJob, compiled, run_on};
-use hgb_core::conformance::synthetic_replay;
+use hgb_conformance::synthetic_replay;
 use hgb_core::ddpg::{Ddpg, DdpgConfig};
 use hgb_core::env::EnvSpec;
 use hgb_core::tensor::Backend;

@@ -1,5 +1,5 @@
 //! An actor saved to safetensors by each compiled backend loads in every other and gives the
-//! same actions within 1e-5 (`hgb_core::conformance::check_actor_transfer`).
+//! same actions within 1e-5 (`hgb_conformance::check_actor_transfer`).
 
 use hgb::backends::{BackendJob, compiled, run_on};
 use hgb_core::tensor::Backend;
@@ -21,7 +21,7 @@ struct LoadOn<'a, F>(&'a F);
 impl<F: Backend> BackendJob for LoadOn<'_, F> {
     type Output = ();
     fn run<T: Backend>(self, to: T) {
-        hgb_core::conformance::check_actor_transfer(self.0, &to);
+        hgb_conformance::check_actor_transfer(self.0, &to);
     }
 }
 

@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use hgb::backends::{BackendJob, run_on};
-use hgb_core::conformance::synthetic_replay;
+use hgb_conformance::synthetic_replay;
 use hgb_core::ddpg::{Ddpg, DdpgConfig};
 use hgb_core::env::GoalEnv;
 use hgb_core::sgm::{Sgm, SgmConfig};

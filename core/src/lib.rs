@@ -9,7 +9,6 @@
 //! replay / graph -> learner.
 
 pub mod agent;
-pub mod conformance;
 pub mod ddpg;
 pub mod env;
 pub mod error;

@@ -3,9 +3,9 @@
 //! losses from the same seed.
 
 mod burn_ndarray {
-    hgb_core::conformance_tests!(hgb_burn::BurnBackend::ndarray());
+    hgb_conformance::conformance_tests!(hgb_burn::BurnBackend::ndarray());
 }
 
 mod burn_flex {
-    hgb_core::conformance_tests!(hgb_burn::BurnBackend::flex());
+    hgb_conformance::conformance_tests!(hgb_burn::BurnBackend::flex());
 }

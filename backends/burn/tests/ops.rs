@@ -3,7 +3,7 @@
 //! update never write into values another tensor still holds.
 
 use hgb_burn::{BurnBackend, BurnKind};
-use hgb_core::conformance::{assert_shape_err, t, v as vals};
+use hgb_conformance::{assert_shape_err, t, v as vals};
 use hgb_core::tensor::{AdamStep, Backend, BackendError};
 
 fn both() -> [BurnBackend; 2] {

@@ -3,5 +3,5 @@
 //! losses from the same seed.
 
 mod candle {
-    hgb_core::conformance_tests!(hgb_candle::CandleBackend::cpu());
+    hgb_conformance::conformance_tests!(hgb_candle::CandleBackend::cpu());
 }

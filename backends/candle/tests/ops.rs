@@ -2,7 +2,7 @@
 //! inputs, and a non-scalar loss refused (the rest is in the conformance suite).
 
 use hgb_candle::CandleBackend;
-use hgb_core::conformance::{assert_close, assert_shape_err, t, v as vals};
+use hgb_conformance::{assert_close, assert_shape_err, t, v as vals};
 use hgb_core::tensor::Backend;
 
 fn be() -> CandleBackend {

@@ -3,5 +3,5 @@
 //! losses from the same seed.
 
 mod tch {
-    hgb_core::conformance_tests!(hgb_tch::TchBackend::cpu());
+    hgb_conformance::conformance_tests!(hgb_tch::TchBackend::cpu());
 }

@@ -2,7 +2,7 @@
 //! leaves libtorch would refuse, non-contiguous tensors from libtorch, value semantics of
 //! shallow clones across the fused optimiser steps, the thread setting and the version.
 
-use hgb_core::conformance::{assert_shape_err, t, v as vals};
+use hgb_conformance::{assert_shape_err, t, v as vals};
 use hgb_core::tensor::{AdamStep, Backend, BackendError};
 use hgb_tch::{TchBackend, TchTensor};
 

@@ -1,12 +1,11 @@
 //! The native backend against the conformance checks every backend must pass.
 
 mod native {
-    hgb_core::conformance_tests!(hgb_core::native::NativeBackend);
+    hgb_conformance::conformance_tests!(hgb_core::native::NativeBackend);
 
     #[test]
     fn conformance_ddpg_losses_are_finite_and_move() {
-        let losses =
-            hgb_core::conformance::ddpg_run(&hgb_core::native::NativeBackend, 42, 20).losses;
+        let losses = hgb_conformance::ddpg_run(&hgb_core::native::NativeBackend, 42, 20).losses;
         assert!(
             losses
                 .iter()

@@ -1,8 +1,20 @@
-//! The conformance checks every [`Backend`] must pass, written once and run by each backend's
-//! tests (`conformance_*` test names). Each check panics with a message naming the backend,
-//! the operation and the numbers when the backend is wrong.
+//! hgb-conformance: the conformance checks every [`Backend`] must pass, written once and run
+//! by each backend's tests (`conformance_*` test names) with one line,
+//! [`conformance_tests!`]. Each check panics with a message naming the backend, the operation
+//! and the numbers when the backend is wrong.
+//!
+//! A test-support crate, apart from `hgb-core` so that what embeds the core does not link it:
+//! a backend takes it as a dev-dependency. It also holds the fixed inputs the checks share
+//! with the benchmarks ([`synthetic_replay`], [`probe_states`], [`ddpg_run`]).
+//!
+//! The checks hold a backend to the core's native backend
+//! ([`hgb_core::native::NativeBackend`]): the same values, gradients and optimiser steps
+//! within the tolerances each check documents, bit-identical initial weights, and DDPG losses
+//! and actions that stay within [`DRIFT_BOUND_200`], [`ACTION_MEAN_BOUND_200`] and
+//! [`ACTION_MAX_BOUND_200`] of native's over 200 updates.
 
-use crate::tensor::{AdamStep, Backend, BackendResult};
+use hgb_core::native::NativeBackend;
+use hgb_core::tensor::{AdamStep, Backend, BackendError, BackendResult};
 
 /// Uploads a `[rows, cols]` tensor, panicking on failure (test helper).
 pub fn t<B: Backend>(b: &B, data: &[f32], rows: usize, cols: usize) -> B::Tensor {
@@ -37,7 +49,7 @@ pub fn assert_close(what: &str, got: &[f32], want: &[f32], tol: f32) {
 #[track_caller]
 pub fn assert_shape_err<T: std::fmt::Debug>(r: BackendResult<T>, op: &str) {
     match r {
-        Err(crate::tensor::BackendError::Shape { op: o, .. }) => assert_eq!(o, op),
+        Err(BackendError::Shape { op: o, .. }) => assert_eq!(o, op),
         other => panic!("expected a shape error from {op}, got {other:?}"),
     }
 }
@@ -429,10 +441,10 @@ pub fn check_optimiser<B: Backend>(b: &B) {
 /// A replay buffer of `n` synthetic PointEnv-like transitions (positions in the 10 x 10
 /// arena, actions in the unit square, reward 0 and termination within 0.5 of the goal, -1
 /// elsewhere), the same for every backend.
-pub fn synthetic_replay(n: usize, seed: u64) -> crate::replay::ReplayBuffer {
+pub fn synthetic_replay(n: usize, seed: u64) -> hgb_core::replay::ReplayBuffer {
     use rand::RngExt;
-    let mut rng = crate::rng_for(seed, 99);
-    let mut buf = crate::replay::ReplayBuffer::new(n);
+    let mut rng = hgb_core::rng_for(seed, 99);
+    let mut buf = hgb_core::replay::ReplayBuffer::new(n);
     for _ in 0..n {
         let mut point = || vec![rng.random::<f32>() * 10.0, rng.random::<f32>() * 10.0];
         let (s, g) = (point(), point());
@@ -445,8 +457,8 @@ pub fn synthetic_replay(n: usize, seed: u64) -> crate::replay::ReplayBuffer {
             .zip(&a)
             .map(|(x, d)| (x + d * 0.7).clamp(0.0, 10.0))
             .collect();
-        let done = crate::graph::euclidean(&s2, &g) <= 0.5;
-        buf.push(crate::replay::Transition {
+        let done = hgb_core::graph::euclidean(&s2, &g) <= 0.5;
+        buf.push(hgb_core::replay::Transition {
             achieved_goal: s.clone(),
             next_achieved_goal: s2.clone(),
             obs: s,
@@ -464,7 +476,7 @@ pub fn synthetic_replay(n: usize, seed: u64) -> crate::replay::ReplayBuffer {
 /// losses, and the trained actor (its actions on [`probe_states`], its safetensors bytes).
 pub struct DdpgRun {
     pub initial: std::collections::HashMap<String, Vec<f32>>,
-    pub losses: Vec<crate::ddpg::Losses>,
+    pub losses: Vec<hgb_core::ddpg::Losses>,
     pub actions: Vec<f32>,
     pub actor: Vec<u8>,
 }
@@ -472,25 +484,26 @@ pub struct DdpgRun {
 /// A fixed batch of 32 `[obs, goal]` rows in the 10 x 10 arena, to compare actors on.
 pub fn probe_states() -> Vec<f32> {
     use rand::RngExt;
-    let mut rng = crate::rng_for(7, 98);
+    let mut rng = hgb_core::rng_for(7, 98);
     (0..32 * 4).map(|_| rng.random::<f32>() * 10.0).collect()
 }
 
 /// `updates` DDPG updates from seed `seed` on the synthetic replay buffer, with the SPEC's
 /// default networks.
 pub fn ddpg_run<B: Backend>(b: &B, seed: u64, updates: usize) -> DdpgRun {
-    use crate::ddpg::{Ddpg, DdpgConfig};
+    use hgb_core::ddpg::{Ddpg, DdpgConfig};
     let mut ddpg = Ddpg::new(
         b.clone(),
         DdpgConfig::default(),
         point_spec(),
-        &mut crate::rng_for(seed, 0),
+        &mut hgb_core::rng_for(seed, 0),
     )
     .unwrap_or_else(|e| panic!("{}: Ddpg::new: {e}", b.name()));
-    let initial = crate::nn::named_values(b, &[("actor", ddpg.actor()), ("critic", ddpg.critic())])
-        .unwrap_or_else(|e| panic!("{}: reading weights: {e}", b.name()));
+    let initial =
+        hgb_core::nn::named_values(b, &[("actor", ddpg.actor()), ("critic", ddpg.critic())])
+            .unwrap_or_else(|e| panic!("{}: reading weights: {e}", b.name()));
     let replay = synthetic_replay(2_000, seed);
-    let mut rng = crate::rng_for(seed, 4);
+    let mut rng = hgb_core::rng_for(seed, 4);
     let losses = (0..updates)
         .map(|i| {
             let batch = replay
@@ -515,8 +528,8 @@ pub fn ddpg_run<B: Backend>(b: &B, seed: u64, updates: usize) -> DdpgRun {
     }
 }
 
-fn point_spec() -> crate::env::EnvSpec {
-    crate::env::EnvSpec {
+fn point_spec() -> hgb_core::env::EnvSpec {
+    hgb_core::env::EnvSpec {
         obs_dim: 2,
         goal_dim: 2,
         action_dim: 2,
@@ -533,7 +546,7 @@ fn relative(x: f32, y: f32) -> f32 {
 pub fn check_ddpg_matches_native<B: Backend>(b: &B) {
     let name = b.name();
     let run_b = ddpg_run(b, 42, 20);
-    let run_n = ddpg_run(&crate::native::NativeBackend, 42, 20);
+    let run_n = ddpg_run(&NativeBackend, 42, 20);
     assert_eq!(run_b.initial.len(), run_n.initial.len());
     for (param, values) in &run_n.initial {
         let got = &run_b.initial[param];
@@ -597,7 +610,7 @@ pub const ACTION_MAX_BOUND_200: f32 = 0.25;
 pub fn check_long_run_drift<B: Backend>(b: &B) {
     let name = b.name();
     let run_b = ddpg_run(b, 42, 200);
-    let run_n = ddpg_run(&crate::native::NativeBackend, 42, 200);
+    let run_n = ddpg_run(&NativeBackend, 42, 200);
     let mut line = format!("{name}: largest relative loss difference from native, by updates:");
     let mut worst = 0.0f32;
     for (lo, hi) in [(0, 20), (20, 50), (50, 100), (100, 200)] {
@@ -638,13 +651,13 @@ pub fn check_long_run_drift<B: Backend>(b: &B) {
 /// An actor saved to safetensors by `from` loads in `to` and gives the same actions on
 /// [`probe_states`] within 1e-5.
 pub fn check_actor_transfer<F: Backend, T: Backend>(from: &F, to: &T) {
-    use crate::ddpg::{Ddpg, DdpgConfig};
+    use hgb_core::ddpg::{Ddpg, DdpgConfig};
     let trained = ddpg_run(from, 3, 20);
     let mut ddpg = Ddpg::new(
         to.clone(),
         DdpgConfig::default(),
         point_spec(),
-        &mut crate::rng_for(11, 0),
+        &mut hgb_core::rng_for(11, 0),
     )
     .unwrap_or_else(|e| panic!("{}: Ddpg::new: {e}", to.name()));
     ddpg.networks_mut()
@@ -660,6 +673,12 @@ pub fn check_actor_transfer<F: Backend, T: Backend>(from: &F, to: &T) {
         &trained.actions,
         1e-5,
     );
+}
+
+/// [`check_actor_transfer`] from `b` to the native backend and back.
+pub fn check_actor_transfer_with_native<B: Backend>(b: &B) {
+    check_actor_transfer(b, &NativeBackend);
+    check_actor_transfer(&NativeBackend, b);
 }
 
 /// `B` with every provided method at its default: what a backend's overrides must equal.
@@ -736,7 +755,7 @@ pub fn check_overrides_match_defaults<B: Backend>(b: &B) {
     let (r, c) = (7, 13);
     let values = |seed: u64, scale: f32| -> Vec<f32> {
         use rand::RngExt;
-        let mut rng = crate::rng_for(seed, 7);
+        let mut rng = hgb_core::rng_for(seed, 7);
         (0..r * c)
             .map(|i| {
                 if i % 11 == 3 {
@@ -814,7 +833,7 @@ pub fn check_overrides_match_defaults<B: Backend>(b: &B) {
 ///
 /// ```text
 /// mod candle {
-///     hgb_core::conformance_tests!(hgb_candle::CandleBackend::cpu());
+///     hgb_conformance::conformance_tests!(hgb_candle::CandleBackend::cpu());
 /// }
 /// ```
 #[macro_export]
@@ -822,43 +841,42 @@ macro_rules! conformance_tests {
     ($backend:expr) => {
         #[test]
         fn conformance_ops() {
-            $crate::conformance::check_ops(&$backend);
+            $crate::check_ops(&$backend);
         }
 
         #[test]
         fn conformance_gradients() {
-            $crate::conformance::check_gradients(&$backend);
+            $crate::check_gradients(&$backend);
         }
 
         #[test]
         fn conformance_leaves() {
-            $crate::conformance::check_leaves(&$backend);
+            $crate::check_leaves(&$backend);
         }
 
         #[test]
         fn conformance_optimiser() {
-            $crate::conformance::check_optimiser(&$backend);
+            $crate::check_optimiser(&$backend);
         }
 
         #[test]
         fn conformance_overrides_match_defaults() {
-            $crate::conformance::check_overrides_match_defaults(&$backend);
+            $crate::check_overrides_match_defaults(&$backend);
         }
 
         #[test]
         fn conformance_ddpg_losses_match_native() {
-            $crate::conformance::check_ddpg_matches_native(&$backend);
+            $crate::check_ddpg_matches_native(&$backend);
         }
 
         #[test]
         fn conformance_drift_over_200_updates() {
-            $crate::conformance::check_long_run_drift(&$backend);
+            $crate::check_long_run_drift(&$backend);
         }
 
         #[test]
         fn conformance_actor_safetensors_to_and_from_native() {
-            $crate::conformance::check_actor_transfer(&$backend, &$crate::native::NativeBackend);
-            $crate::conformance::check_actor_transfer(&$crate::native::NativeBackend, &$backend);
+            $crate::check_actor_transfer_with_native(&$backend);
         }
     };
 }
