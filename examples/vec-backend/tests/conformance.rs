@@ -1,0 +1,7 @@
+//! The vec backend against the conformance checks every backend must pass: the same
+//! operations, gradients and optimiser numbers as the native backend, and the same DDPG
+//! losses from the same seed. One line per backend.
+
+mod vec {
+    hgb_conformance::conformance_tests!(hgb_vec_backend::VecBackend);
+}
