@@ -95,6 +95,13 @@ fn dims(op: &'static str, t: &Tensor) -> BackendResult<Dims> {
     check::rank2(op, t.dims())
 }
 
+/// The values of a tensor, row-major.
+fn values(t: &Tensor) -> BackendResult<Vec<f32>> {
+    t.flatten_all()
+        .and_then(|t| t.to_vec1::<f32>())
+        .framework(NAME)
+}
+
 /// Refuses operands of different shapes for the elementwise operation `op`.
 fn same_shape(op: &'static str, a: &Tensor, b: &Tensor) -> BackendResult<Dims> {
     check::same(op, dims(op, a)?, dims(op, b)?)
@@ -114,10 +121,7 @@ impl Backend for CandleBackend {
 
     fn to_vec(&self, t: &Tensor) -> BackendResult<Vec<f32>> {
         dims("to_vec", t)?;
-        t.flatten_all()
-            .framework(NAME)?
-            .to_vec1::<f32>()
-            .framework(NAME)
+        values(t)
     }
 
     /// `[rows, cols]`; a tensor of another rank (made outside this backend) reports its first
@@ -239,11 +243,6 @@ impl Backend for CandleBackend {
             dims(op, m)?,
             dims(op, v)?,
         )?;
-        let values = |t: &Tensor| {
-            t.flatten_all()
-                .and_then(|t| t.to_vec1::<f32>())
-                .framework(NAME)
-        };
         let (mut p, mut new_m, mut new_v) = (values(param)?, values(m)?, values(v)?);
         adamw_in_place(&mut p, &mut new_m, &mut new_v, &values(grad)?, s);
         *m = Tensor::from_vec(new_m, shape, &self.device).framework(NAME)?;
@@ -256,11 +255,6 @@ impl Backend for CandleBackend {
 
     fn soft_update(&self, target: &mut Tensor, source: &Tensor, tau: f32) -> BackendResult<()> {
         let shape = same_shape("soft_update", target, source)?;
-        let values = |t: &Tensor| {
-            t.flatten_all()
-                .and_then(|t| t.to_vec1::<f32>())
-                .framework(NAME)
-        };
         let mut t = values(target)?;
         soft_update_in_place(&mut t, &values(source)?, tau);
         *target = Tensor::from_vec(t, shape, &self.device).framework(NAME)?;
