@@ -8,9 +8,10 @@
 //! written over them. The shape checks are the core's ([`hgb_core::tensor::check`]), so its
 //! refusals are every backend's.
 //!
-//! Sums run in the simplest order, index by index, as the native backend's do where it does
-//! not call faer (its mean, its bias gradients, its narrow products): rounding differences
-//! from native stay within what the conformance suite allows.
+//! Every sum runs in index order. The native backend's mean and bias gradients do the same;
+//! its matrix products (faer, or 16-lane dot products) sum in other orders, which moves the
+//! results by rounding only: over the suite's 200 DDPG updates the losses stay within 1.2e-4
+//! relative of native's and the actions within 2.9e-2 (the bounds are 1e-2 and 0.25).
 //!
 //! # Shapes
 //!
