@@ -39,11 +39,10 @@
 //! // ... train on hgb_burn::BurnBackend::flex() in this thread
 //! ```
 //!
-//! Why it matters (figures reported for the idle 2-core development machine, one DDPG update,
-//! batch 64, 256 x 256 networks; not yet reproduced on a quiet machine here): burn-ndarray
-//! about 180 updates a second out of the box and 370 with this pool and flush-to-zero,
-//! burn-flex 340 and 545. From the workspace root, `cargo bench --features burn --bench
-//! ddpg_update` measures both as the `hgb` binary runs them.
+//! Why it matters: outside the pool, every operation burn hands to rayon wakes a pool thread
+//! and waits for it. From the workspace root, `cargo bench --features burn --bench
+//! ddpg_update` measures both burn backends as the `hgb` binary runs them, and
+//! `bench-suite/reports/speed/` holds the committed numbers.
 //!
 //! # Optimiser and soft update
 //!

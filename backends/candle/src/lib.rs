@@ -9,9 +9,9 @@
 //! hand the tensors to the rest of candle (safetensors, `candle-nn`) without copying.
 //!
 //! A few operations are candle custom ops or fused loops rather than candle's own ops, for
-//! speed: one `Ddpg::update` (batch 64, 256 x 256 networks, one thread) ran about 1.5x as
-//! fast as with candle's own `relu` and `broadcast_add` and the core's provided optimiser
-//! (about 250 against 170 updates per CPU-second on the 2-core development machine).
+//! speed (candle's own `relu` and `broadcast_add` and the core's provided optimiser build
+//! many more temporary tensors per DDPG update; `bench-suite/reports/speed/` has what this
+//! backend measures now):
 //!
 //! - `relu` gives the gradient `grad * (out > 0)`, zero at exactly zero input as in PyTorch
 //!   and the core's native backend; candle's own `relu` passes the gradient at zero and
@@ -30,8 +30,9 @@
 //! (falling back to `RAYON_NUM_THREADS`) candle's own spin-waiting pool, which runs the
 //! larger elementwise operations. Unset, both are the number of physical cores. For the small
 //! networks of hgb, 1 is the fast setting: with more threads the spinning workers fight each
-//! other and the program's own rayon work for the cores (31 DDPG updates per second on a
-//! 2-core machine against about 190 with `RAYON_NUM_THREADS=1`). The `hgb` binary sets these
+//! other and the program's own rayon work for the cores (`RAYON_NUM_THREADS=2
+//! CANDLE_NUM_THREADS=2 cargo bench --bench ddpg_update` from the workspace root measures
+//! it against the default of one). The `hgb` binary sets these
 //! variables, and the global allocator, before candle starts; a library embedding this
 //! backend should do the same.
 //!
