@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 use hgb_core::agent::{Agent, AgentKind, EpisodeOptions, EpisodeRngs, Policy};
 use hgb_core::env::GoalEnv;
 use hgb_core::graph::Graph;
+use hgb_core::graph_file::{GraphFile, TRUE_DISTANCE};
 use hgb_core::rng_for;
 use hgb_core::tensor::Backend;
 use hgb_envs::PointEnv;
@@ -265,7 +266,7 @@ impl BackendJob for EvalJob<'_> {
             removed += out.removed_edges;
         }
         if let (Some(out), Some(memory)) = (&opts.graph_out, agent.memory()) {
-            let file = memory.sgm.graph().to_file(env.name(), "true");
+            let file = GraphFile::from_graph(memory.sgm.graph(), env.name(), TRUE_DISTANCE);
             crate::run_dir::write_atomic(out, file.to_json().as_bytes())?;
         }
         Ok(EvalReport {

@@ -1,7 +1,7 @@
 //! `hgb graph`: statistics and hand edits of graph files (`graph.json`, or a snapshot's
 //! graph exported by `hgb view`).
 //!
-//! Every edit reads a file, validates it with [`Graph::from_json`], changes the graph and
+//! Every edit reads a file, validates it with [`GraphFile::read`], changes the graph and
 //! writes a new file atomically (never the input: none edits in place). Node ids are the
 //! file's: removing a node or an edge never renumbers the others, and the edges keep their
 //! order, so the new file differs from the old one by exactly the edit.
@@ -10,7 +10,8 @@ use std::collections::HashSet;
 use std::fmt;
 use std::path::Path;
 
-use hgb_core::graph::{Graph, GraphFile, NodeIndex, euclidean};
+use hgb_core::graph::{Graph, NodeIndex, euclidean};
+use hgb_core::graph_file::GraphFile;
 use hgb_envs::{Point, PointEnv};
 use serde::Serialize;
 
@@ -27,6 +28,13 @@ pub struct Loaded {
     pub distance: String,
 }
 
+impl Loaded {
+    /// The file form of `graph` with the `env` and `distance` of this file.
+    pub fn file_of(&self, graph: &Graph) -> GraphFile {
+        GraphFile::from_graph(graph, &self.env, &self.distance)
+    }
+}
+
 /// Reads and validates a graph file; a file that is not a valid graph is refused with the
 /// reason and its path.
 pub fn read(path: &Path) -> Result<Loaded> {
@@ -35,8 +43,7 @@ pub fn read(path: &Path) -> Result<Loaded> {
         path: path.to_path_buf(),
         source,
     };
-    let file = GraphFile::from_json(&text).map_err(wrap)?;
-    let graph = Graph::from_file(&file).map_err(wrap)?;
+    let (file, graph) = GraphFile::read(&text).map_err(wrap)?;
     Ok(Loaded {
         graph,
         env: file.env,
@@ -53,7 +60,7 @@ pub fn write(out: &Path, input: &Path, like: &Loaded, graph: &Graph) -> Result<(
             out.display()
         )));
     }
-    let file = graph.to_file(&like.env, &like.distance);
+    let file = like.file_of(graph);
     crate::run_dir::write_atomic(out, file.to_json().as_bytes())
 }
 

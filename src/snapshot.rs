@@ -10,7 +10,8 @@
 use std::path::{Path, PathBuf};
 
 use hgb_core::agent::EpisodeOutcome;
-use hgb_core::graph::{Graph, GraphFile, NodeIndex};
+use hgb_core::graph::{Graph, NodeIndex};
+use hgb_core::graph_file::{GraphFile, TRUE_DISTANCE};
 use hgb_core::replay::ReplayBuffer;
 use serde::{Deserialize, Serialize};
 
@@ -89,10 +90,7 @@ impl Snapshot {
                 .step_by(stride)
                 .map(|t| t.achieved_goal.clone())
                 .collect(),
-            graph: graph.map_or_else(
-                || Graph::new().to_file(env, "true"),
-                |g| g.to_file(env, "true"),
-            ),
+            graph: GraphFile::from_graph(graph.unwrap_or(&Graph::new()), env, TRUE_DISTANCE),
         }
     }
 
@@ -107,7 +105,7 @@ impl Snapshot {
     }
 
     /// Reads and checks a snapshot file: its graph must be a valid graph
-    /// ([`Graph::from_file`]) and its plan and removed edges must name nodes of it.
+    /// ([`GraphFile::to_graph`]) and its plan and removed edges must name nodes of it.
     pub fn read(path: &Path) -> Result<(Snapshot, Graph)> {
         let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
         let bad = |reason: String| Error::Snapshot {
@@ -115,7 +113,7 @@ impl Snapshot {
             reason,
         };
         let snap: Snapshot = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
-        let graph = Graph::from_file(&snap.graph).map_err(|e| bad(e.to_string()))?;
+        let graph = snap.graph.to_graph().map_err(|e| bad(e.to_string()))?;
         let known = |id: usize| graph.state(NodeIndex::new(id)).is_some();
         if let Some(id) = snap.plan.iter().find(|&&id| !known(id)) {
             return Err(bad(format!(

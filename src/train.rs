@@ -7,6 +7,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use hgb_core::env::GoalEnv;
 use hgb_core::experiment::{EpisodeRecord, Phase, Runner};
+use hgb_core::graph_file::{GraphFile, TRUE_DISTANCE};
 use hgb_core::tensor::Backend;
 use hgb_envs::PointEnv;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -247,7 +248,10 @@ fn write_results<B: Backend>(
         .memory()
         .map(|m| m.sgm.graph().clone())
         .unwrap_or_default();
-    dir.write_json("graph.json", &graph.to_file(config.run.env_name(), "true"))?;
+    dir.write_json(
+        "graph.json",
+        &GraphFile::from_graph(&graph, config.run.env_name(), TRUE_DISTANCE),
+    )?;
     let records = runner.records();
     let collected = runner.collected().unwrap_or_default();
     let summary = Summary {

@@ -12,7 +12,7 @@
 
 use std::path::{Path, PathBuf};
 
-use hgb_core::graph::GraphFile;
+use hgb_core::graph_file::GraphFile;
 use hgb_envs::{PointEnv, Sampling};
 use serde::Serialize;
 
@@ -145,7 +145,7 @@ fn page(opts: &ViewOptions) -> Result<Page> {
     for (episode, path) in snapshot::list(&opts.run_dir)? {
         let (snap, graph) = Snapshot::read(&path)?;
         // the file as validated, ids and edge order kept
-        let graph = graph.to_file(&snap.graph.env, &snap.graph.distance);
+        let graph = GraphFile::from_graph(&graph, &snap.graph.env, &snap.graph.distance);
         frames.push(Frame {
             label: format!(
                 "episode {episode} ({})",
@@ -172,7 +172,7 @@ fn page(opts: &ViewOptions) -> Result<Page> {
     };
     if let Some(path) = last {
         let loaded = crate::graph_cmd::read(&path)?;
-        let graph = loaded.graph.to_file(&loaded.env, &loaded.distance);
+        let graph = loaded.file_of(&loaded.graph);
         let stem = path
             .file_stem()
             .map_or_else(|| "graph".to_string(), |s| s.to_string_lossy().into_owned());

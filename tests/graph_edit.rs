@@ -7,7 +7,8 @@ use std::path::Path;
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
-use hgb_core::graph::{Graph, GraphFile, NodeIndex};
+use hgb_core::graph::NodeIndex;
+use hgb_core::graph_file::GraphFile;
 use hgb_envs::{Point, PointEnv};
 use serde_json::Value;
 
@@ -319,7 +320,7 @@ fn each_edit_writes_a_new_valid_file_with_exactly_that_change() {
     ]);
     let back = file(&back);
     assert_eq!(back.edges.len(), original.edges.len());
-    let restored = Graph::from_file(&back).unwrap();
+    let restored = back.to_graph().unwrap();
     assert_eq!(
         restored.edge_weight(NodeIndex::new(e.from), NodeIndex::new(e.to)),
         Some(e.weight)

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use hgb_core::graph::{Graph, GraphFile};
+use hgb_core::graph_file::GraphFile;
 use serde_json::{Value, json};
 use tungstenite::{Message, WebSocket};
 
@@ -359,7 +359,7 @@ fn the_viewer_deletes_a_clicked_edge_and_downloads_the_graph_without_it() {
     want.edges.remove(at);
     assert_eq!(edited, want);
     assert_eq!(edited.edges.len() + 1, final_graph.edges.len());
-    Graph::from_json(&std::fs::read_to_string(&saved).unwrap()).unwrap();
+    GraphFile::read(&std::fs::read_to_string(&saved).unwrap()).unwrap();
 
     // The page asked the network for nothing.
     let requests: Vec<String> = cdp

@@ -8,7 +8,8 @@ use crate::Rng;
 use crate::ddpg::{Ddpg, DdpgConfig, Losses, OptimiserSteps};
 use crate::env::{EnvSpec, GoalEnv};
 use crate::error::{Error, Result};
-use crate::graph::{Distance, Graph, GraphFile};
+use crate::graph::{Distance, Graph};
+use crate::graph_file::{GraphFile, TRUE_DISTANCE};
 use crate::noise::{NoiseConfig, OuNoise};
 use crate::planner::{Plan, PlannerConfig};
 use crate::replay::{ReplayBuffer, Transition};
@@ -193,14 +194,14 @@ impl<B: Backend> Agent<B> {
             graph: self
                 .memory
                 .as_ref()
-                .map(|m| m.sgm.graph().to_file("checkpoint", "true")),
+                .map(|m| GraphFile::from_graph(m.sgm.graph(), "checkpoint", TRUE_DISTANCE)),
         })
     }
 
     /// Restores what [`Agent::save`] saved; nothing changes unless all of it loads.
     pub fn restore(&mut self, state: AgentState, file: &TensorFile) -> Result<()> {
         let graph = match (&self.memory, &state.graph) {
-            (Some(_), Some(g)) => Some(Graph::from_file(g)?),
+            (Some(_), Some(g)) => Some(g.to_graph()?),
             (None, None) => None,
             _ => {
                 return Err(Error::Graph(

@@ -16,6 +16,7 @@ pub mod error;
 pub mod experiment;
 pub mod fpu;
 pub mod graph;
+pub mod graph_file;
 pub mod native;
 pub mod nn;
 pub mod noise;

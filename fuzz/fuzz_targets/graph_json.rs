@@ -2,16 +2,16 @@
 //! writes back to a file that loads to the same graph.
 #![no_main]
 
-use hgb_core::graph::Graph;
+use hgb_core::graph_file::{GraphFile, TRUE_DISTANCE};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|text: &str| {
-    let Ok(graph) = Graph::from_json(text) else {
+    let Ok((_, graph)) = GraphFile::read(text) else {
         return;
     };
-    let file = graph.to_file("fuzz", "true");
-    let again = Graph::from_file(&file).expect("a graph's own file loads");
-    assert_eq!(again.to_file("fuzz", "true"), file);
+    let file = GraphFile::from_graph(&graph, "fuzz", TRUE_DISTANCE);
+    let again = file.to_graph().expect("a graph's own file loads");
+    assert_eq!(GraphFile::from_graph(&again, "fuzz", TRUE_DISTANCE), file);
     if let (Some((a, _)), Some((b, _))) = (graph.nodes().next(), graph.nodes().last()) {
         let _ = graph.shortest_path(a, b);
     }

@@ -1,0 +1,293 @@
+//! The graph file format (`graph.json`, the `graph` of snapshots and checkpoints): what a
+//! graph was built on, its nodes and its edges, as users read and edit them.
+//!
+//! The format is apart from the type it holds: [`GraphFile`] is plain data, parsed by
+//! [`GraphFile::from_json`] (structure only) and turned into a [`Graph`] by
+//! [`GraphFile::to_graph`], the one place its content is checked. [`GraphFile::from_graph`]
+//! is the way back; a graph's own file always loads.
+//!
+//! ```text
+//! { "env": "oneline-mid", "distance": "true",
+//!   "nodes": [ { "id": 0, "state": [1.0, 4.5] }, ... ],
+//!   "edges": [ { "from": 0, "to": 1, "weight": 0.7 }, ... ] }
+//! ```
+//!
+//! Node ids are the graph's ([`NodeIndex::index`]), gaps included; edges are listed in the
+//! graph's edge order, each `(from, to)` at most once.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::graph::{Graph, NodeIndex};
+
+/// The `distance` of a graph whose weights are the env's euclidean distance, the only one
+/// the SGM, the planner and `hgb graph add-edge` use today.
+pub const TRUE_DISTANCE: &str = "true";
+
+/// One node of a [`GraphFile`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NodeRecord {
+    pub id: usize,
+    pub state: Vec<f32>,
+}
+
+/// One edge of a [`GraphFile`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EdgeRecord {
+    pub from: usize,
+    pub to: usize,
+    pub weight: f32,
+}
+
+/// The JSON form of a graph (`graph.json`): what it was built on, its nodes and its edges.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GraphFile {
+    /// The env variant the states come from.
+    pub env: String,
+    /// The distance function the weights come from ([`TRUE_DISTANCE`]: the env's euclidean
+    /// distance).
+    pub distance: String,
+    pub nodes: Vec<NodeRecord>,
+    pub edges: Vec<EdgeRecord>,
+}
+
+impl GraphFile {
+    /// Parses `graph.json` text (structure only; [`GraphFile::to_graph`] checks the content).
+    pub fn from_json(text: &str) -> Result<Self> {
+        serde_json::from_str(text).map_err(|e| {
+            // JSON has no NaN or infinity; say so when that is what stopped the parser.
+            let line = text.lines().nth(e.line().saturating_sub(1)).unwrap_or("");
+            let start = e.column().saturating_sub(3);
+            let near: String = line.chars().skip(start).take(12).collect();
+            let hint = ["-Infinity", "Infinity", "NaN"]
+                .iter()
+                .find(|w| near.contains(*w))
+                .map_or(String::new(), |w| {
+                    format!(" ({w} is not a number in JSON: weights and states must be finite)")
+                });
+            Error::Graph(format!("not a valid graph file: {e}{hint}"))
+        })
+    }
+
+    /// The pretty JSON text of the file.
+    pub fn to_json(&self) -> String {
+        // A GraphFile is plain data (strings, integers, floats, lists): serialising it
+        // cannot fail, and serde_json writes non-finite floats as null.
+        serde_json::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// Parses and checks `graph.json` text: the file and its graph.
+    pub fn read(text: &str) -> Result<(Self, Graph)> {
+        let file = GraphFile::from_json(text)?;
+        let graph = file.to_graph()?;
+        Ok((file, graph))
+    }
+
+    /// The file form of `graph`, built on `env` with weights from `distance`: nodes in id
+    /// order, edges in the graph's edge order.
+    pub fn from_graph(graph: &Graph, env: &str, distance: &str) -> Self {
+        GraphFile {
+            env: env.to_string(),
+            distance: distance.to_string(),
+            nodes: graph
+                .nodes()
+                .map(|(n, s)| NodeRecord {
+                    id: n.index(),
+                    state: s.to_vec(),
+                })
+                .collect(),
+            edges: graph
+                .edges()
+                .map(|(a, b, w)| EdgeRecord {
+                    from: a.index(),
+                    to: b.index(),
+                    weight: w,
+                })
+                .collect(),
+        }
+    }
+
+    /// The graph the file holds, keeping the file's node ids and edge order. Refuses
+    /// duplicate ids, states of differing dimension or with non-finite values, edges between
+    /// unknown ids, and NaN or negative weights; the message names the node or edge.
+    pub fn to_graph(&self) -> Result<Graph> {
+        let mut graph = Graph::new();
+        let Some(max_id) = self.nodes.iter().map(|n| n.id).max() else {
+            if let Some(e) = self.edges.first() {
+                return Err(Error::Graph(format!(
+                    "edge {} -> {} in a graph with no nodes",
+                    e.from, e.to
+                )));
+            }
+            return Ok(graph);
+        };
+        if max_id > 10 * self.nodes.len() + 1_000_000 {
+            return Err(Error::Graph(format!(
+                "node id {max_id} is implausibly large for {} nodes",
+                self.nodes.len()
+            )));
+        }
+        let dim = self.nodes[0].state.len();
+        let mut present = vec![false; max_id + 1];
+        for node in &self.nodes {
+            if present[node.id] {
+                return Err(Error::Graph(format!("node id {} appears twice", node.id)));
+            }
+            present[node.id] = true;
+            if node.state.len() != dim || dim == 0 {
+                return Err(Error::Graph(format!(
+                    "node {} has a state of dimension {}, expected {dim} (nonzero)",
+                    node.id,
+                    node.state.len()
+                )));
+            }
+            if node.state.iter().any(|x| !x.is_finite()) {
+                return Err(Error::Graph(format!(
+                    "node {} has a non-finite state {:?}",
+                    node.id, node.state
+                )));
+            }
+        }
+        // Fill ids 0..=max_id in order, then drop the gaps, so that every id is kept.
+        let mut states: Vec<Option<&Vec<f32>>> = vec![None; max_id + 1];
+        for node in &self.nodes {
+            states[node.id] = Some(&node.state);
+        }
+        for s in &states {
+            graph.add_node(s.cloned().unwrap_or_default());
+        }
+        for (id, s) in states.iter().enumerate() {
+            if s.is_none() {
+                graph.remove_node(NodeIndex::new(id));
+            }
+        }
+        for e in &self.edges {
+            for id in [e.from, e.to] {
+                if id > max_id || !present[id] {
+                    return Err(Error::Graph(format!(
+                        "edge {} -> {} names unknown node {id}",
+                        e.from, e.to
+                    )));
+                }
+            }
+            graph.set_edge(NodeIndex::new(e.from), NodeIndex::new(e.to), e.weight)?;
+        }
+        Ok(graph)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::graph::tests::hand_graph;
+
+    fn n(i: usize) -> NodeIndex {
+        NodeIndex::new(i)
+    }
+
+    fn file_of(g: &Graph) -> GraphFile {
+        GraphFile::from_graph(g, "e", TRUE_DISTANCE)
+    }
+
+    #[test]
+    fn file_round_trip_keeps_ids_after_removal() {
+        let mut g = hand_graph();
+        g.remove_node(n(1));
+        let file = GraphFile::from_graph(&g, "empty-mid", TRUE_DISTANCE);
+        assert_eq!(
+            file.nodes.iter().map(|r| r.id).collect::<Vec<_>>(),
+            vec![0, 2, 3, 4]
+        );
+        let back = file.to_graph().unwrap();
+        assert_eq!(
+            GraphFile::from_graph(&back, "empty-mid", TRUE_DISTANCE),
+            file
+        );
+        assert_eq!(
+            back.shortest_path(n(0), n(3)),
+            Some((2.0, vec![n(0), n(4), n(2), n(3)]))
+        );
+    }
+
+    #[test]
+    fn the_field_names_and_their_order_are_the_format() {
+        let mut g = Graph::new();
+        let a = g.add_node(vec![1.0, 2.0]);
+        let b = g.add_node(vec![3.0, 4.0]);
+        g.set_edge(a, b, 0.5).unwrap();
+        let text =
+            serde_json::to_string(&GraphFile::from_graph(&g, "oneline-mid", "true")).unwrap();
+        assert_eq!(
+            text,
+            r#"{"env":"oneline-mid","distance":"true","nodes":[{"id":0,"state":[1.0,2.0]},{"id":1,"state":[3.0,4.0]}],"edges":[{"from":0,"to":1,"weight":0.5}]}"#
+        );
+        let (file, back) = GraphFile::read(&text).unwrap();
+        assert_eq!(file.env, "oneline-mid");
+        assert_eq!(back.edge_weight(a, b), Some(0.5));
+    }
+
+    #[test]
+    fn truncated_or_malformed_json_is_refused() {
+        let text = file_of(&hand_graph()).to_json();
+        assert!(GraphFile::read(&text).is_ok());
+        let err = |text: &str| GraphFile::read(text).unwrap_err().to_string();
+        for cut in [0, 1, text.len() / 2, text.len() - 2] {
+            let e = err(&text[..cut]);
+            assert!(e.contains("not a valid graph file"), "{e}");
+        }
+        let e = err(&text.replace("\"weight\"", "\"cost\""));
+        assert!(e.contains("cost"), "{e}");
+        let e = err(&text.replacen("0.5", "null", 1));
+        assert!(e.contains("not a valid graph file"), "{e}");
+        for bad in ["NaN", "Infinity", "-Infinity"] {
+            let e = err(&text.replacen("0.5", bad, 1));
+            assert!(
+                e.contains(&format!("{bad} is not a number in JSON")),
+                "{bad}: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn invalid_files_are_refused_with_the_reason() {
+        let good = file_of(&hand_graph());
+        let cases: Vec<(GraphFile, &str)> = vec![
+            {
+                let mut f = good.clone();
+                f.edges.push(EdgeRecord {
+                    from: 0,
+                    to: 9,
+                    weight: 1.0,
+                });
+                (f, "unknown node 9")
+            },
+            {
+                let mut f = good.clone();
+                f.edges[0].weight = f32::NAN;
+                (f, "must be finite")
+            },
+            {
+                let mut f = good.clone();
+                f.edges[0].weight = -1.0;
+                (f, "must be finite and >= 0")
+            },
+            {
+                let mut f = good.clone();
+                f.nodes[2].state = vec![1.0, 2.0, 3.0];
+                (f, "dimension 3, expected 2")
+            },
+            {
+                let mut f = good.clone();
+                f.nodes[1].id = 0;
+                (f, "node id 0 appears twice")
+            },
+        ];
+        for (file, want) in cases {
+            let err = file.to_graph().unwrap_err().to_string();
+            assert!(err.contains(want), "{err:?} should mention {want:?}");
+        }
+    }
+}
