@@ -8,7 +8,7 @@ use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 use hgb_core::graph::NodeIndex;
-use hgb_core::graph_file::GraphFile;
+use hgb_core::graph_file::{EdgeRecord, GraphFile};
 use hgb_envs::{Point, PointEnv};
 use serde_json::Value;
 
@@ -440,6 +440,46 @@ fn eval_refuses_invalid_graph_files_naming_the_problem() {
         ],
         &["NaN is not a number in JSON"],
     );
+    // an edge listed twice, and a self-loop, named with their entries in `edges`
+    let mut twice = original.clone();
+    let again = twice.edges[3].clone();
+    twice.edges.push(again.clone());
+    let last = twice.edges.len() - 1;
+    let mut looped = original.clone();
+    let n = looped.nodes[1].id;
+    looped.edges.insert(
+        2,
+        EdgeRecord {
+            from: n,
+            to: n,
+            weight: 0.0,
+        },
+    );
+    let cases = [
+        (
+            write("twice.json", &twice),
+            format!(
+                "edge {} -> {} appears twice (entries 3 and {last})",
+                again.from, again.to
+            ),
+        ),
+        (
+            write("self-loop.json", &looped),
+            format!("edge {n} -> {n} is a self-loop (entry 2)"),
+        ),
+    ];
+    for (path, want) in &cases {
+        let p = path.to_str().unwrap();
+        refused(&["eval", &rd, "--graph", p, "--episodes", "1"], &[want, p]);
+        // every command that reads a graph file refuses it alike
+        refused(&["graph", "show", p], &[want, p]);
+        refused(&["render", &rd, "--graph", p], &[want, p]);
+        let page = run().join("never.html");
+        refused(
+            &["view", &rd, "--graph", p, "--out", page.to_str().unwrap()],
+            &[want, p],
+        );
+    }
     refused(
         &["eval", &rd, "--graph", "/nonexistent/g.json"],
         &["/nonexistent/g.json"],

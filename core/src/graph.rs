@@ -3,7 +3,8 @@
 //! [`crate::graph_file`].
 //!
 //! Node ids are stable: removing a node or an edge never renumbers the others, so ids in an
-//! exported file stay valid for hand edits. A graph holds each edge `from -> to` at most once.
+//! exported file stay valid for hand edits. A graph holds each edge `from -> to` at most once
+//! and no self-loop.
 
 use petgraph::stable_graph::{EdgeIndex, StableDiGraph};
 use petgraph::visit::{EdgeRef, IntoEdgeReferences};
@@ -76,13 +77,20 @@ impl Graph {
             .map(|e| (e.source(), e.target(), *e.weight()))
     }
 
-    /// Adds the edge `from -> to` (replacing its weight if it exists). Refuses a weight that
-    /// is not finite and >= 0.
+    /// Adds the edge `from -> to` (replacing its weight if it exists). Refuses a self-loop
+    /// and a weight that is not finite and >= 0.
     pub fn set_edge(&mut self, from: NodeIndex, to: NodeIndex, weight: f32) -> Result<()> {
         for n in [from, to] {
             if !self.inner.contains_node(n) {
                 return Err(Error::Graph(format!("no node {}", n.index())));
             }
+        }
+        if from == to {
+            return Err(Error::Graph(format!(
+                "edge {} -> {} is a self-loop",
+                from.index(),
+                to.index()
+            )));
         }
         if !(weight.is_finite() && weight >= 0.0) {
             return Err(Error::Graph(format!(
@@ -219,5 +227,13 @@ pub(crate) mod tests {
         let d = |s: &[f32]| (s[0] - 1.5).abs();
         assert_eq!(g.nearest(d, 0.5), Some(n(1)));
         assert_eq!(g.nearest(d, 0.4), None);
+    }
+
+    #[test]
+    fn set_edge_refuses_a_self_loop() {
+        let mut g = hand_graph();
+        let err = g.set_edge(n(2), n(2), 0.0).unwrap_err().to_string();
+        assert!(err.contains("edge 2 -> 2 is a self-loop"), "{err}");
+        assert_eq!(g.edge_count(), 7);
     }
 }

@@ -13,7 +13,9 @@
 //! ```
 //!
 //! Node ids are the graph's ([`NodeIndex::index`]), gaps included; edges are listed in the
-//! graph's edge order, each `(from, to)` at most once.
+//! graph's edge order, each `(from, to)` at most once and never `from == to`.
+
+use std::collections::HashMap;
 
 use serde::{Deserialize, Serialize};
 
@@ -112,7 +114,8 @@ impl GraphFile {
 
     /// The graph the file holds, keeping the file's node ids and edge order. Refuses
     /// duplicate ids, states of differing dimension or with non-finite values, edges between
-    /// unknown ids, and NaN or negative weights; the message names the node or edge.
+    /// unknown ids, self-loops, an edge listed twice, and NaN or negative weights; the
+    /// message names the node or edge (edge entries count from 0 in `edges`).
     pub fn to_graph(&self) -> Result<Graph> {
         let mut graph = Graph::new();
         let Some(max_id) = self.nodes.iter().map(|n| n.id).max() else {
@@ -164,7 +167,9 @@ impl GraphFile {
                 graph.remove_node(NodeIndex::new(id));
             }
         }
-        for e in &self.edges {
+        // The entry where each (from, to) was first listed.
+        let mut listed: HashMap<(usize, usize), usize> = HashMap::with_capacity(self.edges.len());
+        for (entry, e) in self.edges.iter().enumerate() {
             for id in [e.from, e.to] {
                 if id > max_id || !present[id] {
                     return Err(Error::Graph(format!(
@@ -172,6 +177,18 @@ impl GraphFile {
                         e.from, e.to
                     )));
                 }
+            }
+            if e.from == e.to {
+                return Err(Error::Graph(format!(
+                    "edge {} -> {} is a self-loop (entry {entry})",
+                    e.from, e.to
+                )));
+            }
+            if let Some(first) = listed.insert((e.from, e.to), entry) {
+                return Err(Error::Graph(format!(
+                    "edge {} -> {} appears twice (entries {first} and {entry})",
+                    e.from, e.to
+                )));
             }
             graph.set_edge(NodeIndex::new(e.from), NodeIndex::new(e.to), e.weight)?;
         }
@@ -289,5 +306,42 @@ mod tests {
             let err = file.to_graph().unwrap_err().to_string();
             assert!(err.contains(want), "{err:?} should mention {want:?}");
         }
+    }
+
+    /// The hand graph's file with the edge `from -> to` inserted at entry `at`.
+    fn with_edge(at: usize, from: usize, to: usize) -> GraphFile {
+        let mut f = file_of(&hand_graph());
+        f.edges.insert(
+            at,
+            EdgeRecord {
+                from,
+                to,
+                weight: 0.25,
+            },
+        );
+        f
+    }
+
+    #[test]
+    fn an_edge_listed_twice_or_a_self_loop_is_refused_naming_the_entries() {
+        let edges = file_of(&hand_graph()).edges;
+        assert_eq!((edges[5].from, edges[5].to), (4, 2));
+        // entry 5 is 4 -> 2: listed again at the end (entry 7), or before it (entry 1)
+        for (f, want) in [
+            (
+                with_edge(7, 4, 2),
+                "edge 4 -> 2 appears twice (entries 5 and 7)",
+            ),
+            (
+                with_edge(1, 4, 2),
+                "edge 4 -> 2 appears twice (entries 1 and 6)",
+            ),
+            (with_edge(2, 3, 3), "edge 3 -> 3 is a self-loop (entry 2)"),
+        ] {
+            let err = f.to_graph().unwrap_err().to_string();
+            assert!(err.contains(want), "{err:?} should mention {want:?}");
+        }
+        // the reverse of an edge is another edge
+        assert_eq!(with_edge(7, 2, 4).to_graph().unwrap().edge_count(), 8);
     }
 }
