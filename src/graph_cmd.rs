@@ -144,14 +144,6 @@ pub fn stats(loaded: &Loaded, env: Option<&PointEnv>) -> Result<Stats> {
     let slot = |n: NodeIndex| ids.binary_search(&n).ok();
     let mut out_deg = vec![0usize; ids.len()];
     let mut in_deg = vec![0usize; ids.len()];
-    let mut parent: Vec<usize> = (0..ids.len()).collect();
-    fn root(parent: &mut [usize], mut i: usize) -> usize {
-        while parent[i] != i {
-            parent[i] = parent[parent[i]];
-            i = parent[i];
-        }
-        i
-    }
     let pairs: HashSet<(NodeIndex, NodeIndex)> = graph.edges().map(|(a, b, _)| (a, b)).collect();
     let mut one_way = 0;
     for (a, b, _) in graph.edges() {
@@ -160,13 +152,8 @@ pub fn stats(loaded: &Loaded, env: Option<&PointEnv>) -> Result<Stats> {
         };
         out_deg[i] += 1;
         in_deg[j] += 1;
-        let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
-        parent[ri] = rj;
         one_way += !pairs.contains(&(b, a)) as usize;
     }
-    let components = (0..ids.len())
-        .filter(|&i| root(&mut parent, i) == i)
-        .count();
     let crossing = env.map(|env| crossing_walls(graph, env)).transpose()?;
     Ok(Stats {
         env: loaded.env.clone(),
@@ -177,7 +164,7 @@ pub fn stats(loaded: &Loaded, env: Option<&PointEnv>) -> Result<Stats> {
         isolated_nodes: (0..ids.len())
             .filter(|&i| out_deg[i] == 0 && in_deg[i] == 0)
             .count(),
-        components,
+        components: graph.weak_components(),
         out_degree: Spread::of(out_deg.iter().map(|&d| d as f64)),
         in_degree: Spread::of(in_deg.iter().map(|&d| d as f64)),
         weight: Spread::of(graph.edges().map(|(_, _, w)| f64::from(w))),

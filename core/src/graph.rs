@@ -7,7 +7,8 @@
 //! and no self-loop.
 
 use petgraph::stable_graph::{EdgeIndex, StableDiGraph};
-use petgraph::visit::{EdgeRef, IntoEdgeReferences};
+use petgraph::unionfind::UnionFind;
+use petgraph::visit::{EdgeRef, IntoEdgeReferences, NodeIndexable};
 
 use crate::error::{Error, Result};
 
@@ -157,6 +158,20 @@ impl Graph {
         petgraph::algo::astar(&self.inner, from, |n| n == to, |e| *e.weight(), |_| 0.0)
     }
 
+    /// The number of weakly connected components (edge directions ignored; an isolated node
+    /// is a component of its own).
+    pub fn weak_components(&self) -> usize {
+        // petgraph's `algo::connected_components` wants compact node indices, which a
+        // StableGraph with removed nodes lacks: the same union-find over the node bound,
+        // counting one component per node and one fewer per merge.
+        let mut sets = UnionFind::new(self.inner.node_bound());
+        let mut components = self.node_count();
+        for e in self.inner.edge_references() {
+            components -= sets.union(e.source().index(), e.target().index()) as usize;
+        }
+        components
+    }
+
     /// The dimension of the node states (0 for an empty graph).
     pub fn state_dim(&self) -> usize {
         self.nodes().next().map_or(0, |(_, s)| s.len())
@@ -227,6 +242,24 @@ pub(crate) mod tests {
         let d = |s: &[f32]| (s[0] - 1.5).abs();
         assert_eq!(g.nearest(d, 0.5), Some(n(1)));
         assert_eq!(g.nearest(d, 0.4), None);
+    }
+
+    #[test]
+    fn weak_components_ignore_direction_and_count_isolated_nodes() {
+        let mut g = hand_graph();
+        assert_eq!(g.weak_components(), 1);
+        // 3 -> 0 is one-way: it alone still joins 3 to the rest
+        let lone = g.add_node(vec![9.0, 9.0]);
+        assert_eq!(g.weak_components(), 2);
+        let other = g.add_node(vec![9.5, 9.0]);
+        g.set_edge(other, lone, 0.5).unwrap();
+        assert_eq!(g.weak_components(), 2);
+        // removing node 2 leaves 0-1, 0-3, 0-4 joined through 0; ids keep their gap
+        g.remove_node(n(2));
+        assert_eq!(g.weak_components(), 2);
+        g.remove_node(n(0));
+        assert_eq!(g.weak_components(), 4); // 1, 3, 4 apart, and the pair
+        assert_eq!(Graph::new().weak_components(), 0);
     }
 
     #[test]
