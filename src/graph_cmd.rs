@@ -226,20 +226,30 @@ fn point(graph: &Graph, n: NodeIndex) -> Result<Point> {
     })
 }
 
-/// The edges whose straight segment meets a wall of `env` ([`PointEnv::crosses_wall`]), in
-/// the file's order.
+/// For each edge of `graph`, in [`Graph::edges`] order (the file's), whether its straight
+/// segment meets a wall of `env` ([`PointEnv::crosses_wall`]); refuses a graph whose states
+/// are not 2-D. `hgb graph`, `hgb render` and `hgb view` all mark the crossing edges by it.
+pub fn wall_crossings(graph: &Graph, env: &PointEnv) -> Result<Vec<bool>> {
+    graph
+        .edges()
+        .map(|(a, b, _)| Ok(env.crosses_wall(point(graph, a)?, point(graph, b)?)))
+        .collect()
+}
+
+/// The edges whose straight segment meets a wall of `env` ([`wall_crossings`]), in the
+/// file's order.
 pub fn crossing_walls(graph: &Graph, env: &PointEnv) -> Result<Vec<EdgeInfo>> {
-    let mut found = Vec::new();
-    for (a, b, weight) in graph.edges() {
-        if env.crosses_wall(point(graph, a)?, point(graph, b)?) {
-            found.push(EdgeInfo {
-                from: a.index(),
-                to: b.index(),
-                weight,
-            });
-        }
-    }
-    Ok(found)
+    let crossing = wall_crossings(graph, env)?;
+    Ok(graph
+        .edges()
+        .zip(crossing)
+        .filter(|&(_, crosses)| crosses)
+        .map(|((a, b, weight), _)| EdgeInfo {
+            from: a.index(),
+            to: b.index(),
+            weight,
+        })
+        .collect())
 }
 
 fn node(graph: &Graph, id: usize) -> Result<NodeIndex> {

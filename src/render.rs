@@ -8,13 +8,14 @@
 //! and no GUI library is needed; an SVG names `sans-serif` and its viewer picks the face.
 //!
 //! In the graph panel each pair of opposite edges is one line; edges that cross a wall are
-//! red, edges cleanup removed during the episode are dashed purple, the plan is yellow.
+//! red, edges cleanup removed during the episode are dashed purple, the plan is yellow. The
+//! crossing edges are [`crate::graph_cmd::wall_crossings`].
 
 use std::path::{Path, PathBuf};
 
 use hgb_core::graph::{Graph, NodeIndex, euclidean};
 use hgb_core::planner::Plan;
-use hgb_envs::{Point, PointEnv, Sampling};
+use hgb_envs::{PointEnv, Sampling};
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -99,10 +100,6 @@ fn xy(state: &[f32]) -> Xy {
     )
 }
 
-fn xy_point(p: Xy) -> Point {
-    Point::new(p.0, p.1)
-}
-
 /// The scene of `snap` (its graph `graph`) on `env`. With `replan`, the plan is the one the
 /// agent makes on `graph` from the episode's start to its goal (`close_enough` as in the
 /// run), instead of the recorded one.
@@ -146,15 +143,14 @@ pub fn scene(
             )
         }
     };
-    let crosses = |a: Xy, b: Xy| env.crosses_wall(xy_point(a), xy_point(b));
     let mut edges = Vec::new();
     let mut crossing_count = 0;
-    for (a, b, _) in graph.edges() {
+    let crosses = crate::graph_cmd::wall_crossings(graph, env)?;
+    for ((a, b, _), crossing) in graph.edges().zip(crosses) {
         let (Some(sa), Some(sb)) = (graph.state(a), graph.state(b)) else {
             continue;
         };
         let (pa, pb) = (xy(sa), xy(sb));
-        let crossing = crosses(pa, pb);
         crossing_count += crossing as usize;
         // each pair of opposite edges once: the one from the lower id, or a one-way edge
         if a < b || graph.edge_weight(b, a).is_none() {

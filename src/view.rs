@@ -6,12 +6,12 @@
 //! The page is `view.html` (its script and style inline) with the run's data inserted as
 //! JSON: the env (arena, walls, start and goal disks), then one frame per snapshot and one
 //! for the final `graph.json` (or `--graph FILE`), each with its graph in the file format,
-//! the indices of its edges that cross a wall (computed here, by
-//! [`PointEnv::crosses_wall`]), and, for snapshots, the trajectory, plan, removed edges and
-//! buffer sample.
+//! the indices of its edges that cross a wall ([`crate::graph_cmd::wall_crossings`]), and,
+//! for snapshots, the trajectory, plan, removed edges and buffer sample.
 
 use std::path::{Path, PathBuf};
 
+use hgb_core::graph::Graph;
 use hgb_core::graph_file::GraphFile;
 use hgb_envs::{PointEnv, Sampling};
 use serde::Serialize;
@@ -111,22 +111,13 @@ fn env_data(env: &PointEnv) -> EnvData {
     }
 }
 
-/// The indices of the edges of `file` that cross a wall of `env`.
-fn crossing(file: &GraphFile, env: &PointEnv) -> Vec<usize> {
-    let at: std::collections::HashMap<usize, hgb_envs::Point> = file
-        .nodes
-        .iter()
-        .filter_map(|n| Some((n.id, hgb_envs::Point::from_f32_slice(&n.state)?)))
-        .collect();
-    file.edges
-        .iter()
+/// The indices of the edges of `graph` (in its file's order) that cross a wall of `env`.
+fn crossing(graph: &Graph, env: &PointEnv) -> Result<Vec<usize>> {
+    Ok(crate::graph_cmd::wall_crossings(graph, env)?
+        .into_iter()
         .enumerate()
-        .filter(|(_, e)| match (at.get(&e.from), at.get(&e.to)) {
-            (Some(&a), Some(&b)) => env.crosses_wall(a, b),
-            _ => false,
-        })
-        .map(|(i, _)| i)
-        .collect()
+        .filter_map(|(i, crosses)| crosses.then_some(i))
+        .collect())
 }
 
 fn relative(path: &Path, run_dir: &Path) -> String {
@@ -144,8 +135,6 @@ fn page(opts: &ViewOptions) -> Result<Page> {
     let mut frames = Vec::new();
     for (episode, path) in snapshot::list(&opts.run_dir)? {
         let (snap, graph) = Snapshot::read(&path)?;
-        // the file as validated, ids and edge order kept
-        let graph = GraphFile::from_graph(&graph, &snap.graph.env, &snap.graph.distance);
         frames.push(Frame {
             label: format!(
                 "episode {episode} ({})",
@@ -156,14 +145,15 @@ fn page(opts: &ViewOptions) -> Result<Page> {
             episode: Some(episode),
             success: Some(snap.success),
             steps: Some(snap.steps),
-            crossing: crossing(&graph, &env),
+            crossing: crossing(&graph, &env)?,
+            // the file as validated, ids and edge order kept
+            graph: GraphFile::from_graph(&graph, &snap.graph.env, &snap.graph.distance),
             trajectory: snap.trajectory,
             goal: Some(snap.goal),
             plan: snap.plan,
             removed: snap.removed,
             buffer: snap.buffer,
             buffer_len: snap.buffer_len,
-            graph,
         });
     }
     let last = match &opts.graph {
@@ -172,7 +162,6 @@ fn page(opts: &ViewOptions) -> Result<Page> {
     };
     if let Some(path) = last {
         let loaded = crate::graph_cmd::read(&path)?;
-        let graph = loaded.file_of(&loaded.graph);
         let stem = path
             .file_stem()
             .map_or_else(|| "graph".to_string(), |s| s.to_string_lossy().into_owned());
@@ -183,14 +172,14 @@ fn page(opts: &ViewOptions) -> Result<Page> {
             episode: None,
             success: None,
             steps: None,
-            crossing: crossing(&graph, &env),
+            crossing: crossing(&loaded.graph, &env)?,
+            graph: loaded.file_of(&loaded.graph),
             trajectory: Vec::new(),
             goal: None,
             plan: Vec::new(),
             removed: Vec::new(),
             buffer: Vec::new(),
             buffer_len: 0,
-            graph,
         });
     }
     if frames.is_empty() {
