@@ -22,6 +22,7 @@ use serde::Serialize;
 use crate::backends::{BackendJob, run_on};
 use crate::config::RunConfig;
 use crate::error::{Error, Result};
+use crate::run_dir::{read_config, read_file};
 
 /// What to evaluate.
 #[derive(Debug, Clone)]
@@ -100,32 +101,13 @@ impl fmt::Display for EvalReport {
     }
 }
 
-fn run_file(dir: &Path, name: &str) -> Result<Vec<u8>> {
-    let path = dir.join(name);
-    std::fs::read(&path).map_err(|e| Error::Run {
-        path: dir.to_path_buf(),
-        reason: format!("cannot read {name}: {e}"),
-    })
-}
-
-/// The run's resolved config, read from its `config.toml`.
-pub fn run_config(dir: &Path) -> Result<RunConfig> {
-    let text = String::from_utf8(run_file(dir, "config.toml")?).map_err(|e| Error::Run {
-        path: dir.to_path_buf(),
-        reason: format!("config.toml is not text: {e}"),
-    })?;
-    let config = RunConfig::from_toml(&text, &[])?;
-    config.validate()?;
-    Ok(config)
-}
-
 /// Evaluates as `opts` says. Everything is read and checked (config, env, weights, graph)
 /// before the first episode; nothing in the run directory is written.
 pub fn eval(opts: &EvalOptions) -> Result<EvalReport> {
     if opts.episodes == 0 {
         return Err(Error::Config("--episodes must be >= 1".into()));
     }
-    let config = run_config(&opts.run_dir)?;
+    let config = read_config(&opts.run_dir)?;
     let env_config = match &opts.env {
         Some(name) => crate::config::env_config(name)?,
         None => config.run.env_config()?,
@@ -162,8 +144,8 @@ pub fn eval(opts: &EvalOptions) -> Result<EvalReport> {
         .unwrap_or_else(|| config.run.backend.clone());
     let job = EvalJob {
         seed: opts.seed.unwrap_or(config.algorithm.experiment.seed),
-        actor: run_file(&opts.run_dir, "actor.safetensors")?,
-        critic: run_file(&opts.run_dir, "critic.safetensors")?,
+        actor: read_file(&opts.run_dir, "actor.safetensors")?,
+        critic: read_file(&opts.run_dir, "critic.safetensors")?,
         run_dir: &opts.run_dir,
         config: &config,
         env,

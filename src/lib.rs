@@ -3,17 +3,20 @@
 //! - [`config`]: the resolved configuration of a run (algorithm + env + backend);
 //! - [`backends`]: the backends compiled into this build, chosen by name;
 //! - [`train`]: a whole run (collection, training) written to a run directory;
-//! - [`run_dir`]: the files of a run, written atomically;
+//! - [`run_dir`]: the files of a run, written atomically and read back;
 //! - [`snapshot`]: what an episode looked like every few episodes (graph, trajectory, plan);
 //! - [`graph_cmd`]: `hgb graph`: statistics and hand edits of graph files;
 //! - [`eval`]: `hgb eval`: the trained agent, networks frozen, on a given graph;
 //! - [`render`]: `hgb render`: the four panels of the thesis's figure 23 as SVG or PNG;
-//! - [`view`]: `hgb view`: one self-contained HTML page to browse snapshots and edit the graph.
+//! - [`view`]: `hgb view`: one self-contained HTML page to browse snapshots and edit the graph;
+//! - [`env_picture`]: the env as `render` and `view` both draw it (walls, start and goal disks,
+//!   their colours).
 //!
 //! The algorithms live in [`hgb_core`], the environments in [`hgb_envs`].
 
 pub mod backends;
 pub mod config;
+pub mod env_picture;
 pub mod error;
 pub mod eval;
 pub mod graph_cmd;

@@ -9,17 +9,20 @@
 //!
 //! In the graph panel each pair of opposite edges is one line; edges that cross a wall are
 //! red, edges cleanup removed during the episode are dashed purple, the plan is yellow. The
-//! crossing edges are [`crate::graph_cmd::wall_crossings`].
+//! env (walls, start and goal disks) and the colours of start and goal are
+//! [`crate::env_picture`]'s, as in `hgb view`; the crossing edges are
+//! [`crate::graph_cmd::wall_crossings`].
 
 use std::path::{Path, PathBuf};
 
 use hgb_core::graph::{Graph, NodeIndex, euclidean};
 use hgb_core::planner::Plan;
-use hgb_envs::{PointEnv, Sampling};
+use hgb_envs::PointEnv;
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
+use crate::env_picture::{self, EnvPicture, REGION_ALPHA, Rgb};
 use crate::error::{Error, Result};
 use crate::snapshot::{self, Snapshot};
 
@@ -68,12 +71,8 @@ type Xy = (f64, f64);
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Scene {
     pub title: String,
-    pub width: f64,
-    pub height: f64,
-    pub walls: Vec<(Xy, Xy)>,
-    /// Start and goal disks `(centre, radius)`, for variants that draw from disks.
-    pub start_region: Option<(Xy, f64)>,
-    pub goal_region: Option<(Xy, f64)>,
+    /// The arena, its walls and the start and goal disks.
+    pub env: EnvPicture,
     pub trajectory: Vec<Xy>,
     pub goal: Option<Xy>,
     /// The plan's waypoints, start node first.
@@ -116,18 +115,6 @@ pub fn scene(
         )));
     }
     let state = |id: usize| graph.state(NodeIndex::new(id)).map(xy);
-    let config = env.config();
-    let (start_region, goal_region) = match config.sampling {
-        Sampling::Disks {
-            start_center,
-            goal_center,
-            radius,
-        } => (
-            Some(((start_center[0], start_center[1]), radius)),
-            Some(((goal_center[0], goal_center[1]), radius)),
-        ),
-        Sampling::Collection { .. } => (None, None),
-    };
     let (plan, plan_note) = match replan {
         None => (
             snap.plan.iter().filter_map(|&id| state(id)).collect(),
@@ -173,15 +160,7 @@ pub fn scene(
     };
     Ok(Scene {
         title: format!("{}, training episode {}: {outcome}", snap.env, snap.episode),
-        width: config.width,
-        height: config.height,
-        walls: env
-            .walls()
-            .iter()
-            .map(|w| ((w.from.x, w.from.y), (w.to.x, w.to.y)))
-            .collect(),
-        start_region,
-        goal_region,
+        env: EnvPicture::of(env),
         trajectory: snap.trajectory.iter().map(|s| xy(s)).collect(),
         goal: Some(xy(&snap.goal)),
         plan,
@@ -206,8 +185,7 @@ pub fn render(opts: &RenderOptions) -> Result<PathBuf> {
             SIZES.end()
         )));
     }
-    let config = crate::eval::run_config(&opts.run_dir)?;
-    let env = PointEnv::new(config.run.env_config()?)?;
+    let (config, env) = crate::run_dir::read_env(&opts.run_dir)?;
     let (episode, path) = pick(&opts.run_dir, opts.episode)?;
     let out = opts.out.clone().unwrap_or_else(|| {
         opts.run_dir
@@ -312,9 +290,13 @@ fn register_font() -> Result<()> {
     }
 }
 
+const fn rgb(Rgb(r, g, b): Rgb) -> RGBColor {
+    RGBColor(r, g, b)
+}
+
 const WALL: RGBColor = RGBColor(20, 20, 20);
-const START: RGBColor = RGBColor(30, 150, 60);
-const GOAL: RGBColor = RGBColor(210, 40, 40);
+const START: RGBColor = rgb(env_picture::START);
+const GOAL: RGBColor = rgb(env_picture::GOAL);
 const TRAJECTORY: RGBColor = RGBColor(30, 90, 200);
 const PLAN: RGBColor = RGBColor(240, 190, 0);
 const EDGE: RGBColor = RGBColor(150, 150, 150);
@@ -324,13 +306,19 @@ const REMOVED: RGBColor = RGBColor(150, 40, 200);
 const BUFFER: RGBColor = RGBColor(70, 110, 170);
 
 /// A disk as a polygon in data coordinates.
-fn disk((cx, cy): Xy, r: f64) -> Vec<Xy> {
+fn disk(d: &env_picture::Disk) -> Vec<Xy> {
+    let ([cx, cy], r) = (d.center, d.radius);
     (0..64)
         .map(|k| {
             let a = std::f64::consts::TAU * f64::from(k) / 64.0;
             (cx + r * a.cos(), cy + r * a.sin())
         })
         .collect()
+}
+
+/// A wall `[x0, y0, x1, y1]` as a path.
+fn wall(&[x0, y0, x1, y1]: &[f64; 4]) -> Vec<Xy> {
+    vec![(x0, y0), (x1, y1)]
 }
 
 fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, scene: &Scene) -> Result<()> {
@@ -372,7 +360,7 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, scene: &Scene) -> Res
             .margin(px(0.008))
             .x_label_area_size(px(0.025))
             .y_label_area_size(px(0.025))
-            .build_cartesian_2d(0.0..scene.width, 0.0..scene.height)
+            .build_cartesian_2d(0.0..scene.env.width, 0.0..scene.env.height)
             .map_err(fail)?;
         chart
             .configure_mesh()
@@ -386,12 +374,12 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, scene: &Scene) -> Res
         let dot = px(0.0025) as i32;
         match i {
             0 => {
-                for (region, color) in [(scene.start_region, START), (scene.goal_region, GOAL)] {
-                    if let Some((c, r)) = region {
+                for (region, color) in [(&scene.env.start, START), (&scene.env.goal, GOAL)] {
+                    if let Some(d) = region {
                         chart
                             .draw_series(std::iter::once(Polygon::new(
-                                disk(c, r),
-                                color.mix(0.15).filled(),
+                                disk(d),
+                                color.mix(REGION_ALPHA).filled(),
                             )))
                             .map_err(fail)?;
                     }
@@ -484,9 +472,10 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, scene: &Scene) -> Res
         chart
             .draw_series(
                 scene
+                    .env
                     .walls
                     .iter()
-                    .map(|&(a, b)| PathElement::new(vec![a, b], WALL.stroke_width(px(0.005)))),
+                    .map(|w| PathElement::new(wall(w), WALL.stroke_width(px(0.005)))),
             )
             .map_err(fail)?;
         if let Some(&start) = scene.trajectory.first() {
@@ -594,7 +583,7 @@ mod tests {
         assert_eq!(s.edges.len(), 4);
         assert_eq!(s.edges.iter().filter(|e| e.2).count(), 1);
         assert_eq!(s.plan, vec![(1.0, 4.5), (1.0, 5.5)]);
-        assert_eq!(s.walls, vec![((0.0, 5.0), (8.0, 5.0))]);
+        assert_eq!(s.env.walls, vec![[0.0, 5.0, 8.0, 5.0]]);
 
         let mut pruned = g.clone();
         crate::graph_cmd::prune_walls(&mut pruned, &env).unwrap();

@@ -2,15 +2,48 @@
 //! `actor.safetensors`, `critic.safetensors` and `summary.json`. Whole files are written
 //! atomically (a temporary file in the same directory, synced, then renamed), so a reader
 //! never sees half a file; `episodes.csv` grows a row, flushed, per episode.
+//!
+//! The commands that look at a finished run (`hgb eval`, `hgb render`, `hgb view`) read its
+//! files back with [`read_file`], [`read_config`] and [`read_env`].
 
 use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use hgb_core::experiment::EpisodeRecord;
+use hgb_envs::PointEnv;
 use serde::Serialize;
 
+use crate::config::RunConfig;
 use crate::error::{Error, Result};
+
+/// The bytes of the file `name` of the run directory `dir`; refuses a missing or unreadable
+/// one naming the run and the file.
+pub fn read_file(dir: &Path, name: &str) -> Result<Vec<u8>> {
+    let path = dir.join(name);
+    std::fs::read(&path).map_err(|e| Error::Run {
+        path: dir.to_path_buf(),
+        reason: format!("cannot read {name}: {e}"),
+    })
+}
+
+/// The run's resolved config, read from its `config.toml` and validated.
+pub fn read_config(dir: &Path) -> Result<RunConfig> {
+    let text = String::from_utf8(read_file(dir, "config.toml")?).map_err(|e| Error::Run {
+        path: dir.to_path_buf(),
+        reason: format!("config.toml is not text: {e}"),
+    })?;
+    let config = RunConfig::from_toml(&text, &[])?;
+    config.validate()?;
+    Ok(config)
+}
+
+/// The run's config ([`read_config`]) and the env it trained on.
+pub fn read_env(dir: &Path) -> Result<(RunConfig, PointEnv)> {
+    let config = read_config(dir)?;
+    let env = PointEnv::new(config.run.env_config()?)?;
+    Ok((config, env))
+}
 
 /// Writes `bytes` to `path` atomically: temporary file, fsync, rename, fsync of the directory.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {

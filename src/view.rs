@@ -7,21 +7,34 @@
 //! JSON: the env (arena, walls, start and goal disks), then one frame per snapshot and one
 //! for the final `graph.json` (or `--graph FILE`), each with its graph in the file format,
 //! the indices of its edges that cross a wall ([`crate::graph_cmd::wall_crossings`]), and,
-//! for snapshots, the trajectory, plan, removed edges and buffer sample.
+//! for snapshots, the trajectory, plan, removed edges and buffer sample. The env and the
+//! colours of start and goal are [`crate::env_picture`]'s, as in `hgb render`.
 
 use std::path::{Path, PathBuf};
 
 use hgb_core::graph::Graph;
 use hgb_core::graph_file::GraphFile;
-use hgb_envs::{PointEnv, Sampling};
+use hgb_envs::PointEnv;
 use serde::Serialize;
 
+use crate::env_picture::{EnvPicture, GOAL, REGION_ALPHA, START};
 use crate::error::{Error, Result};
 use crate::snapshot::{self, Snapshot};
 
-/// The page, with `__HGB_DATA__` where the data goes.
+/// The page, with `__HGB_DATA__` where the data goes and `__HGB_*__` colour placeholders in
+/// its style (see [`colours`]).
 const TEMPLATE: &str = include_str!("view.html");
 const PLACEHOLDER: &str = "__HGB_DATA__";
+
+/// The colours of the page's style shared with `hgb render`, by their placeholders.
+fn colours() -> [(&'static str, String); 4] {
+    [
+        ("__HGB_START_REGION__", START.css_alpha(REGION_ALPHA)),
+        ("__HGB_GOAL_REGION__", GOAL.css_alpha(REGION_ALPHA)),
+        ("__HGB_START__", START.css()),
+        ("__HGB_GOAL__", GOAL.css()),
+    ]
+}
 
 /// What to show, and where.
 #[derive(Debug, Clone)]
@@ -30,23 +43,6 @@ pub struct ViewOptions {
     pub out: PathBuf,
     /// A graph file to show (and edit) as the last frame instead of the run's `graph.json`.
     pub graph: Option<PathBuf>,
-}
-
-#[derive(Debug, Clone, Serialize)]
-struct Disk {
-    center: [f64; 2],
-    radius: f64,
-}
-
-#[derive(Debug, Clone, Serialize)]
-struct EnvData {
-    name: String,
-    width: f64,
-    height: f64,
-    /// `[x0, y0, x1, y1]`.
-    walls: Vec<[f64; 4]>,
-    start: Option<Disk>,
-    goal: Option<Disk>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -74,41 +70,8 @@ struct Frame {
 #[derive(Debug, Clone, Serialize)]
 struct Page {
     run: String,
-    env: EnvData,
+    env: EnvPicture,
     frames: Vec<Frame>,
-}
-
-fn env_data(env: &PointEnv) -> EnvData {
-    let c = env.config();
-    let (start, goal) = match c.sampling {
-        Sampling::Disks {
-            start_center,
-            goal_center,
-            radius,
-        } => (
-            Some(Disk {
-                center: start_center,
-                radius,
-            }),
-            Some(Disk {
-                center: goal_center,
-                radius,
-            }),
-        ),
-        Sampling::Collection { .. } => (None, None),
-    };
-    EnvData {
-        name: c.name.clone(),
-        width: c.width,
-        height: c.height,
-        walls: env
-            .walls()
-            .iter()
-            .map(|w| [w.from.x, w.from.y, w.to.x, w.to.y])
-            .collect(),
-        start,
-        goal,
-    }
 }
 
 /// The indices of the edges of `graph` (in its file's order) that cross a wall of `env`.
@@ -129,8 +92,7 @@ fn relative(path: &Path, run_dir: &Path) -> String {
 
 /// The page's data for `opts`.
 fn page(opts: &ViewOptions) -> Result<Page> {
-    let config = crate::eval::run_config(&opts.run_dir)?;
-    let env = PointEnv::new(config.run.env_config()?)?;
+    let (config, env) = crate::run_dir::read_env(&opts.run_dir)?;
     let env_name = config.run.env_name().to_string();
     let mut frames = Vec::new();
     for (episode, path) in snapshot::list(&opts.run_dir)? {
@@ -190,7 +152,7 @@ fn page(opts: &ViewOptions) -> Result<Page> {
     }
     Ok(Page {
         run: opts.run_dir.display().to_string(),
-        env: env_data(&env),
+        env: EnvPicture::of(&env),
         frames,
     })
 }
@@ -202,7 +164,13 @@ fn to_html(page: &Page) -> Result<String> {
         .replace('<', "\\u003c")
         .replace('>', "\\u003e")
         .replace('&', "\\u0026");
-    Ok(TEMPLATE.replacen(PLACEHOLDER, &data, 1))
+    // the colours first: the data may hold any text
+    let styled = colours()
+        .iter()
+        .fold(TEMPLATE.to_string(), |page, (placeholder, colour)| {
+            page.replacen(placeholder, colour, 1)
+        });
+    Ok(styled.replacen(PLACEHOLDER, &data, 1))
 }
 
 /// The HTML text of the page for `opts`.
@@ -225,6 +193,9 @@ mod tests {
     #[test]
     fn the_template_has_one_placeholder_and_loads_nothing_from_the_network() {
         assert_eq!(TEMPLATE.matches(PLACEHOLDER).count(), 1);
+        for (placeholder, _) in colours() {
+            assert_eq!(TEMPLATE.matches(placeholder).count(), 1, "{placeholder}");
+        }
         for needle in [
             "<link",
             "src=\"http",
