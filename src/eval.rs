@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 use hgb_core::agent::{Agent, AgentKind, EpisodeOptions, EpisodeRngs, Policy};
 use hgb_core::env::GoalEnv;
 use hgb_core::graph::Graph;
+use hgb_core::graph_file::{GraphFile, TRUE_DISTANCE};
 use hgb_core::rng_for;
 use hgb_core::tensor::Backend;
 use hgb_envs::PointEnv;
@@ -21,6 +22,7 @@ use serde::Serialize;
 use crate::backends::{BackendJob, run_on};
 use crate::config::RunConfig;
 use crate::error::{Error, Result};
+use crate::run_dir::{read_config, read_file};
 
 /// What to evaluate.
 #[derive(Debug, Clone)]
@@ -99,32 +101,13 @@ impl fmt::Display for EvalReport {
     }
 }
 
-fn run_file(dir: &Path, name: &str) -> Result<Vec<u8>> {
-    let path = dir.join(name);
-    std::fs::read(&path).map_err(|e| Error::Run {
-        path: dir.to_path_buf(),
-        reason: format!("cannot read {name}: {e}"),
-    })
-}
-
-/// The run's resolved config, read from its `config.toml`.
-pub fn run_config(dir: &Path) -> Result<RunConfig> {
-    let text = String::from_utf8(run_file(dir, "config.toml")?).map_err(|e| Error::Run {
-        path: dir.to_path_buf(),
-        reason: format!("config.toml is not text: {e}"),
-    })?;
-    let config = RunConfig::from_toml(&text, &[])?;
-    config.validate()?;
-    Ok(config)
-}
-
 /// Evaluates as `opts` says. Everything is read and checked (config, env, weights, graph)
 /// before the first episode; nothing in the run directory is written.
 pub fn eval(opts: &EvalOptions) -> Result<EvalReport> {
     if opts.episodes == 0 {
         return Err(Error::Config("--episodes must be >= 1".into()));
     }
-    let config = run_config(&opts.run_dir)?;
+    let config = read_config(&opts.run_dir)?;
     let env_config = match &opts.env {
         Some(name) => crate::config::env_config(name)?,
         None => config.run.env_config()?,
@@ -161,8 +144,8 @@ pub fn eval(opts: &EvalOptions) -> Result<EvalReport> {
         .unwrap_or_else(|| config.run.backend.clone());
     let job = EvalJob {
         seed: opts.seed.unwrap_or(config.algorithm.experiment.seed),
-        actor: run_file(&opts.run_dir, "actor.safetensors")?,
-        critic: run_file(&opts.run_dir, "critic.safetensors")?,
+        actor: read_file(&opts.run_dir, "actor.safetensors")?,
+        critic: read_file(&opts.run_dir, "critic.safetensors")?,
         run_dir: &opts.run_dir,
         config: &config,
         env,
@@ -265,7 +248,7 @@ impl BackendJob for EvalJob<'_> {
             removed += out.removed_edges;
         }
         if let (Some(out), Some(memory)) = (&opts.graph_out, agent.memory()) {
-            let file = memory.sgm.graph().to_file(env.name(), "true");
+            let file = GraphFile::from_graph(memory.sgm.graph(), env.name(), TRUE_DISTANCE);
             crate::run_dir::write_atomic(out, file.to_json().as_bytes())?;
         }
         Ok(EvalReport {

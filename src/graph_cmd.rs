@@ -1,7 +1,7 @@
 //! `hgb graph`: statistics and hand edits of graph files (`graph.json`, or a snapshot's
 //! graph exported by `hgb view`).
 //!
-//! Every edit reads a file, validates it with [`Graph::from_json`], changes the graph and
+//! Every edit reads a file, validates it with [`GraphFile::read`], changes the graph and
 //! writes a new file atomically (never the input: none edits in place). Node ids are the
 //! file's: removing a node or an edge never renumbers the others, and the edges keep their
 //! order, so the new file differs from the old one by exactly the edit.
@@ -10,7 +10,8 @@ use std::collections::HashSet;
 use std::fmt;
 use std::path::Path;
 
-use hgb_core::graph::{Graph, GraphFile, NodeIndex, euclidean};
+use hgb_core::graph::{Graph, NodeIndex, euclidean};
+use hgb_core::graph_file::GraphFile;
 use hgb_envs::{Point, PointEnv};
 use serde::Serialize;
 
@@ -27,6 +28,13 @@ pub struct Loaded {
     pub distance: String,
 }
 
+impl Loaded {
+    /// The file form of `graph` with the `env` and `distance` of this file.
+    pub fn file_of(&self, graph: &Graph) -> GraphFile {
+        GraphFile::from_graph(graph, &self.env, &self.distance)
+    }
+}
+
 /// Reads and validates a graph file; a file that is not a valid graph is refused with the
 /// reason and its path.
 pub fn read(path: &Path) -> Result<Loaded> {
@@ -35,8 +43,7 @@ pub fn read(path: &Path) -> Result<Loaded> {
         path: path.to_path_buf(),
         source,
     };
-    let file = GraphFile::from_json(&text).map_err(wrap)?;
-    let graph = Graph::from_file(&file).map_err(wrap)?;
+    let (file, graph) = GraphFile::read(&text).map_err(wrap)?;
     Ok(Loaded {
         graph,
         env: file.env,
@@ -53,7 +60,7 @@ pub fn write(out: &Path, input: &Path, like: &Loaded, graph: &Graph) -> Result<(
             out.display()
         )));
     }
-    let file = graph.to_file(&like.env, &like.distance);
+    let file = like.file_of(graph);
     crate::run_dir::write_atomic(out, file.to_json().as_bytes())
 }
 
@@ -137,14 +144,6 @@ pub fn stats(loaded: &Loaded, env: Option<&PointEnv>) -> Result<Stats> {
     let slot = |n: NodeIndex| ids.binary_search(&n).ok();
     let mut out_deg = vec![0usize; ids.len()];
     let mut in_deg = vec![0usize; ids.len()];
-    let mut parent: Vec<usize> = (0..ids.len()).collect();
-    fn root(parent: &mut [usize], mut i: usize) -> usize {
-        while parent[i] != i {
-            parent[i] = parent[parent[i]];
-            i = parent[i];
-        }
-        i
-    }
     let pairs: HashSet<(NodeIndex, NodeIndex)> = graph.edges().map(|(a, b, _)| (a, b)).collect();
     let mut one_way = 0;
     for (a, b, _) in graph.edges() {
@@ -153,13 +152,8 @@ pub fn stats(loaded: &Loaded, env: Option<&PointEnv>) -> Result<Stats> {
         };
         out_deg[i] += 1;
         in_deg[j] += 1;
-        let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
-        parent[ri] = rj;
         one_way += !pairs.contains(&(b, a)) as usize;
     }
-    let components = (0..ids.len())
-        .filter(|&i| root(&mut parent, i) == i)
-        .count();
     let crossing = env.map(|env| crossing_walls(graph, env)).transpose()?;
     Ok(Stats {
         env: loaded.env.clone(),
@@ -170,7 +164,7 @@ pub fn stats(loaded: &Loaded, env: Option<&PointEnv>) -> Result<Stats> {
         isolated_nodes: (0..ids.len())
             .filter(|&i| out_deg[i] == 0 && in_deg[i] == 0)
             .count(),
-        components,
+        components: graph.weak_components(),
         out_degree: Spread::of(out_deg.iter().map(|&d| d as f64)),
         in_degree: Spread::of(in_deg.iter().map(|&d| d as f64)),
         weight: Spread::of(graph.edges().map(|(_, _, w)| f64::from(w))),
@@ -232,20 +226,30 @@ fn point(graph: &Graph, n: NodeIndex) -> Result<Point> {
     })
 }
 
-/// The edges whose straight segment meets a wall of `env` ([`PointEnv::crosses_wall`]), in
-/// the file's order.
+/// For each edge of `graph`, in [`Graph::edges`] order (the file's), whether its straight
+/// segment meets a wall of `env` ([`PointEnv::crosses_wall`]); refuses a graph whose states
+/// are not 2-D. `hgb graph`, `hgb render` and `hgb view` all mark the crossing edges by it.
+pub fn wall_crossings(graph: &Graph, env: &PointEnv) -> Result<Vec<bool>> {
+    graph
+        .edges()
+        .map(|(a, b, _)| Ok(env.crosses_wall(point(graph, a)?, point(graph, b)?)))
+        .collect()
+}
+
+/// The edges whose straight segment meets a wall of `env` ([`wall_crossings`]), in the
+/// file's order.
 pub fn crossing_walls(graph: &Graph, env: &PointEnv) -> Result<Vec<EdgeInfo>> {
-    let mut found = Vec::new();
-    for (a, b, weight) in graph.edges() {
-        if env.crosses_wall(point(graph, a)?, point(graph, b)?) {
-            found.push(EdgeInfo {
-                from: a.index(),
-                to: b.index(),
-                weight,
-            });
-        }
-    }
-    Ok(found)
+    let crossing = wall_crossings(graph, env)?;
+    Ok(graph
+        .edges()
+        .zip(crossing)
+        .filter(|&(_, crosses)| crosses)
+        .map(|((a, b, weight), _)| EdgeInfo {
+            from: a.index(),
+            to: b.index(),
+            weight,
+        })
+        .collect())
 }
 
 fn node(graph: &Graph, id: usize) -> Result<NodeIndex> {
