@@ -106,7 +106,7 @@ pub unsafe fn init_process(flush_denormals: bool) -> Result<(), Error> {
     }
     hgb_core::fpu::set_flush_denormals(flush_denormals);
     #[cfg(feature = "burn")]
-    hgb_burn::init_threads(0).map_err(|e| Error::Threads(e.to_string()))?;
+    hgb_burn::init_threads(0).map_err(|e| Error::Threads(Box::new(e)))?;
     Ok(())
 }
 
@@ -124,7 +124,7 @@ pub struct WorkerThread {
 pub fn init_worker_thread() -> Result<WorkerThread, Error> {
     Ok(WorkerThread {
         #[cfg(feature = "burn")]
-        _burn: hgb_burn::init_worker_thread().map_err(|e| Error::Threads(e.to_string()))?,
+        _burn: hgb_burn::init_worker_thread().map_err(|e| Error::Threads(Box::new(e)))?,
     })
 }
 

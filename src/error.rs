@@ -35,8 +35,8 @@ pub enum Error {
         source: serde_json::Error,
     },
     /// The process or a thread could not be readied for the backends' thread pools.
-    #[error("thread pools: {0}")]
-    Threads(String),
+    #[error("thread pools")]
+    Threads(#[source] Box<dyn std::error::Error + Send + Sync>),
     #[error("{}", path.display())]
     Io {
         path: PathBuf,
@@ -58,10 +58,22 @@ pub enum Error {
     Edit(String),
     /// A snapshot file that cannot be read or does not fit its graph.
     #[error("snapshot {}: {reason}", path.display())]
-    Snapshot { path: PathBuf, reason: String },
+    Snapshot {
+        path: PathBuf,
+        reason: String,
+        #[source]
+        source: Option<Box<dyn std::error::Error + Send + Sync>>,
+    },
     /// A run directory that lacks what a command needs, or does not fit it.
     #[error("run {}: {reason}", path.display())]
     Run { path: PathBuf, reason: String },
+    /// A run directory whose checkpoint cannot be continued from; `source` says why.
+    #[error("run {}: its checkpoint", path.display())]
+    RunCheckpoint {
+        path: PathBuf,
+        #[source]
+        source: hgb_core::Error,
+    },
     /// Drawing a picture failed.
     #[error("render: {0}")]
     Render(String),

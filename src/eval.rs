@@ -25,22 +25,32 @@ use crate::error::{Error, Result};
 use crate::run_dir::{read_config, read_file};
 
 /// What to evaluate.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, clap::Args)]
 pub struct EvalOptions {
-    /// The run directory (its `config.toml`, weights and `graph.json`).
+    /// The run directory (its config.toml, weights and graph.json).
     pub run_dir: PathBuf,
-    /// The env: a variant or a map file; the run's env when `None`.
+    /// The env variant or map file (.toml); the run's env by default.
+    #[arg(long, value_name = "VARIANT")]
     pub env: Option<String>,
-    /// The graph file; the run's `graph.json` when `None` (none for an H-DDPG run).
+    /// A graph file to plan on (the run's graph.json by default; none for an H-DDPG run).
+    #[arg(long, value_name = "FILE")]
     pub graph: Option<PathBuf>,
+    /// Evaluation episodes.
+    #[arg(long, default_value_t = 100)]
     pub episodes: usize,
-    /// Seed of the starts and goals; the run's seed when `None`.
+    /// Seed of the starts and goals (the run's seed by default): the same seed gives the
+    /// same episodes for every graph.
+    #[arg(long)]
     pub seed: Option<u64>,
-    /// Remove the edges the agent fails to travel (SPEC §3); off keeps the graph fixed.
+    /// Remove the edges the agent fails to travel (SPEC §3); `--no-cleanup` keeps the graph
+    /// fixed.
+    #[arg(long = "no-cleanup", action = clap::ArgAction::SetFalse)]
     pub cleanup: bool,
-    /// The backend; the run's when `None`.
+    /// The backend (the run's by default).
+    #[arg(long)]
     pub backend: Option<String>,
-    /// Where to write the graph as it is after evaluation (cleanup's removals gone).
+    /// Write the graph as it is after the episodes (cleanup's removals gone) to this file.
+    #[arg(long, value_name = "FILE")]
     pub graph_out: Option<PathBuf>,
 }
 

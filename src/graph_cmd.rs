@@ -312,9 +312,7 @@ pub fn add_edge(
             sa.zip(sb).map_or(f32::NAN, |(x, y)| euclidean(x, y))
         }
     };
-    graph
-        .set_edge(a, b, weight)
-        .map_err(|e| Error::Edit(e.to_string()))?;
+    graph.set_edge(a, b, weight)?;
     Ok(EdgeInfo { from, to, weight })
 }
 

@@ -46,26 +46,6 @@ struct TrainArgs {
     quiet: bool,
 }
 
-/// `hgb render`'s flags.
-#[derive(Args)]
-struct RenderArgs {
-    /// The run directory.
-    run_dir: PathBuf,
-    /// The snapshot's training episode (the last snapshot by default).
-    #[arg(long, value_name = "N")]
-    episode: Option<usize>,
-    /// The picture, FILE.svg or FILE.png (RUN_DIR/render-episode-NNNN.png).
-    #[arg(long, value_name = "FILE")]
-    out: Option<PathBuf>,
-    /// Width in pixels.
-    #[arg(long, default_value_t = 1200)]
-    size: u32,
-    /// Draw this graph file instead of the snapshot's, with the plan made on it from the
-    /// episode's start to its goal.
-    #[arg(long, value_name = "GRAPH.json")]
-    graph: Option<PathBuf>,
-}
-
 #[derive(Subcommand)]
 enum GraphCommand {
     /// Node and edge counts, degrees, components; with --env, the edges that cross its walls.
@@ -80,86 +60,55 @@ enum GraphCommand {
     },
     /// Remove the edge A -> B (ids as in the file's `edges`).
     RemoveEdge {
-        graph: PathBuf,
+        #[command(flatten)]
+        files: EditFiles,
         a: usize,
         b: usize,
         /// Remove B -> A too, when it exists.
         #[arg(long)]
         both: bool,
-        #[arg(long, value_name = "NEW.json")]
-        out: PathBuf,
     },
     /// Add the edge A -> B.
     AddEdge {
-        graph: PathBuf,
+        #[command(flatten)]
+        files: EditFiles,
         a: usize,
         b: usize,
         /// The weight (the euclidean distance between the two states by default).
         #[arg(long, value_name = "W")]
         weight: Option<f32>,
-        #[arg(long, value_name = "NEW.json")]
-        out: PathBuf,
     },
     /// Remove node N and its edges (the other ids stay).
     RemoveNode {
-        graph: PathBuf,
+        #[command(flatten)]
+        files: EditFiles,
         n: usize,
-        #[arg(long, value_name = "NEW.json")]
-        out: PathBuf,
     },
     /// Remove every edge that crosses a wall of the env (the oracle cleanup).
     PruneWalls {
-        graph: PathBuf,
+        #[command(flatten)]
+        files: EditFiles,
         #[arg(long, value_name = "VARIANT")]
         env: String,
-        #[arg(long, value_name = "NEW.json")]
-        out: PathBuf,
     },
+}
+
+/// The files of a graph edit: the graph it reads and the new file it writes.
+#[derive(Args)]
+struct EditFiles {
+    graph: PathBuf,
+    #[arg(long, value_name = "NEW.json")]
+    out: PathBuf,
 }
 
 /// `hgb eval`'s flags.
 #[derive(Args)]
 struct EvalArgs {
-    /// The run directory.
-    run_dir: PathBuf,
-    /// The env variant or map file (.toml); the run's env by default.
-    #[arg(long, value_name = "VARIANT")]
-    env: Option<String>,
-    /// A graph file to plan on (the run's graph.json by default).
-    #[arg(long, value_name = "FILE")]
-    graph: Option<PathBuf>,
-    /// Evaluation episodes.
-    #[arg(long, default_value_t = 100)]
-    episodes: usize,
-    /// Seed of the starts and goals (the run's seed by default): the same seed gives the
-    /// same episodes for every graph.
-    #[arg(long)]
-    seed: Option<u64>,
-    /// Keep the graph fixed: no cleanup of edges the agent fails to travel.
-    #[arg(long)]
-    no_cleanup: bool,
-    /// The backend (the run's by default).
-    #[arg(long)]
-    backend: Option<String>,
-    /// Write the graph as it is after the episodes (cleanup's removals gone) to this file.
-    #[arg(long, value_name = "FILE")]
-    graph_out: Option<PathBuf>,
+    #[command(flatten)]
+    options: hgb::eval::EvalOptions,
     /// Print the result as JSON.
     #[arg(long)]
     json: bool,
-}
-
-/// `hgb view`'s flags.
-#[derive(Args)]
-struct ViewArgs {
-    /// The run directory.
-    run_dir: PathBuf,
-    /// The page to write.
-    #[arg(long, value_name = "FILE.html")]
-    out: PathBuf,
-    /// Show and edit this graph file as the last frame instead of the run's graph.json.
-    #[arg(long, value_name = "GRAPH.json")]
-    graph: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -167,14 +116,14 @@ enum Command {
     /// Collect with the random policy, then train; writes a run directory.
     Train(Box<TrainArgs>),
     /// Draw a snapshot of a run: env and trajectory, plan, replay buffer, graph (SVG or PNG).
-    Render(RenderArgs),
+    Render(hgb::render::RenderOptions),
     /// Inspect and edit graph files; every edit writes a new file.
     #[command(subcommand)]
     Graph(GraphCommand),
     /// Evaluate a run's trained agent (networks frozen, no noise) on its graph or another.
     Eval(Box<EvalArgs>),
     /// Write one self-contained HTML page to browse the snapshots and edit the graph.
-    View(ViewArgs),
+    View(hgb::view::ViewOptions),
     /// List the env variants.
     Envs,
     /// List the compiled backends with their versions and thread settings.
@@ -194,7 +143,7 @@ fn signal_status(signal: usize) -> u8 {
 fn main() -> ExitCode {
     // SAFETY: no other thread exists yet.
     if let Err(e) = unsafe { hgb::backends::init_process(true) } {
-        eprintln!("warning: {e}; burn will run slower");
+        eprintln!("warning: {:#}; burn will run slower", anyhow::Error::new(e));
     }
     tracing_subscriber::fmt()
         .with_env_filter(
@@ -265,29 +214,14 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Train(args) => train_command(*args),
-        Command::Render(args) => {
-            let out = hgb::render::render(&hgb::render::RenderOptions {
-                run_dir: args.run_dir,
-                episode: args.episode,
-                out: args.out,
-                size: args.size,
-                graph: args.graph,
-            })?;
+        Command::Render(options) => {
+            let out = hgb::render::render(&options)?;
             println!("wrote {}", out.display());
             Ok(ExitCode::SUCCESS)
         }
         Command::Graph(command) => graph_command(command),
         Command::Eval(args) => {
-            let report = hgb::eval::eval(&hgb::eval::EvalOptions {
-                run_dir: args.run_dir,
-                env: args.env,
-                graph: args.graph,
-                episodes: args.episodes,
-                seed: args.seed,
-                cleanup: !args.no_cleanup,
-                backend: args.backend,
-                graph_out: args.graph_out,
-            })?;
+            let report = hgb::eval::eval(&args.options)?;
             if args.json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -295,13 +229,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::View(args) => {
-            let frames = hgb::view::view(&hgb::view::ViewOptions {
-                run_dir: args.run_dir,
-                out: args.out.clone(),
-                graph: args.graph,
-            })?;
-            println!("wrote {} ({frames} frames)", args.out.display());
+        Command::View(options) => {
+            let frames = hgb::view::view(&options)?;
+            println!("wrote {} ({frames} frames)", options.out.display());
             Ok(ExitCode::SUCCESS)
         }
     }
@@ -320,7 +250,7 @@ fn edges(list: &[hgb::graph_cmd::EdgeInfo]) -> String {
 
 fn graph_command(command: GraphCommand) -> anyhow::Result<ExitCode> {
     use hgb::graph_cmd as g;
-    let (input, out, loaded, graph, what) = match command {
+    match command {
         GraphCommand::Show {
             graph,
             env: name,
@@ -334,61 +264,56 @@ fn graph_command(command: GraphCommand) -> anyhow::Result<ExitCode> {
             } else {
                 print!("{stats}");
             }
-            return Ok(ExitCode::SUCCESS);
+            Ok(ExitCode::SUCCESS)
         }
-        GraphCommand::RemoveEdge {
-            graph,
-            a,
-            b,
-            both,
-            out,
-        } => {
-            let loaded = g::read(&graph)?;
-            let mut edited = loaded.graph.clone();
-            let removed = g::remove_edge(&mut edited, a, b, both)?;
-            let what = format!("removed {}", edges(&removed));
-            (graph, out, loaded, edited, what)
-        }
+        GraphCommand::RemoveEdge { files, a, b, both } => edit(&files, |graph| {
+            Ok(format!(
+                "removed {}",
+                edges(&g::remove_edge(graph, a, b, both)?)
+            ))
+        }),
         GraphCommand::AddEdge {
-            graph,
+            files,
             a,
             b,
             weight,
-            out,
-        } => {
-            let loaded = g::read(&graph)?;
-            let mut edited = loaded.graph.clone();
-            let added = g::add_edge(&mut edited, a, b, weight)?;
-            let what = format!("added {}", edges(&[added]));
-            (graph, out, loaded, edited, what)
-        }
-        GraphCommand::RemoveNode { graph, n, out } => {
-            let loaded = g::read(&graph)?;
-            let mut edited = loaded.graph.clone();
-            let gone = g::remove_node(&mut edited, n)?;
-            let what = format!("removed node {n} and its edges ({gone})");
-            (graph, out, loaded, edited, what)
-        }
-        GraphCommand::PruneWalls {
-            graph,
-            env: name,
-            out,
-        } => {
-            let loaded = g::read(&graph)?;
+        } => edit(&files, |graph| {
+            Ok(format!(
+                "added {}",
+                edges(&[g::add_edge(graph, a, b, weight)?])
+            ))
+        }),
+        GraphCommand::RemoveNode { files, n } => edit(&files, |graph| {
+            let gone = g::remove_node(graph, n)?;
+            Ok(format!("removed node {n} and its edges ({gone})"))
+        }),
+        GraphCommand::PruneWalls { files, env: name } => {
             let env = env(&name)?;
-            let mut edited = loaded.graph.clone();
-            let removed = g::prune_walls(&mut edited, &env)?;
-            let what = format!(
-                "removed the {} edges that cross a wall of {name}",
-                removed.len()
-            );
-            (graph, out, loaded, edited, what)
+            edit(&files, |graph| {
+                let removed = g::prune_walls(graph, &env)?;
+                Ok(format!(
+                    "removed the {} edges that cross a wall of {name}",
+                    removed.len()
+                ))
+            })
         }
-    };
-    g::write(&out, &input, &loaded, &graph)?;
+    }
+}
+
+/// Reads `files.graph`, makes `change` (which says what it did), and writes the new graph to
+/// `files.out`.
+fn edit(
+    files: &EditFiles,
+    change: impl FnOnce(&mut hgb_core::graph::Graph) -> hgb::error::Result<String>,
+) -> anyhow::Result<ExitCode> {
+    use hgb::graph_cmd as g;
+    let loaded = g::read(&files.graph)?;
+    let mut graph = loaded.graph.clone();
+    let what = change(&mut graph)?;
+    g::write(&files.out, &files.graph, &loaded, &graph)?;
     println!(
         "{what}; wrote {}: {} nodes, {} edges",
-        out.display(),
+        files.out.display(),
         graph.node_count(),
         graph.edge_count()
     );

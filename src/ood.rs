@@ -175,9 +175,9 @@ impl BackendJob for OodJob<'_> {
             env.spec(),
             &checkpoint,
         )
-        .map_err(|e| Error::Run {
+        .map_err(|source| Error::RunCheckpoint {
             path: opts.pretrained.clone(),
-            reason: e.to_string(),
+            source,
         })?;
         if runner.collected().is_none() {
             return Err(Error::Run {

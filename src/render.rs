@@ -48,17 +48,22 @@ impl Format {
 }
 
 /// What to draw, and where.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, clap::Args)]
 pub struct RenderOptions {
+    /// The run directory.
     pub run_dir: PathBuf,
-    /// The snapshot's episode; the last snapshot when `None`.
+    /// The snapshot's training episode (the last snapshot by default).
+    #[arg(long, value_name = "N")]
     pub episode: Option<usize>,
-    /// The picture (`.svg` or `.png`); `RUN_DIR/render-episode-NNNN.png` when `None`.
+    /// The picture, FILE.svg or FILE.png (RUN_DIR/render-episode-NNNN.png).
+    #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
-    /// Width of the picture in pixels (the panels are square).
+    /// Width in pixels (the panels are square).
+    #[arg(long, default_value_t = 1200)]
     pub size: u32,
-    /// Draw this graph file instead of the snapshot's, with the plan the agent would make on
-    /// it from the episode's start to its goal.
+    /// Draw this graph file instead of the snapshot's, with the plan made on it from the
+    /// episode's start to its goal.
+    #[arg(long, value_name = "GRAPH.json")]
     pub graph: Option<PathBuf>,
 }
 

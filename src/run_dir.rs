@@ -128,7 +128,7 @@ impl RunDir {
         }
         let bytes = text.into_inner().map_err(|e| Error::Io {
             path: csv_path.clone(),
-            source: std::io::Error::other(e.to_string()),
+            source: e.into_error(),
         })?;
         write_atomic(&csv_path, &bytes)?;
         *self = RunDir::open(&self.path)?;

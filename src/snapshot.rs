@@ -99,7 +99,8 @@ impl Snapshot {
         let dir = run_dir.join(DIR);
         std::fs::create_dir_all(&dir).map_err(Error::io(&dir))?;
         let path = dir.join(file_name(self.episode));
-        let bytes = serde_json::to_vec(self).map_err(|e| Error::Config(e.to_string()))?;
+        let bytes =
+            serde_json::to_vec(self).map_err(Error::json_write(path.display().to_string()))?;
         crate::run_dir::write_atomic(&path, &bytes)?;
         Ok(path)
     }
@@ -108,22 +109,31 @@ impl Snapshot {
     /// ([`GraphFile::to_graph`]) and its plan and removed edges must name nodes of it.
     pub fn read(path: &Path) -> Result<(Snapshot, Graph)> {
         let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
-        let bad = |reason: String| Error::Snapshot {
-            path: path.to_path_buf(),
-            reason,
+        let bad = |reason: &str, source: Option<Box<dyn std::error::Error + Send + Sync>>| {
+            Error::Snapshot {
+                path: path.to_path_buf(),
+                reason: reason.to_string(),
+                source,
+            }
         };
-        let snap: Snapshot = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
-        let graph = snap.graph.to_graph().map_err(|e| bad(e.to_string()))?;
+        let snap: Snapshot = serde_json::from_str(&text)
+            .map_err(|e| bad("not a valid snapshot file", Some(Box::new(e))))?;
+        let graph = snap
+            .graph
+            .to_graph()
+            .map_err(|e| bad("its graph", Some(Box::new(e))))?;
         let known = |id: usize| graph.state(NodeIndex::new(id)).is_some();
         if let Some(id) = snap.plan.iter().find(|&&id| !known(id)) {
-            return Err(bad(format!(
-                "the plan names node {id}, which is not in its graph"
-            )));
+            return Err(bad(
+                &format!("the plan names node {id}, which is not in its graph"),
+                None,
+            ));
         }
         if let Some([a, b]) = snap.removed.iter().find(|[a, b]| !known(*a) || !known(*b)) {
-            return Err(bad(format!(
-                "removed edge {a} -> {b} names a node that is not in its graph"
-            )));
+            return Err(bad(
+                &format!("removed edge {a} -> {b} names a node that is not in its graph"),
+                None,
+            ));
         }
         Ok((snap, graph))
     }

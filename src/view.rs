@@ -37,11 +37,15 @@ fn colours() -> [(&'static str, String); 4] {
 }
 
 /// What to show, and where.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, clap::Args)]
 pub struct ViewOptions {
+    /// The run directory.
     pub run_dir: PathBuf,
+    /// The page to write.
+    #[arg(long, value_name = "FILE.html")]
     pub out: PathBuf,
-    /// A graph file to show (and edit) as the last frame instead of the run's `graph.json`.
+    /// Show and edit this graph file as the last frame instead of the run's graph.json.
+    #[arg(long, value_name = "GRAPH.json")]
     pub graph: Option<PathBuf>,
 }
 
@@ -158,7 +162,7 @@ fn page(opts: &ViewOptions) -> Result<Page> {
 }
 
 fn to_html(page: &Page) -> Result<String> {
-    let data = serde_json::to_string(page).map_err(|e| Error::Config(e.to_string()))?;
+    let data = serde_json::to_string(page).map_err(Error::json_write("the page's data"))?;
     // inside <script type="application/json">: no `</script>`, no HTML parsing surprises
     let data = data
         .replace('<', "\\u003c")

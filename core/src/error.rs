@@ -51,6 +51,14 @@ pub enum Error {
     /// A graph file or graph edit that is invalid.
     #[error("graph: {0}")]
     Graph(String),
+    /// Text that is not a graph file's JSON; `hint` explains a common cause (NaN or infinity,
+    /// which JSON cannot hold), and `source` says where the parser stopped.
+    #[error("graph: not a valid graph file{hint}")]
+    GraphJson {
+        hint: String,
+        #[source]
+        source: serde_json::Error,
+    },
 }
 
 impl Error {

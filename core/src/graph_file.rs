@@ -70,7 +70,7 @@ impl GraphFile {
                 .map_or(String::new(), |w| {
                     format!(" ({w} is not a number in JSON: weights and states must be finite)")
                 });
-            Error::Graph(format!("not a valid graph file: {e}{hint}"))
+            Error::GraphJson { hint, source: e }
         })
     }
 
@@ -250,7 +250,13 @@ mod tests {
     fn truncated_or_malformed_json_is_refused() {
         let text = file_of(&hand_graph()).to_json();
         assert!(GraphFile::read(&text).is_ok());
-        let err = |text: &str| GraphFile::read(text).unwrap_err().to_string();
+        // with its source, as the CLI prints it: the parser's message names the field
+        let err = |text: &str| {
+            format!(
+                "{:#}",
+                anyhow::Error::new(GraphFile::read(text).unwrap_err())
+            )
+        };
         for cut in [0, 1, text.len() / 2, text.len() - 2] {
             let e = err(&text[..cut]);
             assert!(e.contains("not a valid graph file"), "{e}");
