@@ -17,22 +17,17 @@ use serde::Serialize;
 use crate::config::RunConfig;
 use crate::error::{Error, Result};
 
-/// The bytes of the file `name` of the run directory `dir`; refuses a missing or unreadable
-/// one naming the run and the file.
+/// The bytes of the file `name` of the run directory `dir`; a missing or unreadable one is
+/// an I/O error naming its path, with the OS's reason as its source.
 pub fn read_file(dir: &Path, name: &str) -> Result<Vec<u8>> {
     let path = dir.join(name);
-    std::fs::read(&path).map_err(|e| Error::Run {
-        path: dir.to_path_buf(),
-        reason: format!("cannot read {name}: {e}"),
-    })
+    std::fs::read(&path).map_err(Error::io(path))
 }
 
 /// The run's resolved config, read from its `config.toml` and validated.
 pub fn read_config(dir: &Path) -> Result<RunConfig> {
-    let text = String::from_utf8(read_file(dir, "config.toml")?).map_err(|e| Error::Run {
-        path: dir.to_path_buf(),
-        reason: format!("config.toml is not text: {e}"),
-    })?;
+    let path = dir.join("config.toml");
+    let text = std::fs::read_to_string(&path).map_err(Error::io(path))?;
     let config = RunConfig::from_toml(&text, &[])?;
     config.validate()?;
     Ok(config)
