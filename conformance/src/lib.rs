@@ -186,6 +186,224 @@ pub fn check_ops<B: Backend>(b: &B) {
     );
 }
 
+/// `exp` and `log_softmax` against hand-computed values: log-softmax per row, shapes kept, a
+/// single column all zeros, and rows of values near +-1000 (where `exp` without the shift by
+/// the row's maximum overflows or underflows) still exact.
+pub fn check_exp_and_log_softmax<B: Backend>(b: &B) {
+    let name = b.name();
+    let x = t(b, &[0.0, 1.0, -1.0, 2.5, -20.0, 10.0], 2, 3);
+    let e = b.exp(&x).expect("exp");
+    assert_eq!(b.shape(&e), (2, 3), "{name}: exp shape");
+    assert_close(
+        &format!("{name} exp"),
+        &v(b, &e),
+        &[
+            1.0,
+            std::f32::consts::E,
+            0.367_879_44,
+            12.182_494,
+            2.061_153_6e-9,
+            22_026.465,
+        ],
+        1e-6,
+    );
+
+    let x = t(b, &[1.0, 2.0, 3.0, 0.0, 0.0, 0.0], 2, 3);
+    let ls = b.log_softmax(&x).expect("log_softmax");
+    assert_eq!(b.shape(&ls), (2, 3), "{name}: log_softmax shape");
+    let ln3 = -1.098_612_3;
+    assert_close(
+        &format!("{name} log_softmax"),
+        &v(b, &ls),
+        &[-2.407_606, -1.407_606, -0.407_606, ln3, ln3, ln3],
+        1e-6,
+    );
+    let column = t(b, &[5.0, -3.0, 0.25], 3, 1);
+    assert_close(
+        &format!("{name} log_softmax of one column"),
+        &v(b, &b.log_softmax(&column).expect("log_softmax")),
+        &[0.0; 3],
+        0.0,
+    );
+    let large = t(b, &[1000.0, 1001.0, -1001.0, -1000.0], 2, 2);
+    let got = v(b, &b.log_softmax(&large).expect("log_softmax"));
+    assert!(
+        got.iter().all(|x| x.is_finite()),
+        "{name}: log_softmax of large values is not finite: {got:?}"
+    );
+    assert_close(
+        &format!("{name} log_softmax of large values"),
+        &got,
+        &[-1.313_261_7, -0.313_261_7, -1.313_261_7, -0.313_261_7],
+        1e-6,
+    );
+}
+
+/// `log_softmax` refuses an empty tensor (no rows, or no columns) with a shape error.
+pub fn check_log_softmax_refuses_empty<B: Backend>(b: &B) {
+    for (rows, cols) in [(0, 3), (2, 0)] {
+        let empty = b.zeros(rows, cols).expect("zeros");
+        assert_shape_err(b.log_softmax(&empty), "log_softmax");
+    }
+}
+
+/// Central finite differences (step `1e-5`, in `f64`) of `f` at `at`, one per value.
+fn finite_differences(f: impl Fn(&[f64]) -> f64, at: &[f64]) -> Vec<f32> {
+    let h = 1e-5;
+    (0..at.len())
+        .map(|j| {
+            let (mut up, mut down) = (at.to_vec(), at.to_vec());
+            up[j] += h;
+            down[j] -= h;
+            ((f(&up) - f(&down)) / (2.0 * h)) as f32
+        })
+        .collect()
+}
+
+/// Row-wise log-softmax of `z` with `cols` columns, in `f64` (the reference).
+fn log_softmax_f64(z: &[f64], cols: usize) -> Vec<f64> {
+    z.chunks_exact(cols)
+        .flat_map(|row| {
+            let max = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let log_sum = row.iter().map(|v| (v - max).exp()).sum::<f64>().ln();
+            row.iter().map(move |v| v - max - log_sum)
+        })
+        .collect()
+}
+
+/// `x · wᵀ` for `x: [n, k]`, `w: [m, k]`, in `f64`.
+fn matmul_t_f64(x: &[f64], w: &[f64], k: usize) -> Vec<f64> {
+    x.chunks_exact(k)
+        .flat_map(|row| {
+            w.chunks_exact(k)
+                .map(move |col| row.iter().zip(col).map(|(a, b)| a * b).sum())
+        })
+        .collect()
+}
+
+/// The mean of `a * c`, in `f64`.
+fn mean_mul_f64(a: &[f64], c: &[f32]) -> f64 {
+    a.iter().zip(c).map(|(a, &c)| a * f64::from(c)).sum::<f64>() / a.len() as f64
+}
+
+/// `x` in `f64` (exactly).
+fn widen(x: &[f32]) -> Vec<f64> {
+    x.iter().map(|&x| f64::from(x)).collect()
+}
+
+/// Gradients through `exp` and `log_softmax` against central finite differences of the same
+/// functions computed here in `f64`, and the losses against those functions' values:
+///
+/// - a cross-entropy `mean(target * log_softmax(x · wᵀ))` for both `x` and `w` (one row of
+///   logits near 170, whose `exp` overflows `f32` without the shift by the row's maximum);
+/// - `mean(exp(x) * c)`;
+/// - a softmax `mean(exp(log_softmax(z)) * c)`, one row of `z` near 1000.
+pub fn check_exp_and_log_softmax_gradients<B: Backend>(b: &B) {
+    let name = b.name();
+    let leaf = |data: &[f32], rows, cols| b.require_grad(&t(b, data, rows, cols)).expect("leaf");
+    let mean = |x: B::Tensor| b.mean(&x).expect("mean");
+    let tol = 1e-4;
+
+    // The cross-entropy of a distributional critic: [4, 2] inputs, [3, 2] weights, 3 bins.
+    let xd = [0.9f32, -0.4, 0.3, 0.8, -0.7, 0.6, 150.0, -100.0];
+    let wd = [0.8f32, -0.5, 0.3, 0.9, -0.6, -0.7];
+    let target = [
+        0.7f32,
+        0.2,
+        0.1,
+        0.0,
+        0.0,
+        1.0,
+        1.0 / 3.0,
+        1.0 / 3.0,
+        1.0 / 3.0,
+        0.1,
+        0.3,
+        0.6,
+    ];
+    let (x, w) = (leaf(&xd, 4, 2), leaf(&wd, 3, 2));
+    let logits = b.matmul_t(&x, &w).expect("matmul_t");
+    let ls = b.log_softmax(&logits).expect("log_softmax");
+    let loss = mean(b.mul(&t(b, &target, 4, 3), &ls).expect("mul"));
+    let ce =
+        |x: &[f64], w: &[f64]| mean_mul_f64(&log_softmax_f64(&matmul_t_f64(x, w, 2), 3), &target);
+    let (x64, w64) = (widen(&xd), widen(&wd));
+    assert_close(
+        &format!("{name} cross-entropy loss"),
+        &v(b, &loss),
+        &[ce(&x64, &w64) as f32],
+        tol,
+    );
+    let g = b.grads(&loss, &[&x, &w]).expect("grads");
+    assert_close(
+        &format!("{name} cross-entropy gradient of x vs finite differences"),
+        &v(b, &g[0]),
+        &finite_differences(|x| ce(x, &w64), &x64),
+        tol,
+    );
+    assert_close(
+        &format!("{name} cross-entropy gradient of w vs finite differences"),
+        &v(b, &g[1]),
+        &finite_differences(|w| ce(&x64, w), &w64),
+        tol,
+    );
+
+    // exp: the gradient is c * exp(x) / n.
+    let xd = [0.5f32, -1.0, 2.0, 0.0, -3.0, 1.5];
+    let c = [1.0f32, -2.0, 0.5, 3.0, 1.0, -1.0];
+    let x = leaf(&xd, 2, 3);
+    let loss = mean(
+        b.mul(&b.exp(&x).expect("exp"), &t(b, &c, 2, 3))
+            .expect("mul"),
+    );
+    let f = |x: &[f64]| mean_mul_f64(&x.iter().map(|x| x.exp()).collect::<Vec<_>>(), &c);
+    let x64 = widen(&xd);
+    assert_close(
+        &format!("{name} exp loss"),
+        &v(b, &loss),
+        &[f(&x64) as f32],
+        tol,
+    );
+    let g = b.grads(&loss, &[&x]).expect("grads");
+    assert_close(
+        &format!("{name} exp gradient vs finite differences"),
+        &v(b, &g[0]),
+        &finite_differences(f, &x64),
+        tol,
+    );
+
+    // The softmax as exp(log_softmax): both backward passes in a chain.
+    let zd = [0.2f32, -0.5, 1.1, 1000.0, 1001.0, 999.5];
+    let z = leaf(&zd, 2, 3);
+    let softmax = b
+        .exp(&b.log_softmax(&z).expect("log_softmax"))
+        .expect("exp");
+    let loss = mean(b.mul(&softmax, &t(b, &c, 2, 3)).expect("mul"));
+    let f = |z: &[f64]| {
+        let s: Vec<f64> = log_softmax_f64(z, 3).iter().map(|l| l.exp()).collect();
+        mean_mul_f64(&s, &c)
+    };
+    let z64 = widen(&zd);
+    assert_close(
+        &format!("{name} softmax loss"),
+        &v(b, &loss),
+        &[f(&z64) as f32],
+        tol,
+    );
+    let g = v(b, &b.grads(&loss, &[&z]).expect("grads")[0]);
+    let fd = finite_differences(f, &z64);
+    assert_close(
+        &format!("{name} softmax gradient vs finite differences"),
+        &g,
+        &fd,
+        tol,
+    );
+    assert!(
+        fd.iter().all(|g| g.abs() > 1e-3),
+        "{name}: the softmax test has a vanishing gradient: {fd:?}"
+    );
+}
+
 /// The parameters and the fixed inputs of the function [`check_gradients`] differentiates.
 struct GradProblem<B: Backend> {
     x: B::Tensor,
@@ -711,6 +929,12 @@ impl<B: Backend> Backend for Defaults<B> {
     fn tanh(&self, x: &B::Tensor) -> BackendResult<B::Tensor> {
         self.0.tanh(x)
     }
+    fn exp(&self, x: &B::Tensor) -> BackendResult<B::Tensor> {
+        self.0.exp(x)
+    }
+    fn log_softmax(&self, x: &B::Tensor) -> BackendResult<B::Tensor> {
+        self.0.log_softmax(x)
+    }
     fn concat_cols(&self, parts: &[&B::Tensor]) -> BackendResult<B::Tensor> {
         self.0.concat_cols(parts)
     }
@@ -847,6 +1071,21 @@ macro_rules! conformance_tests {
         #[test]
         fn conformance_gradients() {
             $crate::check_gradients(&$backend);
+        }
+
+        #[test]
+        fn conformance_exp_and_log_softmax() {
+            $crate::check_exp_and_log_softmax(&$backend);
+        }
+
+        #[test]
+        fn conformance_log_softmax_refuses_empty() {
+            $crate::check_log_softmax_refuses_empty(&$backend);
+        }
+
+        #[test]
+        fn conformance_exp_and_log_softmax_gradients() {
+            $crate::check_exp_and_log_softmax_gradients(&$backend);
         }
 
         #[test]

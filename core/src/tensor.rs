@@ -113,6 +113,15 @@ pub trait Backend: Clone + Debug {
     fn relu(&self, x: &Self::Tensor) -> BackendResult<Self::Tensor>;
     /// Elementwise `tanh(x)`.
     fn tanh(&self, x: &Self::Tensor) -> BackendResult<Self::Tensor>;
+    /// Elementwise `exp(x)`; its gradient is `g * exp(x)`, the output times the incoming
+    /// gradient.
+    fn exp(&self, x: &Self::Tensor) -> BackendResult<Self::Tensor>;
+    /// Row-wise log-softmax over the columns of `x: [n, m] -> [n, m]`:
+    /// `y_ij = x_ij - max_k x_ik - ln(sum_k exp(x_ik - max_k x_ik))`, computed with the row's
+    /// maximum subtracted first so that large values do not overflow. Its gradient is
+    /// `dx_ij = g_ij - softmax_ij * sum_k g_ik`. An empty `x` (`n` or `m` zero) is refused
+    /// ([`check::nonempty`]).
+    fn log_softmax(&self, x: &Self::Tensor) -> BackendResult<Self::Tensor>;
     /// Concatenation along columns: `[n, a], [n, b], ... -> [n, a + b + ...]`.
     fn concat_cols(&self, parts: &[&Self::Tensor]) -> BackendResult<Self::Tensor>;
     /// Elementwise `a + b` (same shapes).

@@ -229,6 +229,16 @@ impl Backend for BurnBackend {
         Ok(x.clone().tanh())
     }
 
+    fn exp(&self, x: &Tensor<2>) -> BackendResult<Tensor<2>> {
+        Ok(x.clone().exp())
+    }
+
+    /// burn's `log_softmax` over the columns (the max-shifted log-sum-exp, the max detached).
+    fn log_softmax(&self, x: &Tensor<2>) -> BackendResult<Tensor<2>> {
+        check::nonempty("log_softmax", dims(x))?;
+        Ok(activation::log_softmax(x.clone(), 1))
+    }
+
     fn concat_cols(&self, parts: &[&Tensor<2>]) -> BackendResult<Tensor<2>> {
         check::concat_cols(&parts.iter().map(|p| dims(p)).collect::<Vec<_>>())?;
         if let [only] = parts {

@@ -156,6 +156,26 @@ impl Backend for CandleBackend {
         x.tanh().framework(NAME)
     }
 
+    fn exp(&self, x: &Tensor) -> BackendResult<Tensor> {
+        dims("exp", x)?;
+        x.exp().framework(NAME)
+    }
+
+    /// candle-core's own operations (this crate does not depend on candle-nn): the row's
+    /// maximum, detached (the result does not depend on it, so no gradient is lost), then
+    /// `shifted - ln(sum(exp(shifted)))`, which candle's autodiff differentiates.
+    fn log_softmax(&self, x: &Tensor) -> BackendResult<Tensor> {
+        check::nonempty("log_softmax", dims("log_softmax", x)?)?;
+        let max = x.max_keepdim(1).framework(NAME)?.detach();
+        let shifted = x.broadcast_sub(&max).framework(NAME)?;
+        let log_sum = shifted
+            .exp()
+            .and_then(|e| e.sum_keepdim(1))
+            .and_then(|s| s.log())
+            .framework(NAME)?;
+        shifted.broadcast_sub(&log_sum).framework(NAME)
+    }
+
     fn concat_cols(&self, parts: &[&Tensor]) -> BackendResult<Tensor> {
         let shapes = parts
             .iter()

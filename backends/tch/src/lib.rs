@@ -274,6 +274,18 @@ impl Backend for TchBackend {
         Ok(TchTensor(x.0.f_tanh().framework(NAME)?))
     }
 
+    fn exp(&self, x: &TchTensor) -> BackendResult<TchTensor> {
+        dims("exp", x)?;
+        Ok(TchTensor(x.0.f_exp().framework(NAME)?))
+    }
+
+    fn log_softmax(&self, x: &TchTensor) -> BackendResult<TchTensor> {
+        check::nonempty("log_softmax", dims("log_softmax", x)?)?;
+        Ok(TchTensor(
+            x.0.f_log_softmax(1, Kind::Float).framework(NAME)?,
+        ))
+    }
+
     fn concat_cols(&self, parts: &[&TchTensor]) -> BackendResult<TchTensor> {
         let shapes = parts
             .iter()

@@ -23,6 +23,10 @@ pub(super) enum Op {
     Relu(Tensor, Rc<Vec<f32>>),
     /// The input and the output values (the derivative is `1 - output^2`).
     Tanh(Tensor, Rc<Vec<f32>>),
+    /// The input and the output values (the derivative is the output).
+    Exp(Tensor, Rc<Vec<f32>>),
+    /// The input and the output values (the softmax is `exp(output)`).
+    LogSoftmax(Tensor, Rc<Vec<f32>>),
     ConcatCols(Vec<Tensor>),
     Add(Tensor, Tensor),
     Sub(Tensor, Tensor),
@@ -63,7 +67,12 @@ impl Node {
             | Op::Mul(a, b) => {
                 vec![a, b]
             }
-            Op::Relu(a, _) | Op::Tanh(a, _) | Op::Affine(a, _) | Op::Mean(a) => vec![a],
+            Op::Relu(a, _)
+            | Op::Tanh(a, _)
+            | Op::Exp(a, _)
+            | Op::LogSoftmax(a, _)
+            | Op::Affine(a, _)
+            | Op::Mean(a) => vec![a],
             Op::ConcatCols(parts) => parts.iter().collect(),
             Op::Linear(x, w, b) => vec![x, w, b],
         }
@@ -156,6 +165,13 @@ fn propagate(op: &Op, g: &[f32], grads: &mut HashMap<u64, Vec<f32>>) {
         Op::Tanh(x, out) => {
             let dx = g.iter().zip(out.iter()).map(|(&g, &y)| g * (1.0 - y * y));
             accumulate(grads, x, dx.collect());
+        }
+        Op::Exp(x, out) => {
+            let dx = g.iter().zip(out.iter()).map(|(&g, &y)| g * y);
+            accumulate(grads, x, dx.collect());
+        }
+        Op::LogSoftmax(x, out) => {
+            accumulate(grads, x, kernels::log_softmax_backward(g, out, x.cols));
         }
         Op::ConcatCols(parts) => {
             let total: usize = parts.iter().map(|p| p.cols).sum();

@@ -162,6 +162,33 @@ impl Backend for NativeBackend {
         })
     }
 
+    fn exp(&self, x: &Tensor) -> BackendResult<Tensor> {
+        let data = Rc::new(map(x, f32::exp));
+        let node = x
+            .tracked()
+            .then(|| Node::new(Op::Exp(x.clone(), data.clone())));
+        Ok(Tensor {
+            rows: x.rows,
+            cols: x.cols,
+            data,
+            node,
+        })
+    }
+
+    fn log_softmax(&self, x: &Tensor) -> BackendResult<Tensor> {
+        check::nonempty("log_softmax", x.dims())?;
+        let data = Rc::new(kernels::log_softmax(&x.data, x.cols));
+        let node = x
+            .tracked()
+            .then(|| Node::new(Op::LogSoftmax(x.clone(), data.clone())));
+        Ok(Tensor {
+            rows: x.rows,
+            cols: x.cols,
+            data,
+            node,
+        })
+    }
+
     fn concat_cols(&self, parts: &[&Tensor]) -> BackendResult<Tensor> {
         let dims: Vec<Dims> = parts.iter().map(|p| p.dims()).collect();
         let (rows, cols) = check::concat_cols(&dims)?;

@@ -109,7 +109,7 @@ pub fn concat_cols(parts: &[Dims]) -> BackendResult<Dims> {
     Ok((rows, parts.iter().map(|&(_, c)| c).sum()))
 }
 
-/// Refuses an empty tensor for operation `op` (`mean`); returns its dims.
+/// Refuses an empty tensor for operation `op` (`mean`, `log_softmax`); returns its dims.
 pub fn nonempty(op: &'static str, d: Dims) -> BackendResult<Dims> {
     if d.0 > 0 && d.1 > 0 {
         return Ok(d);
@@ -253,6 +253,10 @@ mod tests {
         assert_eq!(
             err(nonempty("mean", (3, 0))),
             ("mean", "an empty [3, 0] tensor".into())
+        );
+        assert_eq!(
+            err(nonempty("log_softmax", (2, 0))),
+            ("log_softmax", "an empty [2, 0] tensor".into())
         );
         assert!(loss("grads", (1, 1)).is_ok());
         assert_eq!(

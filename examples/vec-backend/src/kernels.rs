@@ -59,3 +59,27 @@ pub(crate) fn column_sums(g: &[f32], cols: usize) -> Vec<f32> {
     }
     out
 }
+
+/// Row-wise log-softmax of the row-major `x` with `cols` columns: per row, the maximum, the
+/// sum of `exp(x - max)` in index order, then `x - max - ln(sum)`.
+pub(crate) fn log_softmax(x: &[f32], cols: usize) -> Vec<f32> {
+    let mut out = Vec::with_capacity(x.len());
+    for row in x.chunks_exact(cols) {
+        let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let sum: f32 = row.iter().map(|&v| (v - max).exp()).sum();
+        let log_sum = sum.ln();
+        out.extend(row.iter().map(|&v| v - max - log_sum));
+    }
+    out
+}
+
+/// The gradient of [`log_softmax`] from its output `y` and the output's gradient `g`:
+/// `g - softmax * (the row sum of g)`, where `softmax = exp(y)`.
+pub(crate) fn log_softmax_backward(g: &[f32], y: &[f32], cols: usize) -> Vec<f32> {
+    let mut out = Vec::with_capacity(g.len());
+    for (gr, yr) in g.chunks_exact(cols).zip(y.chunks_exact(cols)) {
+        let sum: f32 = gr.iter().sum();
+        out.extend(gr.iter().zip(yr).map(|(&g, &y)| g - y.exp() * sum));
+    }
+    out
+}

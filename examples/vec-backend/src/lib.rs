@@ -158,6 +158,23 @@ impl Backend for VecBackend {
         }))
     }
 
+    fn exp(&self, x: &VecTensor) -> BackendResult<VecTensor> {
+        let out = map(x, f32::exp);
+        let y = out.clone();
+        Ok(record(x.dims(), out, &[x], move |g, _| {
+            zip(g, &y, |g, y| g * y)
+        }))
+    }
+
+    fn log_softmax(&self, x: &VecTensor) -> BackendResult<VecTensor> {
+        let dims = check::nonempty("log_softmax", x.dims())?;
+        let out = kernels::log_softmax(&x.data, x.cols);
+        let (y, cols) = (out.clone(), x.cols);
+        Ok(record(dims, out, &[x], move |g, _| {
+            kernels::log_softmax_backward(g, &y, cols)
+        }))
+    }
+
     fn concat_cols(&self, parts: &[&VecTensor]) -> BackendResult<VecTensor> {
         let dims: Vec<Dims> = parts.iter().map(|p| p.dims()).collect();
         let (rows, total) = check::concat_cols(&dims)?;
