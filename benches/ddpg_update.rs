@@ -18,6 +18,7 @@ const SPEC: EnvSpec = EnvSpec {
     goal_dim: 2,
     action_dim: 2,
     action_bound: 1.0,
+    max_episode_steps: 100,
 };
 
 struct Bench<'a> {
@@ -35,19 +36,20 @@ impl BackendJob for Bench<'_> {
             backend,
             DdpgConfig::default(),
             SPEC,
+            hgb_core::distance::Critics::Scalar { count: 1 },
             &mut hgb_core::rng_for(0, 0),
         )
         .expect("networks");
         // warm up past the first steps, where Adam's moments are still all zero
         for _ in 0..200 {
-            let batch = replay.sample(64, &mut rng).expect("batch");
+            let batch = replay.sample(64, &mut rng, None).expect("batch");
             ddpg.update(&batch).expect("update");
         }
         let mut group = self.c.benchmark_group("ddpg_update_batch64");
         group.throughput(Throughput::Elements(1));
         group.bench_function(self.name, |bench| {
             bench.iter(|| {
-                let batch = replay.sample(64, &mut rng).expect("batch");
+                let batch = replay.sample(64, &mut rng, None).expect("batch");
                 ddpg.update(&batch).expect("update")
             })
         });

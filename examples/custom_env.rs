@@ -106,6 +106,7 @@ impl GoalEnv for Maze {
             goal_dim: 2,
             action_dim: 2,
             action_bound: 1.0,
+            max_episode_steps: 50,
         }
     }
 
@@ -142,7 +143,7 @@ impl GoalEnv for Maze {
         Ok(Step {
             obs: self.obs(),
             reward,
-            terminated: reward == 0.0,
+            terminated: self.compute_terminated(&self.position, &self.goal),
             truncated: self.steps >= 50,
         })
     }
@@ -153,6 +154,10 @@ impl GoalEnv for Maze {
         } else {
             -1.0
         }
+    }
+
+    fn compute_terminated(&self, achieved: &[f32], desired: &[f32]) -> bool {
+        self.compute_reward(achieved, desired) == 0.0
     }
 
     fn true_distance(&self, a: &[f32], b: &[f32]) -> f32 {

@@ -3,9 +3,10 @@
 use std::path::Path;
 
 use hgb::config::RunConfig;
+use hgb_core::distance::DistanceKind;
 use hgb_core::env::GoalEnv;
 use hgb_core::experiment::{Phase, Runner};
-use hgb_core::graph_file::{GraphFile, TRUE_DISTANCE};
+use hgb_core::graph_file::GraphFile;
 use hgb_core::native::NativeBackend;
 use hgb_envs::PointEnv;
 
@@ -42,7 +43,7 @@ fn main() {
     write("checkpoint", "after-one-episode.safetensors", &second);
 
     let memory = runner.agent().memory().expect("an HGB agent");
-    let graph = GraphFile::from_graph(memory.sgm.graph(), "hooks-mid", TRUE_DISTANCE);
+    let graph = GraphFile::from_graph(memory.sgm.graph(), "hooks-mid", DistanceKind::True);
     write("graph_json", "hooks-mid.json", graph.to_json().as_bytes());
     let tiny = r#"{"env":"e","distance":"true","nodes":[{"id":0,"state":[0.0,0.0]},{"id":3,"state":[1.0,0.0]}],"edges":[{"from":0,"to":3,"weight":1.0}]}"#;
     write("graph_json", "tiny.json", tiny.as_bytes());

@@ -219,13 +219,36 @@ impl RunConfig {
         table
             .entry("agent")
             .or_insert_with(|| toml::Value::String("hgb".into()));
-        let algorithm: Config =
+        let given = |section: &str, key: &str| {
+            table
+                .get(section)
+                .and_then(|s| s.as_table())
+                .is_some_and(|s| s.contains_key(key))
+        };
+        let given = [
+            given("sgm", "tau"),
+            given("sgm", "max_distance"),
+            given("planner", "close_enough"),
+        ];
+        let mut algorithm: Config =
             toml::Value::Table(table)
                 .try_into()
                 .map_err(|source| Error::ConfigToml {
                     what: "the algorithm's fields".into(),
                     source,
                 })?;
+        // The thresholds in the distance's unit default to its kind's values.
+        let t = algorithm.distance.kind.default_thresholds();
+        let [tau, max_distance, close_enough] = given;
+        if !tau {
+            algorithm.sgm.tau = t.tau;
+        }
+        if !max_distance {
+            algorithm.sgm.max_distance = t.max_distance;
+        }
+        if !close_enough {
+            algorithm.planner.close_enough = t.close_enough;
+        }
         Ok(RunConfig { run, algorithm })
     }
 

@@ -8,12 +8,12 @@
 //! episodes: the difference between two graphs is measured on the same starts and goals.
 
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use hgb_core::agent::{Agent, AgentKind, EpisodeOptions, EpisodeRngs, Policy};
 use hgb_core::env::GoalEnv;
 use hgb_core::graph::Graph;
-use hgb_core::graph_file::{GraphFile, TRUE_DISTANCE};
+use hgb_core::graph_file::GraphFile;
 use hgb_core::rng_for;
 use hgb_core::tensor::Backend;
 use hgb_envs::PointEnv;
@@ -22,7 +22,8 @@ use serde::Serialize;
 use crate::backends::{BackendJob, run_on};
 use crate::config::RunConfig;
 use crate::error::{Error, Result};
-use crate::run_dir::{read_config, read_file};
+use crate::run_agent::Weights;
+use crate::run_dir::read_config;
 
 /// What to evaluate.
 #[derive(Debug, Clone, clap::Args)]
@@ -146,17 +147,27 @@ pub fn eval(opts: &EvalOptions) -> Result<EvalReport> {
     }
     let graph = graph_path
         .as_ref()
-        .map(|path| crate::graph_cmd::read(path).map(|loaded| (path.clone(), loaded.graph)))
+        .map(|path| crate::graph_cmd::read(path).map(|loaded| (path.clone(), loaded)))
         .transpose()?;
+    let kind = config.algorithm.distance.kind;
+    if let Some((path, loaded)) = &graph
+        && loaded.distance != kind
+    {
+        return Err(Error::Edit(format!(
+            "{} was built with the {} distance, but the run plans with the {kind} distance \
+             (distance.kind in its config.toml): their thresholds and weights are in other units",
+            path.display(),
+            loaded.distance
+        )));
+    }
+    let graph = graph.map(|(path, loaded)| (path, loaded.graph));
     let backend = opts
         .backend
         .clone()
         .unwrap_or_else(|| config.run.backend.clone());
     let job = EvalJob {
         seed: opts.seed.unwrap_or(config.algorithm.experiment.seed),
-        actor: read_file(&opts.run_dir, "actor.safetensors")?,
-        critic: read_file(&opts.run_dir, "critic.safetensors")?,
-        run_dir: &opts.run_dir,
+        weights: Weights::read(&opts.run_dir)?,
         config: &config,
         env,
         graph,
@@ -168,12 +179,10 @@ pub fn eval(opts: &EvalOptions) -> Result<EvalReport> {
 }
 
 struct EvalJob<'a> {
-    run_dir: &'a Path,
     config: &'a RunConfig,
     env: PointEnv,
     graph: Option<(PathBuf, Graph)>,
-    actor: Vec<u8>,
-    critic: Vec<u8>,
+    weights: Weights,
     seed: u64,
     backend: String,
     opts: &'a EvalOptions,
@@ -184,12 +193,10 @@ impl BackendJob for EvalJob<'_> {
 
     fn run<B: Backend>(self, backend: B) -> Result<EvalReport> {
         let EvalJob {
-            run_dir,
             config,
             mut env,
             graph,
-            actor,
-            critic,
+            weights,
             seed,
             backend: backend_name,
             opts,
@@ -197,26 +204,7 @@ impl BackendJob for EvalJob<'_> {
         let a = &config.algorithm;
         // A graph given to an H-DDPG run's networks plans for them just as for HGB-DDPG's.
         let memory = graph.as_ref().map(|_| (a.sgm, a.planner));
-        let mut agent = Agent::new(
-            backend.clone(),
-            env.spec(),
-            a.ddpg.clone(),
-            a.noise,
-            memory,
-            &mut rng_for(seed, 0),
-        )?;
-        let weights = |name: &str, e: hgb_core::Error| Error::Run {
-            path: run_dir.to_path_buf(),
-            reason: format!("{name}: {e}"),
-        };
-        let (actor_net, critic_net) = agent.ddpg_mut().networks_mut();
-        actor_net
-            .load_safetensors(&backend, &actor, "actor")
-            .map_err(|e| weights("actor.safetensors", e))?;
-        critic_net
-            .load_safetensors(&backend, &critic, "critic")
-            .map_err(|e| weights("critic.safetensors", e))?;
-        agent.ddpg_mut().sync_targets();
+        let mut agent = weights.agent(backend, config, env.spec(), memory, seed)?;
         let graph_path = match graph {
             Some((path, graph)) => {
                 agent.set_graph(graph).map_err(|source| Error::GraphFile {
@@ -258,7 +246,7 @@ impl BackendJob for EvalJob<'_> {
             removed += out.removed_edges;
         }
         if let (Some(out), Some(memory)) = (&opts.graph_out, agent.memory()) {
-            let file = GraphFile::from_graph(memory.sgm.graph(), env.name(), TRUE_DISTANCE);
+            let file = GraphFile::from_graph(memory.sgm.graph(), env.name(), agent.distance_kind());
             crate::run_dir::write_atomic(out, file.to_json().as_bytes())?;
         }
         Ok(EvalReport {

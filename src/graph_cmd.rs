@@ -10,7 +10,8 @@ use std::collections::HashSet;
 use std::fmt;
 use std::path::Path;
 
-use hgb_core::graph::{Graph, NodeIndex, euclidean};
+use hgb_core::distance::{Distance, DistanceKind};
+use hgb_core::graph::{Graph, NodeIndex};
 use hgb_core::graph_file::GraphFile;
 use hgb_envs::{Point, PointEnv};
 use serde::Serialize;
@@ -25,13 +26,13 @@ pub struct Loaded {
     /// The file's `env` field.
     pub env: String,
     /// The file's `distance` field.
-    pub distance: String,
+    pub distance: DistanceKind,
 }
 
 impl Loaded {
     /// The file form of `graph` with the `env` and `distance` of this file.
     pub fn file_of(&self, graph: &Graph) -> GraphFile {
-        GraphFile::from_graph(graph, &self.env, &self.distance)
+        GraphFile::from_graph(graph, &self.env, self.distance)
     }
 }
 
@@ -119,7 +120,7 @@ impl fmt::Display for Spread {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Stats {
     pub env: String,
-    pub distance: String,
+    pub distance: DistanceKind,
     pub nodes: usize,
     pub edges: usize,
     /// Edges whose reverse edge is missing.
@@ -157,7 +158,7 @@ pub fn stats(loaded: &Loaded, env: Option<&PointEnv>) -> Result<Stats> {
     let crossing = env.map(|env| crossing_walls(graph, env)).transpose()?;
     Ok(Stats {
         env: loaded.env.clone(),
-        distance: loaded.distance.clone(),
+        distance: loaded.distance,
         nodes: graph.node_count(),
         edges: graph.edge_count(),
         one_way_edges: one_way,
@@ -287,14 +288,15 @@ pub fn remove_edge(graph: &mut Graph, from: usize, to: usize, both: bool) -> Res
     Ok(removed)
 }
 
-/// Adds the edge `from -> to` with `weight`, by default the euclidean distance between the
-/// two states (the `true` distance the graph's weights come from). Refuses an edge that is
-/// already there, a loop, and a weight that is not finite and >= 0.
+/// Adds the edge `from -> to` with `weight`, by default `d(from, to)`, `d` being the
+/// distance the graph's weights come from. Refuses an edge that is already there, a loop,
+/// and a weight that is not finite and >= 0.
 pub fn add_edge(
     graph: &mut Graph,
     from: usize,
     to: usize,
     weight: Option<f32>,
+    d: &dyn Distance,
 ) -> Result<EdgeInfo> {
     let (a, b) = (node(graph, from)?, node(graph, to)?);
     if a == b {
@@ -309,7 +311,10 @@ pub fn add_edge(
         Some(w) => w,
         None => {
             let (sa, sb) = (graph.state(a), graph.state(b));
-            sa.zip(sb).map_or(f32::NAN, |(x, y)| euclidean(x, y))
+            match sa.zip(sb) {
+                Some((x, y)) => d.one(x, y)?,
+                None => f32::NAN,
+            }
         }
     };
     graph.set_edge(a, b, weight)?;
@@ -337,6 +342,7 @@ pub fn prune_walls(graph: &mut Graph, env: &PointEnv) -> Result<Vec<EdgeInfo>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hgb_core::graph::euclidean;
 
     /// Nodes either side of oneline's wall (0, 5)-(8, 5), and beyond its end at x = 8.
     fn hand_graph() -> Graph {
@@ -422,16 +428,20 @@ mod tests {
                 .contains("no node 9")
         );
 
-        let added = add_edge(&mut g, 0, 2, None).unwrap();
+        let added = add_edge(&mut g, 0, 2, None, &euclidean).unwrap();
         assert!((added.weight - 0.6).abs() < 1e-6);
-        let err = add_edge(&mut g, 0, 2, Some(1.0)).unwrap_err().to_string();
+        let err = add_edge(&mut g, 0, 2, Some(1.0), &euclidean)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("already exists"), "{err}");
         for bad in [f32::NAN, -1.0] {
-            let err = add_edge(&mut g, 3, 5, Some(bad)).unwrap_err().to_string();
+            let err = add_edge(&mut g, 3, 5, Some(bad), &euclidean)
+                .unwrap_err()
+                .to_string();
             assert!(err.contains("must be finite and >= 0"), "{err}");
         }
         assert!(
-            add_edge(&mut g, 3, 3, None)
+            add_edge(&mut g, 3, 3, None, &euclidean)
                 .unwrap_err()
                 .to_string()
                 .contains("loop")
@@ -449,7 +459,7 @@ mod tests {
         let loaded = Loaded {
             graph: hand_graph(),
             env: "oneline-far".into(),
-            distance: "true".into(),
+            distance: DistanceKind::True,
         };
         let env = PointEnv::variant("oneline-far").unwrap();
         let s = stats(&loaded, Some(&env)).unwrap();

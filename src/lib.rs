@@ -22,6 +22,7 @@ pub mod eval;
 pub mod graph_cmd;
 pub mod ood;
 pub mod render;
+pub mod run_agent;
 pub mod run_dir;
 pub mod snapshot;
 pub mod train;

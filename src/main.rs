@@ -74,9 +74,13 @@ enum GraphCommand {
         files: EditFiles,
         a: usize,
         b: usize,
-        /// The weight (the euclidean distance between the two states by default).
+        /// The weight; by default the graph's distance between the two states (the
+        /// euclidean one for `"distance": "true"`; a learned one needs --run).
         #[arg(long, value_name = "W")]
         weight: Option<f32>,
+        /// The run whose networks measure a learned distance's default weight.
+        #[arg(long, value_name = "RUN_DIR")]
+        run: Option<PathBuf>,
     },
     /// Remove node N and its edges (the other ids stay).
     RemoveNode {
@@ -266,7 +270,7 @@ fn graph_command(command: GraphCommand) -> anyhow::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        GraphCommand::RemoveEdge { files, a, b, both } => edit(&files, |graph| {
+        GraphCommand::RemoveEdge { files, a, b, both } => edit(&files, |graph, _| {
             Ok(format!(
                 "removed {}",
                 edges(&g::remove_edge(graph, a, b, both)?)
@@ -277,19 +281,29 @@ fn graph_command(command: GraphCommand) -> anyhow::Result<ExitCode> {
             a,
             b,
             weight,
-        } => edit(&files, |graph| {
-            Ok(format!(
-                "added {}",
-                edges(&[g::add_edge(graph, a, b, weight)?])
-            ))
+            run,
+        } => edit(&files, |graph, kind| {
+            let added = match (kind.is_learned() && weight.is_none(), &run) {
+                (false, _) => g::add_edge(graph, a, b, weight, &hgb_core::graph::euclidean)?,
+                (true, Some(run)) => hgb::run_agent::with_run_distance(run, None, |d, _| {
+                    g::add_edge(graph, a, b, None, d)
+                })?,
+                (true, None) => {
+                    return Err(hgb::error::Error::Edit(format!(
+                        "the graph's weights are the {kind} distance (learned, in steps): give \
+                         --weight W, or --run RUN_DIR to measure it with that run's networks"
+                    )));
+                }
+            };
+            Ok(format!("added {}", edges(&[added])))
         }),
-        GraphCommand::RemoveNode { files, n } => edit(&files, |graph| {
+        GraphCommand::RemoveNode { files, n } => edit(&files, |graph, _| {
             let gone = g::remove_node(graph, n)?;
             Ok(format!("removed node {n} and its edges ({gone})"))
         }),
         GraphCommand::PruneWalls { files, env: name } => {
             let env = env(&name)?;
-            edit(&files, |graph| {
+            edit(&files, |graph, _| {
                 let removed = g::prune_walls(graph, &env)?;
                 Ok(format!(
                     "removed the {} edges that cross a wall of {name}",
@@ -300,16 +314,19 @@ fn graph_command(command: GraphCommand) -> anyhow::Result<ExitCode> {
     }
 }
 
-/// Reads `files.graph`, makes `change` (which says what it did), and writes the new graph to
-/// `files.out`.
+/// Reads `files.graph`, makes `change` (given the graph and its distance; it says what it
+/// did), and writes the new graph to `files.out`.
 fn edit(
     files: &EditFiles,
-    change: impl FnOnce(&mut hgb_core::graph::Graph) -> hgb::error::Result<String>,
+    change: impl FnOnce(
+        &mut hgb_core::graph::Graph,
+        hgb_core::distance::DistanceKind,
+    ) -> hgb::error::Result<String>,
 ) -> anyhow::Result<ExitCode> {
     use hgb::graph_cmd as g;
     let loaded = g::read(&files.graph)?;
     let mut graph = loaded.graph.clone();
-    let what = change(&mut graph)?;
+    let what = change(&mut graph, loaded.distance)?;
     g::write(&files.out, &files.graph, &loaded, &graph)?;
     println!(
         "{what}; wrote {}: {} nodes, {} edges",

@@ -186,8 +186,7 @@ impl BackendJob for OodJob<'_> {
             });
         }
         runner.switch_agent(config.algorithm.agent);
-        let d = |a: &[f32], b: &[f32]| env.true_distance(a, b);
-        runner.rebuild_graph(&d);
+        runner.rebuild_graph(&env)?;
         let first = runner.next_episode();
         let updates_before = runner.updates();
         let started = Instant::now();

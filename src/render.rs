@@ -15,6 +15,7 @@
 
 use std::path::{Path, PathBuf};
 
+use hgb_core::distance::Distance;
 use hgb_core::graph::{Graph, NodeIndex, euclidean};
 use hgb_core::planner::Plan;
 use hgb_envs::PointEnv;
@@ -111,7 +112,7 @@ pub fn scene(
     snap: &Snapshot,
     graph: &Graph,
     env: &PointEnv,
-    replan: Option<(f32, &str)>,
+    replan: Option<(f32, &str, &dyn Distance)>,
 ) -> Result<Scene> {
     if graph.node_count() > 0 && graph.state_dim() != 2 {
         return Err(Error::Render(format!(
@@ -125,9 +126,9 @@ pub fn scene(
             snap.plan.iter().filter_map(|&id| state(id)).collect(),
             "the episode's first plan".to_string(),
         ),
-        Some((close_enough, name)) => {
+        Some((close_enough, name, d)) => {
             let start = snap.trajectory.first().cloned().unwrap_or_default();
-            let plan = Plan::new(graph, &start, &snap.goal, &euclidean, close_enough);
+            let plan = Plan::new(graph, &start, &snap.goal, d, close_enough)?;
             let ids = plan.map(|p| p.waypoints().to_vec()).unwrap_or_default();
             (
                 ids.iter().filter_map(|&n| graph.state(n).map(xy)).collect(),
@@ -197,18 +198,27 @@ pub fn render(opts: &RenderOptions) -> Result<PathBuf> {
             .join(format!("render-episode-{episode:04}.png"))
     });
     let format = Format::of(&out)?;
-    let (snap, mut graph) = Snapshot::read(&path)?;
-    let mut replan = None;
-    let name;
-    if let Some(file) = &opts.graph {
-        graph = crate::graph_cmd::read(file)?.graph;
-        name = file.file_name().map_or_else(
-            || file.display().to_string(),
-            |n| n.to_string_lossy().into_owned(),
-        );
-        replan = Some((config.algorithm.planner.close_enough, name.as_str()));
-    }
-    let scene = scene(&snap, &graph, &env, replan)?;
+    let (snap, graph) = Snapshot::read(&path)?;
+    let scene = match &opts.graph {
+        None => scene(&snap, &graph, &env, None)?,
+        Some(file) => {
+            let loaded = crate::graph_cmd::read(file)?;
+            let name = file.file_name().map_or_else(
+                || file.display().to_string(),
+                |n| n.to_string_lossy().into_owned(),
+            );
+            let close_enough = config.algorithm.planner.close_enough;
+            // the plan on the given graph, with the distance its weights come from
+            if loaded.distance.is_learned() {
+                crate::run_agent::with_run_distance(&opts.run_dir, None, |d, _| {
+                    scene(&snap, &loaded.graph, &env, Some((close_enough, &name, d)))
+                })?
+            } else {
+                let d = &euclidean;
+                scene(&snap, &loaded.graph, &env, Some((close_enough, &name, d)))?
+            }
+        }
+    };
     let bytes = picture(&scene, format, opts.size)?;
     crate::run_dir::write_atomic(&out, &bytes)?;
     Ok(out)
@@ -574,7 +584,13 @@ mod tests {
             first_plan: Some(vec![0, 1]),
             removed: vec![],
         };
-        let snap = Snapshot::new(0, "oneline-far", &outcome, Some(&g), &ReplayBuffer::new(10));
+        let snap = Snapshot::new(
+            0,
+            "oneline-far",
+            &outcome,
+            Some((&g, hgb_core::distance::DistanceKind::True)),
+            &ReplayBuffer::new(10),
+        );
         (snap, g, env)
     }
 
@@ -592,7 +608,7 @@ mod tests {
 
         let mut pruned = g.clone();
         crate::graph_cmd::prune_walls(&mut pruned, &env).unwrap();
-        let s = scene(&snap, &pruned, &env, Some((0.5, "pruned.json"))).unwrap();
+        let s = scene(&snap, &pruned, &env, Some((0.5, "pruned.json", &euclidean))).unwrap();
         assert_eq!(s.crossing_count, 0);
         // the plan now goes round the end of the wall
         assert_eq!(s.plan, vec![(1.0, 4.5), (8.5, 4.5), (8.5, 5.5), (1.0, 5.5)]);

@@ -10,8 +10,9 @@
 use std::path::{Path, PathBuf};
 
 use hgb_core::agent::EpisodeOutcome;
+use hgb_core::distance::DistanceKind;
 use hgb_core::graph::{Graph, NodeIndex};
-use hgb_core::graph_file::{GraphFile, TRUE_DISTANCE};
+use hgb_core::graph_file::GraphFile;
 use hgb_core::replay::ReplayBuffer;
 use serde::{Deserialize, Serialize};
 
@@ -64,13 +65,14 @@ pub fn is_due(episode: usize, every: usize, total: usize) -> bool {
 }
 
 impl Snapshot {
-    /// The snapshot of episode `episode`, from its outcome, the graph after it and the replay
-    /// buffer (the state each transition starts in, oldest first).
+    /// The snapshot of episode `episode`, from its outcome, the graph after it (with the
+    /// distance its weights come from) and the replay buffer (the state each transition
+    /// starts in, oldest first).
     pub fn new(
         episode: usize,
         env: &str,
         outcome: &EpisodeOutcome,
-        graph: Option<&Graph>,
+        graph: Option<(&Graph, DistanceKind)>,
         replay: &ReplayBuffer,
     ) -> Self {
         let buffer_len = replay.len();
@@ -90,7 +92,10 @@ impl Snapshot {
                 .step_by(stride)
                 .map(|t| t.achieved_goal.clone())
                 .collect(),
-            graph: GraphFile::from_graph(graph.unwrap_or(&Graph::new()), env, TRUE_DISTANCE),
+            graph: match graph {
+                Some((g, kind)) => GraphFile::from_graph(g, env, kind),
+                None => GraphFile::from_graph(&Graph::new(), env, DistanceKind::True),
+            },
         }
     }
 
@@ -243,7 +248,13 @@ mod tests {
             removed: Vec::new(),
         };
         let replay = ReplayBuffer::new(100);
-        let snap = Snapshot::new(3, "empty-close", &outcome, Some(&graph), &replay);
+        let snap = Snapshot::new(
+            3,
+            "empty-close",
+            &outcome,
+            Some((&graph, DistanceKind::True)),
+            &replay,
+        );
         let path = snap.write(tmp.path()).unwrap();
         assert_eq!(path, tmp.path().join("snapshots/episode-0003.json"));
         let (back, g) = Snapshot::read(&path).unwrap();

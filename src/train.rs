@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use hgb_core::env::GoalEnv;
 use hgb_core::experiment::{EpisodeRecord, Phase, Runner};
-use hgb_core::graph_file::{GraphFile, TRUE_DISTANCE};
+use hgb_core::graph_file::GraphFile;
 use hgb_core::tensor::Backend;
 use hgb_envs::PointEnv;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -208,7 +208,9 @@ impl BackendJob for TrainJob<'_> {
                     episode,
                     config.run.env_name(),
                     &outcome,
-                    agent.memory().map(|m| m.sgm.graph()),
+                    agent
+                        .memory()
+                        .map(|m| (m.sgm.graph(), agent.distance_kind())),
                     agent.replay(),
                 )
                 .write(dir.path())?;
@@ -242,7 +244,7 @@ fn write_results<B: Backend>(
     )?;
     dir.write(
         "critic.safetensors",
-        &agent.ddpg().critic().to_safetensors(b, "critic")?,
+        &agent.ddpg().critics_to_safetensors()?,
     )?;
     let graph = agent
         .memory()
@@ -250,7 +252,7 @@ fn write_results<B: Backend>(
         .unwrap_or_default();
     dir.write_json(
         "graph.json",
-        &GraphFile::from_graph(&graph, config.run.env_name(), TRUE_DISTANCE),
+        &GraphFile::from_graph(&graph, config.run.env_name(), agent.distance_kind()),
     )?;
     let records = runner.records();
     let collected = runner.collected().unwrap_or_default();

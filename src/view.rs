@@ -113,7 +113,7 @@ fn page(opts: &ViewOptions) -> Result<Page> {
             steps: Some(snap.steps),
             crossing: crossing(&graph, &env)?,
             // the file as validated, ids and edge order kept
-            graph: GraphFile::from_graph(&graph, &snap.graph.env, &snap.graph.distance),
+            graph: GraphFile::from_graph(&graph, &snap.graph.env, snap.graph.distance),
             trajectory: snap.trajectory,
             goal: Some(snap.goal),
             plan: snap.plan,

@@ -223,10 +223,7 @@ fn prune_walls_removes_exactly_the_crossing_edges_and_eval_measures_both_graphs(
         .cloned()
         .collect();
     assert_eq!(p.edges, kept);
-    assert_eq!(
-        (p.env.as_str(), p.distance.as_str()),
-        ("oneline-mid", "true")
-    );
+    assert_eq!((p.env.as_str(), p.distance.name()), ("oneline-mid", "true"));
 
     // Eval on both, the same episodes (same seed); the graph is kept fixed with --no-cleanup.
     let rd = run_dir();

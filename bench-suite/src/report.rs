@@ -163,6 +163,14 @@ pub fn write_speed(r: &SpeedReport, out: &Path) -> Result<()> {
             a.size
         );
     }
+    for a in &r.core.sgm_insert_critic_us {
+        let (m, s) = spread_cell(&a.spread);
+        let _ = writeln!(
+            md,
+            "| SGM insertion per candidate, `critic` distance (native) | {} nodes | {m} | {s} | µs |",
+            a.size
+        );
+    }
     for a in &r.core.dijkstra_us {
         let (m, s) = spread_cell(&a.spread);
         let _ = writeln!(
@@ -173,6 +181,14 @@ pub fn write_speed(r: &SpeedReport, out: &Path) -> Result<()> {
     }
     let (m, s) = spread_cell(&r.core.env_steps_per_second);
     let _ = writeln!(md, "| env steps | — | {m} | {s} | steps/s |");
+    if let Some(l) = &r.learned_protocol {
+        let _ = writeln!(
+            md,
+            "\nThe protocol run on native with `distance.kind=critic`: {:.1} s (success {:.3}) \
+             against {:.1} s with `true`: {:.2}x.",
+            l.critic_seconds, l.critic_success_rate, l.true_seconds, l.ratio
+        );
+    }
     let _ = writeln!(md, "\n![speed](plots/speed.svg)");
     std::fs::create_dir_all(out.join("plots"))?;
     plots::bars(

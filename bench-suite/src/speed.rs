@@ -14,6 +14,7 @@ use anyhow::{Context, Result};
 use hgb::backends::{BackendJob, run_on};
 use hgb_conformance::synthetic_replay;
 use hgb_core::ddpg::{Ddpg, DdpgConfig};
+use hgb_core::distance::Distance;
 use hgb_core::env::GoalEnv;
 use hgb_core::sgm::{Sgm, SgmConfig};
 use hgb_core::tensor::Backend;
@@ -117,10 +118,23 @@ pub struct BackendSpeed {
 pub struct CoreSpeed {
     /// Microseconds per candidate offered to an SGM of `size` nodes.
     pub sgm_insert_us: Vec<AtSize>,
+    /// The same with the `critic` distance (native backend, SPEC §2's networks): one batch
+    /// of `2 size + 1` distances per candidate.
+    pub sgm_insert_critic_us: Vec<AtSize>,
     /// Microseconds per Dijkstra plan on a graph of `size` nodes.
     pub dijkstra_us: Vec<AtSize>,
     /// Env steps per second (hooks-far, random actions).
     pub env_steps_per_second: Spread,
+}
+
+/// The protocol run on native with the `critic` distance, beside native's with `true`.
+#[derive(Debug, Clone, Serialize)]
+pub struct LearnedProtocol {
+    pub critic_seconds: f64,
+    pub critic_success_rate: f64,
+    pub true_seconds: f64,
+    /// `critic_seconds / true_seconds` (the bound: at most 2).
+    pub ratio: f64,
 }
 
 /// PyTorch's update, by batch size.
@@ -154,10 +168,11 @@ impl BackendJob for UpdateJob {
                     ..DdpgConfig::default()
                 },
                 spec,
+                hgb_core::distance::Critics::Scalar { count: 1 },
                 &mut hgb_core::rng_for(0, 0),
             )?;
             let mut step = |ddpg: &mut Ddpg<B>| -> Result<()> {
-                let b = replay.sample(batch, &mut rng).context("batch")?;
+                let b = replay.sample(batch, &mut rng, None).context("batch")?;
                 ddpg.update(&b)?;
                 Ok(())
             };
@@ -199,16 +214,25 @@ impl BackendJob for UpdateJob {
 
 /// An SGM over the points of a square grid of spacing 0.5 (> tau = 0.4, so every point is
 /// a node), offered through `consider` with the true distance; `n` nodes.
-fn grid_sgm(n: usize, env: &PointEnv) -> Sgm {
+fn grid_sgm(n: usize, env: &PointEnv) -> Result<Sgm> {
     let side = (n as f64).sqrt().ceil() as usize;
     let mut sgm = Sgm::new(SgmConfig::default());
     let d = |a: &[f32], b: &[f32]| env.true_distance(a, b);
     for k in 0..n {
         let (i, j) = (k % side, k / side);
-        sgm.consider(&[i as f32 * 0.5, j as f32 * 0.5], &d);
+        sgm.consider(&[i as f32 * 0.5, j as f32 * 0.5], &d)?;
     }
     assert_eq!(sgm.graph().node_count(), n, "every grid point is a node");
-    sgm
+    Ok(sgm)
+}
+
+/// The `critic` distance of SPEC §2's untrained networks on the native backend.
+struct CriticDistance(Ddpg<hgb_core::native::NativeBackend>);
+
+impl Distance for CriticDistance {
+    fn batch(&self, pairs: &[(&[f32], &[f32])]) -> hgb_core::Result<Vec<f32>> {
+        self.0.distances(pairs)
+    }
 }
 
 fn core_speed(plan: &Plan) -> Result<CoreSpeed> {
@@ -217,8 +241,16 @@ fn core_speed(plan: &Plan) -> Result<CoreSpeed> {
     let mut rng = hgb_core::rng_for(0, 5);
     let mut sgm_insert_us = Vec::new();
     let mut dijkstra_us = Vec::new();
+    let critic = CriticDistance(Ddpg::new(
+        hgb_core::native::NativeBackend,
+        DdpgConfig::default(),
+        env.spec(),
+        hgb_core::distance::Critics::Scalar { count: 1 },
+        &mut hgb_core::rng_for(0, 0),
+    )?);
+    let mut sgm_insert_critic_us = Vec::new();
     for n in GRAPH_SIZES {
-        let mut sgm = grid_sgm(n, &env);
+        let mut sgm = grid_sgm(n, &env)?;
         let side = (n as f64).sqrt().ceil() as usize;
         let (width, height) = ((side - 1) as f32 * 0.5, (n / side - 1) as f32 * 0.5);
         // Candidates uniform over the grid's full rows: each is within 0.36 < tau of a node,
@@ -231,12 +263,34 @@ fn core_speed(plan: &Plan) -> Result<CoreSpeed> {
                 .collect();
             let start = Instant::now();
             for p in &points {
-                std::hint::black_box(sgm.consider(p, &d));
+                std::hint::black_box(sgm.consider(p, &d)?);
             }
             times.push(start.elapsed().as_secs_f64() * 1e6 / candidates as f64);
         }
         assert_eq!(sgm.graph().node_count(), n);
         sgm_insert_us.push(AtSize {
+            size: n,
+            spread: Spread::of(&times),
+        });
+        // The critic's candidates go to a copy, whose node-to-node table holds the true
+        // distances: filling it with the critic's would take n^2 forwards (10^8 at 10,000
+        // nodes), and what a candidate costs is its own batch of 2 n + 1 distances and the
+        // TWC scan, which the table's values do not change. The copy may grow a node per
+        // candidate; that is the work an added candidate costs.
+        let mut learned = sgm.clone();
+        let candidates = (plan.graph_work / 50 / n).max(3);
+        let mut times = Vec::new();
+        for _ in 0..plan.repeats {
+            let points: Vec<[f32; 2]> = (0..candidates)
+                .map(|_| [rng.random::<f32>() * width, rng.random::<f32>() * height])
+                .collect();
+            let start = Instant::now();
+            for p in &points {
+                std::hint::black_box(learned.consider(p, &critic)?);
+            }
+            times.push(start.elapsed().as_secs_f64() * 1e6 / candidates as f64);
+        }
+        sgm_insert_critic_us.push(AtSize {
             size: n,
             spread: Spread::of(&times),
         });
@@ -282,6 +336,7 @@ fn core_speed(plan: &Plan) -> Result<CoreSpeed> {
     }
     Ok(CoreSpeed {
         sgm_insert_us,
+        sgm_insert_critic_us,
         dijkstra_us,
         env_steps_per_second: Spread::of(&rates),
     })
@@ -366,6 +421,8 @@ pub struct SpeedReport {
     pub backend_descriptions: Vec<String>,
     pub backends: Vec<BackendSpeed>,
     pub core: CoreSpeed,
+    /// Native's protocol run with the `critic` distance (when native was measured).
+    pub learned_protocol: Option<LearnedProtocol>,
     pub torch: Option<TorchSpeed>,
     /// Why PyTorch was not measured, when it was not.
     pub torch_missing: Option<String>,
@@ -417,6 +474,24 @@ pub fn run(quick: bool, backends: &[String], out: &Path) -> Result<SpeedReport> 
             protocol_success_rate: summary.success_rate,
         });
     }
+    let learned_protocol = match measured.iter().find(|b| b.backend == "native") {
+        Some(native) => {
+            eprintln!("native: one protocol run with the critic distance");
+            let mut o = plan.protocol_overrides();
+            o.extend(["run.backend=native".into(), "distance.kind=critic".into()]);
+            let dir = out.join("protocol-run").join("native-critic");
+            let start = Instant::now();
+            let summary = crate::jobs::train_run(&dir, &o, false)?;
+            let critic_seconds = start.elapsed().as_secs_f64();
+            Some(LearnedProtocol {
+                critic_seconds,
+                critic_success_rate: summary.success_rate,
+                true_seconds: native.protocol_run_seconds,
+                ratio: critic_seconds / native.protocol_run_seconds,
+            })
+        }
+        None => None,
+    };
     eprintln!("core: SGM insertion, Dijkstra, env steps");
     let core = core_speed(&plan)?;
     let (torch, torch_missing) = match torch_python() {
@@ -449,6 +524,7 @@ pub fn run(quick: bool, backends: &[String], out: &Path) -> Result<SpeedReport> 
         backend_descriptions: hgb::backends::describe(),
         backends: measured,
         core,
+        learned_protocol,
         torch,
         torch_missing,
         ratios,

@@ -714,6 +714,7 @@ pub fn ddpg_run<B: Backend>(b: &B, seed: u64, updates: usize) -> DdpgRun {
         b.clone(),
         DdpgConfig::default(),
         point_spec(),
+        hgb_core::distance::Critics::Scalar { count: 1 },
         &mut hgb_core::rng_for(seed, 0),
     )
     .unwrap_or_else(|e| panic!("{}: Ddpg::new: {e}", b.name()));
@@ -725,7 +726,7 @@ pub fn ddpg_run<B: Backend>(b: &B, seed: u64, updates: usize) -> DdpgRun {
     let losses = (0..updates)
         .map(|i| {
             let batch = replay
-                .sample(64, &mut rng)
+                .sample(64, &mut rng, None)
                 .expect("the buffer holds a batch");
             ddpg.update(&batch)
                 .unwrap_or_else(|e| panic!("{}: update {i}: {e}", b.name()))
@@ -752,6 +753,7 @@ fn point_spec() -> hgb_core::env::EnvSpec {
         goal_dim: 2,
         action_dim: 2,
         action_bound: 1.0,
+        max_episode_steps: 100,
     }
 }
 
@@ -875,11 +877,11 @@ pub fn check_actor_transfer<F: Backend, T: Backend>(from: &F, to: &T) {
         to.clone(),
         DdpgConfig::default(),
         point_spec(),
+        hgb_core::distance::Critics::Scalar { count: 1 },
         &mut hgb_core::rng_for(11, 0),
     )
     .unwrap_or_else(|e| panic!("{}: Ddpg::new: {e}", to.name()));
-    ddpg.networks_mut()
-        .0
+    ddpg.actor_mut()
         .load_safetensors(to, &trained.actor, "actor")
         .unwrap_or_else(|e| panic!("{} loading {}'s actor: {e}", to.name(), from.name()));
     let actions = ddpg

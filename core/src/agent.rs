@@ -6,14 +6,15 @@ use serde::{Deserialize, Serialize};
 
 use crate::Rng;
 use crate::ddpg::{Ddpg, DdpgConfig, Losses, OptimiserSteps};
+use crate::distance::{Distance, DistanceConfig, DistanceKind};
 use crate::env::{EnvSpec, GoalEnv};
 use crate::error::{Error, Result};
-use crate::graph::{Distance, Graph};
-use crate::graph_file::{GraphFile, TRUE_DISTANCE};
+use crate::graph::Graph;
+use crate::graph_file::GraphFile;
 use crate::noise::{NoiseConfig, OuNoise};
 use crate::planner::{Plan, PlannerConfig};
-use crate::replay::{ReplayBuffer, Transition};
-use crate::sgm::{Sgm, SgmConfig};
+use crate::replay::{Relabel, ReplayBuffer, Transition};
+use crate::sgm::{DistanceTable, Sgm, SgmConfig};
 use crate::tensor::Backend;
 use crate::tensor_file::TensorFile;
 
@@ -136,8 +137,15 @@ pub struct AgentState {
     pub replay: ReplayBuffer,
     /// The graph, removed edges gone (HGB-DDPG only).
     pub graph: Option<GraphFile>,
+    /// The node ids of the graph's node-to-node distances, whose values are the tensor
+    /// [`GRAPH_DISTANCES`] (a learned distance's, which the critic has moved on from since).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub graph_table: Option<Vec<usize>>,
     pub optimiser_steps: OptimiserSteps,
 }
+
+/// The checkpoint tensor of the graph's node-to-node distances, `[N, N]`.
+pub const GRAPH_DISTANCES: &str = "graph.distances";
 
 /// What [`Agent::train`] did.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -156,27 +164,67 @@ pub struct Agent<B: Backend> {
     replay: ReplayBuffer,
     memory: Option<Memory>,
     spec: EnvSpec,
+    distance: DistanceKind,
 }
 
-/// The distance the graph uses: the env's true distance.
-fn true_distance<E: GoalEnv>(env: &E) -> impl Fn(&[f32], &[f32]) -> f32 + '_ {
-    move |a, b| env.true_distance(a, b)
+/// The distance the graph and the planner measure with: the env's true distance, or the
+/// learner's.
+#[derive(Debug)]
+pub enum GraphDistance<'a, B: Backend, E: ?Sized> {
+    True(&'a E),
+    Learned(&'a Ddpg<B>),
+}
+
+impl<'a, B: Backend, E: GoalEnv + ?Sized> GraphDistance<'a, B, E> {
+    /// The distance of `kind` for `env` and the learner `ddpg`.
+    pub fn new(kind: DistanceKind, ddpg: &'a Ddpg<B>, env: &'a E) -> Self {
+        if kind.is_learned() {
+            GraphDistance::Learned(ddpg)
+        } else {
+            GraphDistance::True(env)
+        }
+    }
+}
+
+impl<B: Backend, E: GoalEnv + ?Sized> Distance for GraphDistance<'_, B, E> {
+    fn batch(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>> {
+        match self {
+            GraphDistance::True(env) => {
+                Ok(pairs.iter().map(|(a, b)| env.true_distance(a, b)).collect())
+            }
+            GraphDistance::Learned(ddpg) => ddpg.distances(pairs),
+        }
+    }
 }
 
 impl<B: Backend> Agent<B> {
-    /// A fresh agent; networks are initialised from `init`. `memory` is `Some` for HGB-DDPG.
+    /// A fresh agent; networks are initialised from `init`, with the critics `distance`
+    /// needs. `memory` is `Some` for HGB-DDPG.
     pub fn new(
         backend: B,
         spec: EnvSpec,
         ddpg: DdpgConfig,
         noise: NoiseConfig,
         memory: Option<(SgmConfig, PlannerConfig)>,
+        distance: DistanceConfig,
         init: &mut Rng,
     ) -> Result<Self> {
+        if distance.kind.is_learned() && spec.obs_dim != spec.goal_dim {
+            return Err(Error::Config {
+                field: "distance.kind".into(),
+                value: distance.kind.to_string(),
+                allowed: format!(
+                    "a learned distance needs observations that are goals; this env's are not \
+                     (obs_dim {}, goal_dim {})",
+                    spec.obs_dim, spec.goal_dim
+                ),
+            });
+        }
         let replay = ReplayBuffer::new(ddpg.buffer_capacity);
         Ok(Agent {
-            ddpg: Ddpg::new(backend, ddpg, spec, init)?,
+            ddpg: Ddpg::new(backend, ddpg, spec, distance.critics(), init)?,
             noise: OuNoise::new(noise, spec.action_dim),
+            distance: distance.kind,
             replay,
             memory: memory.map(|(sgm, planner)| Memory {
                 sgm: Sgm::new(sgm),
@@ -186,8 +234,18 @@ impl<B: Backend> Agent<B> {
         })
     }
 
-    /// Adds the networks and optimiser moments to `file` and returns the rest of the state.
+    /// Adds the networks, the optimiser moments and a learned distance's node-to-node
+    /// distances to `file` and returns the rest of the state.
     pub fn save(&self, file: &mut TensorFile) -> Result<AgentState> {
+        let table = self
+            .memory
+            .as_ref()
+            .filter(|_| self.distance.is_learned())
+            .and_then(|m| m.sgm.table());
+        if let Some(t) = table.filter(|t| !t.ids.is_empty()) {
+            let n = t.ids.len();
+            file.insert(GRAPH_DISTANCES, vec![n, n], t.d.concat());
+        }
         Ok(AgentState {
             optimiser_steps: self.ddpg.save_into(file)?,
             noise: self.noise.clone(),
@@ -195,7 +253,8 @@ impl<B: Backend> Agent<B> {
             graph: self
                 .memory
                 .as_ref()
-                .map(|m| GraphFile::from_graph(m.sgm.graph(), "checkpoint", TRUE_DISTANCE)),
+                .map(|m| GraphFile::from_graph(m.sgm.graph(), "checkpoint", self.distance)),
+            graph_table: table.map(|t| t.ids.clone()),
         })
     }
 
@@ -216,11 +275,27 @@ impl<B: Backend> Agent<B> {
         state
             .noise
             .validate(&self.noise.config(), self.spec.action_dim)?;
+        let mut sgm = self.memory.as_ref().map(|m| m.sgm.clone());
+        if let (Some(sgm), Some(graph)) = (&mut sgm, graph) {
+            *sgm.graph_mut() = graph;
+            if let Some(ids) = state.graph_table {
+                let n = ids.len();
+                let d = if n == 0 {
+                    Vec::new()
+                } else {
+                    file.get(GRAPH_DISTANCES, &[n, n])?
+                        .chunks(n)
+                        .map(<[f32]>::to_vec)
+                        .collect()
+                };
+                sgm.set_table(DistanceTable { ids, d })?;
+            }
+        }
         self.ddpg.load_from(file, state.optimiser_steps)?;
         self.noise = state.noise;
         self.replay = state.replay;
-        if let (Some(memory), Some(graph)) = (&mut self.memory, graph) {
-            *memory.sgm.graph_mut() = graph;
+        if let (Some(memory), Some(sgm)) = (&mut self.memory, sgm) {
+            memory.sgm = sgm;
         }
         Ok(())
     }
@@ -249,6 +324,16 @@ impl<B: Backend> Agent<B> {
         } else {
             AgentKind::Hddpg
         }
+    }
+
+    /// The distance the graph uses.
+    pub fn distance_kind(&self) -> DistanceKind {
+        self.distance
+    }
+
+    /// The distance the graph uses, for `env`.
+    pub fn distance<'a, E: GoalEnv + ?Sized>(&'a self, env: &'a E) -> GraphDistance<'a, B, E> {
+        GraphDistance::new(self.distance, &self.ddpg, env)
     }
 
     /// The learner.
@@ -295,28 +380,38 @@ impl<B: Backend> Agent<B> {
     }
 
     /// Rebuilds the graph from every state a stored transition starts or ends in, oldest
-    /// first. Does nothing for H-DDPG.
-    pub fn rebuild_graph(&mut self, d: &Distance) {
+    /// first, with the agent's distance for `env`. Does nothing for H-DDPG.
+    pub fn rebuild_graph<E: GoalEnv + ?Sized>(&mut self, env: &E) -> Result<()> {
         if let Some(memory) = &mut self.memory {
             let states = self
                 .replay
                 .iter()
                 .flat_map(|t| [t.achieved_goal.as_slice(), t.next_achieved_goal.as_slice()]);
-            memory.sgm.rebuild(states, d);
+            let d = GraphDistance::new(self.distance, &self.ddpg, env);
+            memory.sgm.rebuild(states, &d)?;
         }
+        Ok(())
     }
 
     /// Up to `iterations` DDPG updates on batches from the replay buffer (none while it holds
-    /// less than a batch); returns how many ran and their mean losses.
-    pub fn train(&mut self, iterations: usize, rng: &mut Rng) -> Result<TrainStats> {
+    /// less than a batch), relabelled by HER through `env` when `ddpg.her` is on; returns how
+    /// many ran and their mean losses.
+    pub fn train(
+        &mut self,
+        iterations: usize,
+        rng: &mut Rng,
+        env: &dyn Relabel,
+    ) -> Result<TrainStats> {
         let batch_size = self.ddpg.config().batch_size;
+        let her = self.ddpg.config().her;
         let mut sum = Losses {
             critic: 0.0,
             actor: 0.0,
         };
         let mut done = 0;
         for _ in 0..iterations {
-            let Some(batch) = self.replay.sample(batch_size, rng) else {
+            let relabel = her.as_ref().map(|h| (h, env));
+            let Some(batch) = self.replay.sample(batch_size, rng, relabel) else {
                 break;
             };
             let l = self.ddpg.update(&batch)?;
@@ -385,7 +480,7 @@ impl<B: Backend> Agent<B> {
             // Plan at the start, after a cleanup, and whenever there is none. A plan whose
             // waypoints are all reached stays: the episode's goal is then the target.
             if let (true, Some(memory)) = (planning, &self.memory) {
-                let d = true_distance(env);
+                let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
                 let ce = memory.planner.close_enough;
                 if plan.is_none() {
                     plan = Plan::new(
@@ -394,14 +489,14 @@ impl<B: Backend> Agent<B> {
                         &obs.desired_goal,
                         &d,
                         ce,
-                    );
+                    )?;
                     out.plans += plan.is_some() as usize;
                     if let (None, Some(p)) = (&out.first_plan, &plan) {
                         out.first_plan = Some(p.waypoints().iter().map(|n| n.index()).collect());
                     }
                 }
                 if let Some(p) = &mut plan {
-                    p.skip_reached(memory.sgm.graph(), &obs.achieved_goal, &d, ce);
+                    p.skip_reached(memory.sgm.graph(), &obs.achieved_goal, &d, ce)?;
                 }
             }
             let waypoint = plan.as_ref().and_then(|p| p.current()).and_then(|w| {
@@ -425,9 +520,10 @@ impl<B: Backend> Agent<B> {
             out.success |= step.terminated;
 
             let reached = match (&waypoint, &self.memory) {
-                (Some((_, w)), Some(memory)) => Some(
-                    env.true_distance(&step.obs.achieved_goal, w) <= memory.planner.close_enough,
-                ),
+                (Some((_, w)), Some(memory)) => {
+                    let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
+                    Some(d.one(&step.obs.achieved_goal, w)? <= memory.planner.close_enough)
+                }
                 _ => None,
             };
             if opts.store {
@@ -450,15 +546,14 @@ impl<B: Backend> Agent<B> {
                 });
             }
             if let (true, Some(memory)) = (opts.grow_graph, &mut self.memory) {
-                let d = true_distance(env);
-                memory.sgm.consider(&step.obs.achieved_goal, &d);
+                let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
+                memory.sgm.consider(&step.obs.achieved_goal, &d)?;
             }
             if let (Some(false), Some(p), Some(memory)) = (reached, &mut plan, &mut self.memory) {
                 if p.count_try() > memory.planner.max_tries && opts.cleanup {
                     if let (Some(from), Some(to)) = (p.previous(), p.current()) {
-                        let graph = memory.sgm.graph_mut();
                         for (a, b) in [(from, to), (to, from)] {
-                            if graph.remove_edge(a, b) {
+                            if memory.sgm.remove_edge(a, b) {
                                 out.removed_edges += 1;
                                 out.removed.push((a.index(), b.index()));
                             }
@@ -469,6 +564,9 @@ impl<B: Backend> Agent<B> {
             }
             obs = step.obs;
             if step.terminated || step.truncated {
+                if opts.store {
+                    self.replay.end_episode();
+                }
                 return Ok(out);
             }
         }

@@ -3,16 +3,18 @@
 //!
 //! # Shapes
 //!
-//! The actor maps `[n, obs_dim + goal_dim]` to `[n, action_dim]`; the critic maps
-//! `[n, obs_dim + goal_dim + action_dim]` to `[n, 1]`.
+//! The actor maps `[n, obs_dim + goal_dim]` to `[n, action_dim]`; a critic maps
+//! `[n, obs_dim + goal_dim + action_dim]` to `[n, 1]` (a distributional critic: to `[n, T]`,
+//! the logits of the distance bins `1..=T`, `T = max_episode_steps`).
 
 use serde::{Deserialize, Serialize};
 
 use crate::Rng;
+use crate::distance::{Critics, distributional_target, expected_bin, softmax, steps_from_q};
 use crate::env::EnvSpec;
-use crate::error::{Result, check};
+use crate::error::{Error, Result, check};
 use crate::nn::{AdamConfig, AdamW, Init, Mlp, Output, scalar};
-use crate::replay::Batch;
+use crate::replay::{Batch, HerConfig};
 use crate::tensor::Backend;
 use crate::tensor_file::TensorFile;
 
@@ -36,6 +38,8 @@ pub struct DdpgConfig {
     pub buffer_capacity: usize,
     /// How both networks' weights are drawn.
     pub init: Init,
+    /// Hindsight experience replay (off when absent): `her = { strategy = "future", k = 4 }`.
+    pub her: Option<HerConfig>,
 }
 
 impl Default for DdpgConfig {
@@ -49,6 +53,7 @@ impl Default for DdpgConfig {
             batch_size: 64,
             buffer_capacity: 10_000,
             init: Init::Pytorch,
+            her: None,
         }
     }
 }
@@ -95,11 +100,16 @@ impl DdpgConfig {
             "ddpg.buffer_capacity",
             self.buffer_capacity,
             "must be >= ddpg.batch_size",
-        )
+        )?;
+        if let Some(her) = &self.her {
+            her.validate()?;
+        }
+        Ok(())
     }
 }
 
-/// The step counts of the two optimisers (they set Adam's bias corrections).
+/// The step counts of the optimisers (they set Adam's bias corrections); every critic of an
+/// ensemble steps with each update, so one count serves them all.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct OptimiserSteps {
     pub actor: u64,
@@ -109,29 +119,50 @@ pub struct OptimiserSteps {
 /// The losses of one update.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Losses {
-    /// Mean squared TD error, before the step.
+    /// The critics' mean loss, before their step: the squared TD error, or the
+    /// distributional critic's cross-entropy.
     pub critic: f32,
-    /// `-mean Q(s, g, mu(s, g))` with the updated critic, before the actor's step.
+    /// The actor's loss with the updated critics, before its step: `-mean Q(s, g, mu(s, g))`
+    /// (the critics' mean Q), or the distributional critic's mean expected distance.
     pub actor: f32,
 }
 
-/// Actor, critic, target networks and optimisers.
+/// One critic: its network, target network and optimiser.
+#[derive(Debug, Clone)]
+struct Critic<B: Backend> {
+    net: Mlp<B>,
+    target: Mlp<B>,
+    opt: AdamW<B>,
+}
+
+/// Rows per forward when a learned distance is evaluated, so that the activations of a
+/// large batch of pairs stay small.
+const DISTANCE_CHUNK: usize = 4096;
+
+/// Actor, critics, target networks and optimisers.
 #[derive(Debug, Clone)]
 pub struct Ddpg<B: Backend> {
     backend: B,
     config: DdpgConfig,
     spec: EnvSpec,
+    kind: Critics,
     actor: Mlp<B>,
-    critic: Mlp<B>,
     actor_target: Mlp<B>,
-    critic_target: Mlp<B>,
     actor_opt: AdamW<B>,
-    critic_opt: AdamW<B>,
+    /// One critic, or an ensemble; the first is SPEC §2's.
+    critics: Vec<Critic<B>>,
 }
 
 impl<B: Backend> Ddpg<B> {
-    /// Networks initialised from `rng` (actor first, then critic); targets are exact copies.
-    pub fn new(backend: B, config: DdpgConfig, spec: EnvSpec, rng: &mut Rng) -> Result<Self> {
+    /// Networks initialised from `rng` (the actor first, then each critic); targets are
+    /// exact copies.
+    pub fn new(
+        backend: B,
+        config: DdpgConfig,
+        spec: EnvSpec,
+        kind: Critics,
+        rng: &mut Rng,
+    ) -> Result<Self> {
         let input = spec.obs_dim + spec.goal_dim;
         let sizes = |inp: usize, out: usize| {
             let mut s = vec![inp];
@@ -149,20 +180,38 @@ impl<B: Backend> Ddpg<B> {
             config.init,
             rng,
         )?;
-        let critic = Mlp::new(
-            b,
-            &sizes(input + spec.action_dim, 1),
-            Output::Linear,
-            config.init,
-            rng,
+        let (count, outputs) = match kind {
+            Critics::Scalar { count } => (count, 1),
+            Critics::Distributional => (1, spec.max_episode_steps),
+        };
+        check(
+            outputs >= 1,
+            "max_episode_steps",
+            outputs,
+            "must be >= 1 for a distributional critic",
         )?;
+        let critics = (0..count)
+            .map(|_| {
+                let net = Mlp::new(
+                    b,
+                    &sizes(input + spec.action_dim, outputs),
+                    Output::Linear,
+                    config.init,
+                    rng,
+                )?;
+                Ok(Critic {
+                    target: net.detached(b),
+                    opt: AdamW::new(b, &net, config.critic_optimizer)?,
+                    net,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
         Ok(Ddpg {
             actor_target: actor.detached(b),
-            critic_target: critic.detached(b),
             actor_opt: AdamW::new(b, &actor, config.actor_optimizer)?,
-            critic_opt: AdamW::new(b, &critic, config.critic_optimizer)?,
             actor,
-            critic,
+            critics,
+            kind,
             backend,
             config,
             spec,
@@ -179,37 +228,79 @@ impl<B: Backend> Ddpg<B> {
         &self.config
     }
 
+    /// What the critics are.
+    pub fn critics_kind(&self) -> Critics {
+        self.kind
+    }
+
     /// The actor network.
     pub fn actor(&self) -> &Mlp<B> {
         &self.actor
     }
 
-    /// The critic network.
-    pub fn critic(&self) -> &Mlp<B> {
-        &self.critic
+    /// The actor network, for loading weights (the targets follow with
+    /// [`Ddpg::sync_targets`]).
+    pub fn actor_mut(&mut self) -> &mut Mlp<B> {
+        &mut self.actor
     }
 
-    /// Mutable access to both networks (for loading weights); targets follow via
-    /// [`Ddpg::sync_targets`].
-    pub fn networks_mut(&mut self) -> (&mut Mlp<B>, &mut Mlp<B>) {
-        (&mut self.actor, &mut self.critic)
+    /// The (first) critic network.
+    pub fn critic(&self) -> &Mlp<B> {
+        &self.critics[0].net
+    }
+
+    /// The name of critic `i` in weight files: `critic`, then `critic1`, `critic2`, ...
+    fn critic_name(i: usize) -> String {
+        if i == 0 {
+            "critic".into()
+        } else {
+            format!("critic{i}")
+        }
+    }
+
+    /// Every critic's weights as one safetensors file (`critic.*`, `critic1.*`, ...).
+    pub fn critics_to_safetensors(&self) -> Result<Vec<u8>> {
+        let mut file = TensorFile::new();
+        for (i, c) in self.critics.iter().enumerate() {
+            c.net
+                .save_into(&self.backend, &Self::critic_name(i), &mut file)?;
+        }
+        file.to_bytes()
+    }
+
+    /// Loads the actor's and every critic's weights (files as `hgb train` writes them) and
+    /// makes the targets exact copies; nothing changes unless all of it loads.
+    pub fn load_weights(&mut self, actor: &[u8], critics: &[u8]) -> Result<()> {
+        let b = &self.backend;
+        let mut loaded = self.clone();
+        loaded.actor.load_safetensors(b, actor, "actor")?;
+        let file = TensorFile::from_bytes(critics)?;
+        for (i, c) in loaded.critics.iter_mut().enumerate() {
+            c.net.load_from(b, &Self::critic_name(i), &file)?;
+        }
+        loaded.sync_targets();
+        *self = loaded;
+        Ok(())
     }
 
     /// Adds every network, target network and optimiser moment to `file` (`actor.*`,
-    /// `critic.*`, `actor_target.*`, `critic_target.*`, `actor_opt.m.*`, ...); returns the
-    /// optimisers' step counts.
+    /// `critic.*`, `actor_target.*`, `critic_target.*`, `actor_opt.m.*`, ..., and
+    /// `critic1.*` ... for an ensemble); returns the optimisers' step counts.
     pub fn save_into(&self, file: &mut TensorFile) -> Result<OptimiserSteps> {
         let b = &self.backend;
-        for (prefix, net) in self.networks() {
-            net.save_into(b, prefix, file)?;
-        }
+        self.actor.save_into(b, "actor", file)?;
+        self.actor_target.save_into(b, "actor_target", file)?;
         self.actor_opt
             .save_into(b, &self.actor, "actor_opt", file)?;
-        self.critic_opt
-            .save_into(b, &self.critic, "critic_opt", file)?;
+        for (i, c) in self.critics.iter().enumerate() {
+            let name = Self::critic_name(i);
+            c.net.save_into(b, &name, file)?;
+            c.target.save_into(b, &format!("{name}_target"), file)?;
+            c.opt.save_into(b, &c.net, &format!("{name}_opt"), file)?;
+        }
         Ok(OptimiserSteps {
             actor: self.actor_opt.steps(),
-            critic: self.critic_opt.steps(),
+            critic: self.critics[0].opt.steps(),
         })
     }
 
@@ -218,35 +309,31 @@ impl<B: Backend> Ddpg<B> {
         let b = &self.backend;
         let mut restored = self.clone();
         restored.actor.load_from(b, "actor", file)?;
-        restored.critic.load_from(b, "critic", file)?;
         restored.actor_target.load_from(b, "actor_target", file)?;
-        restored.critic_target.load_from(b, "critic_target", file)?;
         restored.actor_target = restored.actor_target.detached(b);
-        restored.critic_target = restored.critic_target.detached(b);
-        let (actor, critic) = (&restored.actor, &restored.critic);
+        let actor = &restored.actor;
         restored
             .actor_opt
             .load_from(b, actor, "actor_opt", file, steps.actor)?;
-        restored
-            .critic_opt
-            .load_from(b, critic, "critic_opt", file, steps.critic)?;
+        for (i, c) in restored.critics.iter_mut().enumerate() {
+            let name = Self::critic_name(i);
+            c.net.load_from(b, &name, file)?;
+            c.target.load_from(b, &format!("{name}_target"), file)?;
+            c.target = c.target.detached(b);
+            c.opt
+                .load_from(b, &c.net, &format!("{name}_opt"), file, steps.critic)?;
+        }
         *self = restored;
         Ok(())
     }
 
-    fn networks(&self) -> [(&'static str, &Mlp<B>); 4] {
-        [
-            ("actor", &self.actor),
-            ("critic", &self.critic),
-            ("actor_target", &self.actor_target),
-            ("critic_target", &self.critic_target),
-        ]
-    }
-
     /// Makes the target networks exact copies of the networks.
     pub fn sync_targets(&mut self) {
-        self.actor_target = self.actor.detached(&self.backend);
-        self.critic_target = self.critic.detached(&self.backend);
+        let b = &self.backend;
+        self.actor_target = self.actor.detached(b);
+        for c in &mut self.critics {
+            c.target = c.net.detached(b);
+        }
     }
 
     /// The actor's action for a batch of `[obs, goal]` rows (row-major `[n, obs+goal]`).
@@ -256,7 +343,7 @@ impl<B: Backend> Ddpg<B> {
         let x = b.from_slice(obs_goal, obs_goal.len() / input, input)?;
         let a = b.to_vec(&self.actor.forward(b, &x)?)?;
         if let Some(bad) = a.iter().find(|v| !v.is_finite()) {
-            return Err(crate::error::Error::NonFinite {
+            return Err(Error::NonFinite {
                 what: "the actor's action".into(),
                 value: *bad,
             });
@@ -272,50 +359,176 @@ impl<B: Backend> Ddpg<B> {
         self.act_batch(&x)
     }
 
-    /// One training iteration: a critic step on the TD error, an actor step on
-    /// `-Q(s, g, mu(s, g))` through a detached copy of the updated critic (so no critic weight
-    /// gradients are computed), then soft updates of both targets.
+    /// The learned distance in steps for each `(from, to)` pair of goal-space states, each
+    /// `from` taken as an observation (so `obs_dim == goal_dim`): with the actor's action
+    /// `mu(from, to)`, the steps to go of each critic's Q ([`steps_from_q`], clipped to
+    /// `[0, max_episode_steps]`), the largest over an ensemble; or the distributional
+    /// critic's expected bin. One forward per [`DISTANCE_CHUNK`] pairs.
+    pub fn distances(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>> {
+        if self.spec.obs_dim != self.spec.goal_dim {
+            return Err(Error::Config {
+                field: "distance.kind".into(),
+                value: "a learned distance".into(),
+                allowed: format!(
+                    "needs observations that are goals (obs_dim {} != goal_dim {})",
+                    self.spec.obs_dim, self.spec.goal_dim
+                ),
+            });
+        }
+        let mut out = Vec::with_capacity(pairs.len());
+        for chunk in pairs.chunks(DISTANCE_CHUNK) {
+            out.extend(self.distance_chunk(chunk)?);
+        }
+        if let Some(bad) = out.iter().find(|d| !d.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "the critic's distance".into(),
+                value: *bad,
+            });
+        }
+        Ok(out)
+    }
+
+    fn distance_chunk(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>> {
+        let b = &self.backend;
+        let dim = self.spec.goal_dim;
+        let mut rows = Vec::with_capacity(pairs.len() * 2 * dim);
+        for (from, to) in pairs {
+            if from.len() != dim || to.len() != dim {
+                return Err(Error::Graph(format!(
+                    "a distance between states of dimension {} and {}, not {dim}",
+                    from.len(),
+                    to.len()
+                )));
+            }
+            rows.extend_from_slice(from);
+            rows.extend_from_slice(to);
+        }
+        let n = pairs.len();
+        let x = b.from_slice(&rows, n, 2 * dim)?;
+        let mu = self.actor.forward(b, &x)?;
+        let xa = b.concat_cols(&[&x, &mu])?;
+        let max = self.spec.max_episode_steps as f32;
+        match self.kind {
+            Critics::Scalar { .. } => {
+                let mut d = vec![0.0f32; n];
+                for c in &self.critics {
+                    let q = b.to_vec(&c.net.forward(b, &xa)?)?;
+                    for (d, q) in d.iter_mut().zip(q) {
+                        if q.is_nan() {
+                            return Err(Error::NonFinite {
+                                what: "the critic's Q".into(),
+                                value: q,
+                            });
+                        }
+                        *d = d.max(steps_from_q(q, self.config.gamma, max));
+                    }
+                }
+                Ok(d)
+            }
+            Critics::Distributional => {
+                let logits = b.to_vec(&self.critics[0].net.forward(b, &xa)?)?;
+                let bins = self.spec.max_episode_steps;
+                Ok(logits
+                    .chunks(bins)
+                    .map(|row| expected_bin(&softmax(row)))
+                    .collect())
+            }
+        }
+    }
+
+    /// One training iteration: a step of each critic (on its TD error, or the
+    /// distributional cross-entropy), an actor step through detached copies of the updated
+    /// critics (so no critic weight gradients are computed), then soft updates of every
+    /// target.
     pub fn update(&mut self, batch: &Batch) -> Result<Losses> {
         let b = &self.backend;
         let n = batch.len;
         let input = self.spec.obs_dim + self.spec.goal_dim;
         let s = b.from_slice(&batch.obs_goal, n, input)?;
         let a = b.from_slice(&batch.action, n, self.spec.action_dim)?;
-        let r = b.from_slice(&batch.reward, n, 1)?;
-        let not_done = b.from_slice(&batch.not_done, n, 1)?;
         let s2 = b.from_slice(&batch.next_obs_goal, n, input)?;
+        let a2 = self.actor_target.forward(b, &s2)?;
+        let s2a2 = b.concat_cols(&[&s2, &a2])?;
+        let sa = b.concat_cols(&[&s, &a])?;
 
-        // Each loss and its gradients are computed in a block of their own, so that the
-        // graph is gone, and the parameters unshared, by the time the optimiser steps.
-        let (critic_loss, grads) = {
-            let a2 = self.actor_target.forward(b, &s2)?;
-            let q2 = self
-                .critic_target
-                .forward(b, &b.concat_cols(&[&s2, &a2])?)?;
-            let discounted = b.affine(&b.mul(&not_done, &q2)?, self.config.gamma, 0.0)?;
-            let y = b.detach(&b.add(&r, &discounted)?);
-            let q = self.critic.forward(b, &b.concat_cols(&[&s, &a])?)?;
-            let td = b.sub(&q, &y)?;
-            let loss = b.mean(&b.mul(&td, &td)?)?;
-            let wrt: Vec<&B::Tensor> = self.critic.params().iter().collect();
-            (scalar(b, &loss, "the critic loss")?, b.grads(&loss, &wrt)?)
-        };
-        self.critic_opt.step(b, &mut self.critic, &grads)?;
+        let mut critic_loss = 0.0;
+        let gamma = self.config.gamma;
+        let kind = self.kind;
+        let bins = self.spec.max_episode_steps;
+        for c in &mut self.critics {
+            // Each loss and its gradients are computed in a block of their own, so that the
+            // graph is gone, and the parameters unshared, by the time the optimiser steps.
+            let (loss, grads) = {
+                let loss = match kind {
+                    Critics::Scalar { .. } => {
+                        let r = b.from_slice(&batch.reward, n, 1)?;
+                        let not_done = b.from_slice(&batch.not_done, n, 1)?;
+                        let q2 = c.target.forward(b, &s2a2)?;
+                        let discounted = b.affine(&b.mul(&not_done, &q2)?, gamma, 0.0)?;
+                        let y = b.detach(&b.add(&r, &discounted)?);
+                        let q = c.net.forward(b, &sa)?;
+                        let td = b.sub(&q, &y)?;
+                        b.mean(&b.mul(&td, &td)?)?
+                    }
+                    Critics::Distributional => {
+                        let next = b.to_vec(&c.target.forward(b, &s2a2)?)?;
+                        let mut target = Vec::with_capacity(n * bins);
+                        for (row, &nd) in next.chunks(bins).zip(&batch.not_done) {
+                            target.extend(distributional_target(&softmax(row), nd == 0.0));
+                        }
+                        let target = b.from_slice(&target, n, bins)?;
+                        let logp = b.log_softmax(&c.net.forward(b, &sa)?)?;
+                        // cross-entropy summed over bins, mean over rows
+                        b.affine(&b.mean(&b.mul(&target, &logp)?)?, -(bins as f32), 0.0)?
+                    }
+                };
+                let wrt: Vec<&B::Tensor> = c.net.params().iter().collect();
+                (scalar(b, &loss, "the critic loss")?, b.grads(&loss, &wrt)?)
+            };
+            c.opt.step(b, &mut c.net, &grads)?;
+            critic_loss += loss;
+        }
+        critic_loss /= self.critics.len() as f32;
 
         let (actor_loss, grads) = {
-            let critic = self.critic.detached(b);
             let mu = self.actor.forward(b, &s)?;
-            let q = critic.forward(b, &b.concat_cols(&[&s, &mu])?)?;
-            let loss = b.affine(&b.mean(&q)?, -1.0, 0.0)?;
+            let smu = b.concat_cols(&[&s, &mu])?;
+            let loss = match kind {
+                Critics::Scalar { count: 1 } => {
+                    let q = self.critics[0].net.detached(b).forward(b, &smu)?;
+                    b.affine(&b.mean(&q)?, -1.0, 0.0)?
+                }
+                Critics::Scalar { count } => {
+                    let mut sum: Option<B::Tensor> = None;
+                    for c in &self.critics {
+                        let q = b.mean(&c.net.detached(b).forward(b, &smu)?)?;
+                        sum = Some(match sum {
+                            None => q,
+                            Some(s) => b.add(&s, &q)?,
+                        });
+                    }
+                    let sum = sum.expect("an ensemble has critics");
+                    b.affine(&sum, -1.0 / count as f32, 0.0)?
+                }
+                Critics::Distributional => {
+                    let logits = self.critics[0].net.detached(b).forward(b, &smu)?;
+                    let p = b.exp(&b.log_softmax(&logits)?)?;
+                    let steps: Vec<f32> =
+                        (0..n).flat_map(|_| (1..=bins).map(|j| j as f32)).collect();
+                    let steps = b.from_slice(&steps, n, bins)?;
+                    b.affine(&b.mean(&b.mul(&p, &steps)?)?, bins as f32, 0.0)?
+                }
+            };
             let wrt: Vec<&B::Tensor> = self.actor.params().iter().collect();
             (scalar(b, &loss, "the actor loss")?, b.grads(&loss, &wrt)?)
         };
         self.actor_opt.step(b, &mut self.actor, &grads)?;
 
-        self.actor_target
-            .soft_update_from(b, &self.actor, self.config.tau)?;
-        self.critic_target
-            .soft_update_from(b, &self.critic, self.config.tau)?;
+        let tau = self.config.tau;
+        self.actor_target.soft_update_from(b, &self.actor, tau)?;
+        for c in &mut self.critics {
+            c.target.soft_update_from(b, &c.net, tau)?;
+        }
         Ok(Losses {
             critic: critic_loss,
             actor: actor_loss,

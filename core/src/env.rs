@@ -42,6 +42,8 @@ pub struct EnvSpec {
     pub action_dim: usize,
     /// Actions live in `[-action_bound, action_bound]^action_dim`.
     pub action_bound: f32,
+    /// Steps after which an episode is truncated: the horizon of a learned distance.
+    pub max_episode_steps: usize,
 }
 
 /// A goal-conditioned environment.
@@ -57,6 +59,9 @@ pub trait GoalEnv {
     /// The reward for having achieved `achieved` when `desired` was asked for; pure, so that
     /// relabelled transitions can be rewarded without the env's state.
     fn compute_reward(&self, achieved: &[f32], desired: &[f32]) -> f32;
+    /// Whether having achieved `achieved` ends an episode whose goal is `desired` (success);
+    /// pure, like [`GoalEnv::compute_reward`], for relabelled transitions (HER).
+    fn compute_terminated(&self, achieved: &[f32], desired: &[f32]) -> bool;
     /// The distance between two goals that ignores obstacles (the thesis's "true" distance).
     fn true_distance(&self, a: &[f32], b: &[f32]) -> f32;
     /// An action of the uniform random policy.

@@ -10,9 +10,9 @@ use crate::agent::{
     Agent, AgentKind, AgentState, EpisodeOptions, EpisodeOutcome, EpisodeRngs, Policy,
 };
 use crate::ddpg::DdpgConfig;
+use crate::distance::{DistanceConfig, DistanceKind};
 use crate::env::GoalEnv;
 use crate::error::{Error, Result, check};
-use crate::graph::Distance;
 use crate::noise::NoiseConfig;
 use crate::planner::PlannerConfig;
 use crate::sgm::SgmConfig;
@@ -82,6 +82,9 @@ pub struct Config {
     pub sgm: SgmConfig,
     #[serde(default)]
     pub planner: PlannerConfig,
+    /// The distance the graph and the planner use (`[distance] kind = "true"`).
+    #[serde(default)]
+    pub distance: DistanceConfig,
 }
 
 impl Config {
@@ -94,7 +97,20 @@ impl Config {
             noise: NoiseConfig::default(),
             sgm: SgmConfig::default(),
             planner: PlannerConfig::default(),
+            distance: DistanceConfig::default(),
         }
+    }
+
+    /// The SPEC's defaults for `agent` with the distance `kind`, and the thresholds that are
+    /// in its unit (`sgm.tau`, `sgm.max_distance`, `planner.close_enough`) at its defaults.
+    pub fn with_distance(agent: AgentKind, kind: DistanceKind) -> Self {
+        let mut config = Config::new(agent);
+        config.distance.kind = kind;
+        let t = kind.default_thresholds();
+        config.sgm.tau = t.tau;
+        config.sgm.max_distance = t.max_distance;
+        config.planner.close_enough = t.close_enough;
+        config
     }
 
     /// Refuses any value out of range, naming the field.
@@ -115,7 +131,8 @@ impl Config {
         self.ddpg.validate()?;
         self.noise.validate()?;
         self.sgm.validate()?;
-        self.planner.validate()
+        self.planner.validate()?;
+        self.distance.validate()
     }
 }
 
@@ -238,6 +255,7 @@ impl<B: Backend> Runner<B> {
             config.ddpg.clone(),
             config.noise,
             memory,
+            config.distance,
             &mut rngs.init,
         )?;
         Ok(Runner {
@@ -338,9 +356,10 @@ impl<B: Backend> Runner<B> {
     /// Rebuilds HGB-DDPG's graph from the replay buffer now (nothing for H-DDPG), before the
     /// next episode; the schedule in [`Runner::episode`] then skips a rebuild due at the same
     /// episode, which would give the same graph again.
-    pub fn rebuild_graph(&mut self, d: &Distance) {
-        self.agent.rebuild_graph(d);
+    pub fn rebuild_graph<E: GoalEnv + ?Sized>(&mut self, env: &E) -> Result<()> {
+        self.agent.rebuild_graph(env)?;
         self.graph_rebuilt_at = Some(self.next_episode);
+        Ok(())
     }
 
     /// The collection phase's statistics, once it has run.
@@ -418,8 +437,7 @@ impl<B: Backend> Runner<B> {
         if self.next_episode % self.config.experiment.graph_reconstruct_freq == 0
             && self.graph_rebuilt_at != Some(self.next_episode)
         {
-            let d = |a: &[f32], b: &[f32]| env.true_distance(a, b);
-            self.rebuild_graph(&d);
+            self.rebuild_graph(&*env)?;
         }
         let e = &self.config.experiment;
         let opts = match phase {
@@ -434,7 +452,9 @@ impl<B: Backend> Runner<B> {
             .run_episode(env, opts, &mut self.rngs.episode())?;
         let losses = match phase {
             Phase::Train => {
-                let stats = self.agent.train(e.iterations, &mut self.rngs.replay)?;
+                let stats = self
+                    .agent
+                    .train(e.iterations, &mut self.rngs.replay, &*env)?;
                 self.updates += stats.updates;
                 stats.mean
             }

@@ -15,9 +15,6 @@ use crate::error::{Error, Result};
 /// A node's id (`NodeIndex::new(id)`, `.index()`): the `id` of `graph.json`.
 pub use petgraph::stable_graph::NodeIndex;
 
-/// A distance between two states, `d(from, to)`; it may be asymmetric.
-pub type Distance<'a> = dyn Fn(&[f32], &[f32]) -> f32 + 'a;
-
 /// The euclidean distance between two states of the same dimension.
 pub fn euclidean(a: &[f32], b: &[f32]) -> f32 {
     a.iter()

@@ -19,12 +19,9 @@ use std::collections::HashMap;
 
 use serde::{Deserialize, Serialize};
 
+use crate::distance::DistanceKind;
 use crate::error::{Error, Result};
 use crate::graph::{Graph, NodeIndex};
-
-/// The `distance` of a graph whose weights are the env's euclidean distance, the only one
-/// the SGM, the planner and `hgb graph add-edge` use today.
-pub const TRUE_DISTANCE: &str = "true";
 
 /// One node of a [`GraphFile`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -49,9 +46,9 @@ pub struct EdgeRecord {
 pub struct GraphFile {
     /// The env variant the states come from.
     pub env: String,
-    /// The distance function the weights come from ([`TRUE_DISTANCE`]: the env's euclidean
-    /// distance).
-    pub distance: String,
+    /// The distance the weights come from (`"true"`: the env's euclidean distance; `"critic"`,
+    /// `"ensemble"`, `"distributional"`: learned, in steps). Planning on the graph uses it.
+    pub distance: DistanceKind,
     pub nodes: Vec<NodeRecord>,
     pub edges: Vec<EdgeRecord>,
 }
@@ -90,10 +87,10 @@ impl GraphFile {
 
     /// The file form of `graph`, built on `env` with weights from `distance`: nodes in id
     /// order, edges in the graph's edge order.
-    pub fn from_graph(graph: &Graph, env: &str, distance: &str) -> Self {
+    pub fn from_graph(graph: &Graph, env: &str, distance: DistanceKind) -> Self {
         GraphFile {
             env: env.to_string(),
-            distance: distance.to_string(),
+            distance,
             nodes: graph
                 .nodes()
                 .map(|(n, s)| NodeRecord {
@@ -206,21 +203,21 @@ mod tests {
     }
 
     fn file_of(g: &Graph) -> GraphFile {
-        GraphFile::from_graph(g, "e", TRUE_DISTANCE)
+        GraphFile::from_graph(g, "e", DistanceKind::True)
     }
 
     #[test]
     fn file_round_trip_keeps_ids_after_removal() {
         let mut g = hand_graph();
         g.remove_node(n(1));
-        let file = GraphFile::from_graph(&g, "empty-mid", TRUE_DISTANCE);
+        let file = GraphFile::from_graph(&g, "empty-mid", DistanceKind::True);
         assert_eq!(
             file.nodes.iter().map(|r| r.id).collect::<Vec<_>>(),
             vec![0, 2, 3, 4]
         );
         let back = file.to_graph().unwrap();
         assert_eq!(
-            GraphFile::from_graph(&back, "empty-mid", TRUE_DISTANCE),
+            GraphFile::from_graph(&back, "empty-mid", DistanceKind::True),
             file
         );
         assert_eq!(
@@ -235,14 +232,26 @@ mod tests {
         let a = g.add_node(vec![1.0, 2.0]);
         let b = g.add_node(vec![3.0, 4.0]);
         g.set_edge(a, b, 0.5).unwrap();
-        let text =
-            serde_json::to_string(&GraphFile::from_graph(&g, "oneline-mid", "true")).unwrap();
+        let text = serde_json::to_string(&GraphFile::from_graph(
+            &g,
+            "oneline-mid",
+            DistanceKind::Critic,
+        ))
+        .unwrap();
         assert_eq!(
             text,
-            r#"{"env":"oneline-mid","distance":"true","nodes":[{"id":0,"state":[1.0,2.0]},{"id":1,"state":[3.0,4.0]}],"edges":[{"from":0,"to":1,"weight":0.5}]}"#
+            r#"{"env":"oneline-mid","distance":"critic","nodes":[{"id":0,"state":[1.0,2.0]},{"id":1,"state":[3.0,4.0]}],"edges":[{"from":0,"to":1,"weight":0.5}]}"#
         );
         let (file, back) = GraphFile::read(&text).unwrap();
         assert_eq!(file.env, "oneline-mid");
+        assert_eq!(file.distance, DistanceKind::Critic);
+        // the distance is typed: a name that is no kind is refused, naming the kinds
+        let e = GraphFile::read(&text.replace("critic", "oracle")).unwrap_err();
+        let e = format!("{:#}", anyhow::Error::new(e));
+        assert!(
+            e.contains("unknown variant `oracle`") && e.contains("ensemble"),
+            "{e}"
+        );
         assert_eq!(back.edge_weight(a, b), Some(0.5));
     }
 

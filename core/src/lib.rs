@@ -10,6 +10,7 @@
 
 pub mod agent;
 pub mod ddpg;
+pub mod distance;
 pub mod env;
 pub mod error;
 pub mod experiment;

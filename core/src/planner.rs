@@ -4,8 +4,9 @@
 use petgraph::stable_graph::NodeIndex;
 use serde::{Deserialize, Serialize};
 
+use crate::distance::Distance;
 use crate::error::{Result, check};
-use crate::graph::{Distance, Graph};
+use crate::graph::Graph;
 
 /// Planner parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -70,22 +71,36 @@ impl Plan {
     /// Plans from `state` to `goal`: the start node is the node nearest to `state`
     /// (`d(state, n)`), the goal node the one nearest to `goal` (`d(n, goal)`), each within
     /// `close_enough`; then the shortest path between them. `None` when either node or the
-    /// path is missing.
+    /// path is missing. Both localisations are one batch of distances.
     pub fn new(
         graph: &Graph,
         state: &[f32],
         goal: &[f32],
-        d: &Distance,
+        d: &dyn Distance,
         close_enough: f32,
-    ) -> Option<Plan> {
-        let start = graph.nearest(|n| d(state, n), close_enough)?;
-        let end = graph.nearest(|n| d(n, goal), close_enough)?;
-        let (_, waypoints) = graph.shortest_path(start, end)?;
-        Some(Plan {
+    ) -> Result<Option<Plan>> {
+        let nodes: Vec<(NodeIndex, &[f32])> = graph.nodes().collect();
+        let mut pairs: Vec<(&[f32], &[f32])> = nodes.iter().map(|&(_, n)| (state, n)).collect();
+        pairs.extend(nodes.iter().map(|&(_, n)| (n, goal)));
+        let ds = d.batch(&pairs)?;
+        let nearest = |ds: &[f32]| {
+            let mut best: Option<(NodeIndex, f32)> = None;
+            for (&(n, _), &d) in nodes.iter().zip(ds) {
+                if d <= close_enough && best.is_none_or(|(_, b)| d < b) {
+                    best = Some((n, d));
+                }
+            }
+            best.map(|(n, _)| n)
+        };
+        let (Some(start), Some(end)) = (nearest(&ds[..nodes.len()]), nearest(&ds[nodes.len()..]))
+        else {
+            return Ok(None);
+        };
+        Ok(graph.shortest_path(start, end).map(|(_, waypoints)| Plan {
             waypoints,
             next: 0,
             tries: 0,
-        })
+        }))
     }
 
     /// All waypoints, start node first.
@@ -116,12 +131,12 @@ impl Plan {
         &mut self,
         graph: &Graph,
         state: &[f32],
-        d: &Distance,
+        d: &dyn Distance,
         close_enough: f32,
-    ) -> bool {
+    ) -> Result<bool> {
         let start = self.next;
         while let Some(w) = self.current().and_then(|w| graph.state(w)) {
-            if d(state, w) > close_enough {
+            if d.one(state, w)? > close_enough {
                 break;
             }
             self.next += 1;
@@ -129,7 +144,7 @@ impl Plan {
         if self.next > start {
             self.tries = 0;
         }
-        self.next > start
+        Ok(self.next > start)
     }
 
     /// Counts one more step towards the current waypoint, returning the count.
@@ -158,36 +173,54 @@ mod tests {
     #[test]
     fn plans_between_the_nearest_nodes_and_advances_on_arrival() {
         let g = line();
-        let mut plan = Plan::new(&g, &[0.2, 0.1], &[3.3, 0.0], &euclid, 0.5).unwrap();
+        let mut plan = Plan::new(&g, &[0.2, 0.1], &[3.3, 0.0], &euclid, 0.5)
+            .unwrap()
+            .unwrap();
         let ids: Vec<usize> = plan.waypoints().iter().map(|n| n.index()).collect();
         assert_eq!(ids, vec![0, 1, 2, 3]);
-        assert!(plan.skip_reached(&g, &[0.2, 0.1], &euclid, 0.5));
+        assert!(plan.skip_reached(&g, &[0.2, 0.1], &euclid, 0.5).unwrap());
         assert_eq!(plan.current().map(|n| n.index()), Some(1));
         assert_eq!(plan.previous().map(|n| n.index()), Some(0));
         assert_eq!(plan.count_try(), 1);
         assert_eq!(plan.count_try(), 2);
         // 1.4 is within 0.5 of node 1 and not of node 2: one waypoint passed, tries reset
-        assert!(plan.skip_reached(&g, &[1.4, 0.0], &euclid, 0.5));
+        assert!(plan.skip_reached(&g, &[1.4, 0.0], &euclid, 0.5).unwrap());
         assert_eq!(
             (plan.current().map(|n| n.index()), plan.tries()),
             (Some(2), 0)
         );
-        assert!(!plan.skip_reached(&g, &[1.45, 0.0], &euclid, 0.5));
+        assert!(!plan.skip_reached(&g, &[1.45, 0.0], &euclid, 0.5).unwrap());
         // only the current waypoint counts: 3.0 is at node 3 but far from node 2
-        assert!(!plan.skip_reached(&g, &[3.0, 0.0], &euclid, 0.5));
-        assert!(plan.skip_reached(&g, &[2.1, 0.0], &euclid, 0.5));
+        assert!(!plan.skip_reached(&g, &[3.0, 0.0], &euclid, 0.5).unwrap());
+        assert!(plan.skip_reached(&g, &[2.1, 0.0], &euclid, 0.5).unwrap());
         assert_eq!(plan.current().map(|n| n.index()), Some(3));
-        assert!(plan.skip_reached(&g, &[2.9, 0.0], &euclid, 0.5));
+        assert!(plan.skip_reached(&g, &[2.9, 0.0], &euclid, 0.5).unwrap());
         assert_eq!(plan.current(), None);
     }
 
     #[test]
     fn no_plan_without_a_close_node_or_a_path() {
         let mut g = line();
-        assert!(Plan::new(&g, &[0.0, 0.6], &[3.0, 0.0], &euclid, 0.5).is_none());
-        assert!(Plan::new(&g, &[0.0, 0.0], &[4.0, 0.0], &euclid, 0.5).is_none());
+        assert!(
+            Plan::new(&g, &[0.0, 0.6], &[3.0, 0.0], &euclid, 0.5)
+                .unwrap()
+                .is_none()
+        );
+        assert!(
+            Plan::new(&g, &[0.0, 0.0], &[4.0, 0.0], &euclid, 0.5)
+                .unwrap()
+                .is_none()
+        );
         g.remove_edge(NodeIndex::new(1), NodeIndex::new(2));
-        assert!(Plan::new(&g, &[0.0, 0.0], &[3.0, 0.0], &euclid, 0.5).is_none());
-        assert!(Plan::new(&g, &[3.0, 0.0], &[0.0, 0.0], &euclid, 0.5).is_some());
+        assert!(
+            Plan::new(&g, &[0.0, 0.0], &[3.0, 0.0], &euclid, 0.5)
+                .unwrap()
+                .is_none()
+        );
+        assert!(
+            Plan::new(&g, &[3.0, 0.0], &[0.0, 0.0], &euclid, 0.5)
+                .unwrap()
+                .is_some()
+        );
     }
 }

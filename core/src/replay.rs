@@ -11,7 +11,57 @@ use serde::{Deserialize, Serialize};
 
 use crate::Rng;
 use crate::env::EnvSpec;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, check};
+
+/// How hindsight experience replay picks the goals it relabels with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HerStrategy {
+    /// An achieved goal of the same or a later step of the same episode (SB3's default).
+    Future,
+}
+
+/// Hindsight experience replay (`[ddpg] her = { strategy = "future", k = 4 }`): `k`
+/// relabelled goals per real one, so `k / (k + 1)` of each batch is relabelled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HerConfig {
+    pub strategy: HerStrategy,
+    pub k: usize,
+}
+
+impl HerConfig {
+    /// Refuses values out of range.
+    pub fn validate(&self) -> Result<()> {
+        check(
+            (1..=64).contains(&self.k),
+            "ddpg.her.k",
+            self.k,
+            "must be in [1, 64]",
+        )
+    }
+
+    /// The rows of a batch of `n` that are relabelled: `floor(n k / (k + 1))`, the first
+    /// ones (the batch is drawn in random order).
+    pub fn relabelled(&self, n: usize) -> usize {
+        n * self.k / (self.k + 1)
+    }
+}
+
+/// What relabelling needs from the env: its pure reward and success for a goal.
+pub trait Relabel {
+    /// The reward and `terminated` for having achieved `achieved` when `desired` was asked.
+    fn outcome(&self, achieved: &[f32], desired: &[f32]) -> (f32, bool);
+}
+
+impl<E: crate::env::GoalEnv + ?Sized> Relabel for E {
+    fn outcome(&self, achieved: &[f32], desired: &[f32]) -> (f32, bool) {
+        (
+            self.compute_reward(achieved, desired),
+            self.compute_terminated(achieved, desired),
+        )
+    }
+}
 
 /// One stored transition. The goal is the one the agent was heading for (a waypoint or the
 /// episode's goal), and `reward` is the reward for that goal.
@@ -38,13 +88,21 @@ pub struct Batch {
     pub not_done: Vec<f32>,
 }
 
-/// The newest `capacity` transitions.
+/// The newest `capacity` transitions, with their episodes' boundaries (for HER).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ReplayBuffer {
     capacity: usize,
     /// Index the next push overwrites once the buffer is full.
     head: usize,
     items: Vec<Transition>,
+    /// Per slot: the transitions after it in its episode (0 for an episode's last, and while
+    /// its episode runs). Absent in files of hgb before HER: every transition its own
+    /// episode.
+    #[serde(default)]
+    to_end: Vec<u32>,
+    /// The slots of the episode being stored, oldest first.
+    #[serde(default)]
+    open: Vec<usize>,
 }
 
 impl ReplayBuffer {
@@ -54,6 +112,8 @@ impl ReplayBuffer {
             capacity,
             head: 0,
             items: Vec::with_capacity(capacity),
+            to_end: Vec::with_capacity(capacity),
+            open: Vec::new(),
         }
     }
 
@@ -74,6 +134,18 @@ impl ReplayBuffer {
                 "{} items with the ring at {} for capacity {capacity}",
                 self.items.len(),
                 self.head
+            ));
+        }
+        let episodes_ok = (self.to_end.is_empty() && self.open.is_empty())
+            || (self.to_end.len() == self.items.len()
+                && self.to_end.iter().all(|&e| (e as usize) < self.items.len())
+                && self.open.iter().all(|&slot| slot < self.items.len()));
+        if !episodes_ok {
+            return bad(format!(
+                "episode boundaries for {} slots, {} of them open, over {} items",
+                self.to_end.len(),
+                self.open.len(),
+                self.items.len()
             ));
         }
         for (i, t) in self.items.iter().enumerate() {
@@ -106,13 +178,31 @@ impl ReplayBuffer {
         Ok(())
     }
 
-    /// Stores a transition, dropping the oldest when full.
+    /// Stores a transition of the episode being stored, dropping the oldest when full.
     pub fn push(&mut self, t: Transition) {
-        if self.items.len() < self.capacity {
+        if self.to_end.len() < self.items.len() {
+            // a buffer read from a file of hgb before HER
+            self.to_end.resize(self.items.len(), 0);
+        }
+        let slot = if self.items.len() < self.capacity {
             self.items.push(t);
+            self.to_end.push(0);
+            self.items.len() - 1
         } else {
-            self.items[self.head] = t;
+            let slot = self.head;
+            self.items[slot] = t;
+            self.to_end[slot] = 0;
             self.head = (self.head + 1) % self.capacity;
+            slot
+        };
+        self.open.push(slot);
+    }
+
+    /// Ends the episode being stored: its transitions learn where it ends.
+    pub fn end_episode(&mut self) {
+        let len = self.open.len();
+        for (k, slot) in self.open.drain(..).enumerate() {
+            self.to_end[slot] = (len - 1 - k) as u32;
         }
     }
 
@@ -133,7 +223,15 @@ impl ReplayBuffer {
     }
 
     /// `n` transitions drawn uniformly with replacement; `None` while fewer than `n` are held.
-    pub fn sample(&self, n: usize, rng: &mut Rng) -> Option<Batch> {
+    /// With `her`, the first [`HerConfig::relabelled`] rows get, in place of their goal, the
+    /// achieved goal after a step drawn uniformly from the same one to the last of their
+    /// episode, with the reward and `terminated` of that goal.
+    pub fn sample(
+        &self,
+        n: usize,
+        rng: &mut Rng,
+        her: Option<(&HerConfig, &dyn Relabel)>,
+    ) -> Option<Batch> {
         if self.items.len() < n || n == 0 {
             return None;
         }
@@ -147,15 +245,27 @@ impl ReplayBuffer {
             next_obs_goal: Vec::with_capacity(n * input),
             not_done: Vec::with_capacity(n),
         };
-        for _ in 0..n {
-            let t = &self.items[rng.random_range(0..self.items.len())];
+        let relabelled = her.map_or(0, |(config, _)| config.relabelled(n));
+        for row in 0..n {
+            let i = rng.random_range(0..self.items.len());
+            let t = &self.items[i];
+            let (goal, reward, terminated) = match her {
+                Some((_, env)) if row < relabelled => {
+                    let ahead = self.to_end.get(i).copied().unwrap_or(0) as usize;
+                    let future = (i + rng.random_range(0..=ahead)) % self.items.len();
+                    let goal = &self.items[future].next_achieved_goal;
+                    let (reward, terminated) = env.outcome(&t.next_achieved_goal, goal);
+                    (goal, reward, terminated)
+                }
+                _ => (&t.goal, t.reward, t.terminated),
+            };
             batch.obs_goal.extend_from_slice(&t.obs);
-            batch.obs_goal.extend_from_slice(&t.goal);
+            batch.obs_goal.extend_from_slice(goal);
             batch.action.extend_from_slice(&t.action);
-            batch.reward.push(t.reward);
+            batch.reward.push(reward);
             batch.next_obs_goal.extend_from_slice(&t.next_obs);
-            batch.next_obs_goal.extend_from_slice(&t.goal);
-            batch.not_done.push(if t.terminated { 0.0 } else { 1.0 });
+            batch.next_obs_goal.extend_from_slice(goal);
+            batch.not_done.push(if terminated { 0.0 } else { 1.0 });
         }
         Some(batch)
     }
@@ -194,12 +304,12 @@ mod tests {
     fn batches_are_laid_out_for_the_networks() {
         let mut buf = ReplayBuffer::new(10);
         let mut rng = crate::rng_for(0, 0);
-        assert!(buf.sample(1, &mut rng).is_none());
+        assert!(buf.sample(1, &mut rng, None).is_none());
         buf.push(transition(4));
-        let b = buf.sample(2, &mut rng);
+        let b = buf.sample(2, &mut rng, None);
         assert!(b.is_none(), "sampled more than held");
         buf.push(transition(4));
-        let b = buf.sample(2, &mut rng).unwrap();
+        let b = buf.sample(2, &mut rng, None).unwrap();
         assert_eq!(b.obs_goal, vec![4.0, 0.0, 1.0, 2.0, 4.0, 0.0, 1.0, 2.0]);
         assert_eq!(
             b.next_obs_goal,
@@ -219,7 +329,7 @@ mod tests {
         let mut rng = crate::rng_for(1, 0);
         let mut counts = [0usize; 4];
         for _ in 0..2000 {
-            let b = buf.sample(4, &mut rng).unwrap();
+            let b = buf.sample(4, &mut rng, None).unwrap();
             for row in b.obs_goal.chunks(4) {
                 counts[row[0] as usize] += 1;
             }

@@ -4,8 +4,9 @@
 use petgraph::stable_graph::NodeIndex;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Result, check};
-use crate::graph::{Distance, Graph};
+use crate::distance::Distance;
+use crate::error::{Error, Result, check};
+use crate::graph::Graph;
 
 /// SGM parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -61,11 +62,54 @@ pub enum Considered {
     Redundant(NodeIndex),
 }
 
+/// The distances between the graph's nodes, kept as the graph grows so that a candidate
+/// costs one batch of `2 N + 1` distances (to and from every node, and to itself) however
+/// the TWC test goes. `d[i][j] = d(node i, node j)` in the order of `ids`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct DistanceTable {
+    /// The node ids, in [`Graph::nodes`] order.
+    pub ids: Vec<usize>,
+    /// Row `i`: the distances from node `i` to every node.
+    pub d: Vec<Vec<f32>>,
+}
+
+impl DistanceTable {
+    /// Whether the table is the one of `graph`'s nodes.
+    fn fits(&self, graph: &Graph) -> bool {
+        self.ids.len() == graph.node_count()
+            && self.d.iter().all(|row| row.len() == self.ids.len())
+            && graph
+                .nodes()
+                .zip(&self.ids)
+                .all(|((n, _), &id)| n.index() == id)
+    }
+
+    /// The table of `graph` under `d`, in one batch.
+    fn of(graph: &Graph, d: &dyn Distance) -> Result<Self> {
+        let nodes: Vec<(NodeIndex, &[f32])> = graph.nodes().collect();
+        let pairs: Vec<(&[f32], &[f32])> = nodes
+            .iter()
+            .flat_map(|&(_, a)| nodes.iter().map(move |&(_, b)| (a, b)))
+            .collect();
+        let flat = d.batch(&pairs)?;
+        Ok(DistanceTable {
+            ids: nodes.iter().map(|(n, _)| n.index()).collect(),
+            d: if nodes.is_empty() {
+                Vec::new()
+            } else {
+                flat.chunks(nodes.len()).map(<[f32]>::to_vec).collect()
+            },
+        })
+    }
+}
+
 /// The graph and the rule that grows it.
 #[derive(Debug, Clone, Default)]
 pub struct Sgm {
     config: SgmConfig,
     graph: Graph,
+    /// The node-to-node distances of `graph`; `None` when an edit made them unknown.
+    table: Option<DistanceTable>,
 }
 
 impl Sgm {
@@ -74,12 +118,18 @@ impl Sgm {
         Sgm {
             config,
             graph: Graph::new(),
+            table: Some(DistanceTable::default()),
         }
     }
 
-    /// A memory holding an existing (say, hand-edited) graph.
+    /// A memory holding an existing (say, hand-edited) graph; its node-to-node distances
+    /// are computed when the next state is offered.
     pub fn with_graph(config: SgmConfig, graph: Graph) -> Self {
-        Sgm { config, graph }
+        Sgm {
+            config,
+            graph,
+            table: None,
+        }
     }
 
     /// The parameters.
@@ -92,9 +142,36 @@ impl Sgm {
         &self.graph
     }
 
-    /// The graph, for edits (cleanup, hand edits).
+    /// The graph, for edits (hand edits, a loaded graph); the node-to-node distances are
+    /// computed again when the next state is offered.
     pub fn graph_mut(&mut self) -> &mut Graph {
+        self.table = None;
         &mut self.graph
+    }
+
+    /// Removes the edge `from -> to` (cleanup), keeping the node-to-node distances.
+    pub fn remove_edge(&mut self, from: NodeIndex, to: NodeIndex) -> bool {
+        self.graph.remove_edge(from, to)
+    }
+
+    /// The node-to-node distances as they stand (for a checkpoint); `None` when an edit made
+    /// them unknown.
+    pub fn table(&self) -> Option<&DistanceTable> {
+        self.table.as_ref()
+    }
+
+    /// Restores the node-to-node distances of a checkpoint, refusing a table that is not the
+    /// graph's.
+    pub fn set_table(&mut self, table: DistanceTable) -> Result<()> {
+        if !table.fits(&self.graph) {
+            return Err(Error::Graph(format!(
+                "a distance table over {} nodes does not fit the graph's {}",
+                table.ids.len(),
+                self.graph.node_count()
+            )));
+        }
+        self.table = Some(table);
+        Ok(())
     }
 
     /// Offers a state: it is added unless some node `n` is TWC-redundant with it, that is
@@ -102,39 +179,68 @@ impl Sgm {
     /// `C_in(n, s) = max_w |d(w, n) - d(w, s)| <= tau` with `w` over all nodes (`n`
     /// included). A new node gets the edges `s -> n` and `n -> s` whose weight `d` is below
     /// `max_distance`, then the k-NN filter if it is on.
-    pub fn consider(&mut self, s: &[f32], d: &Distance) -> Considered {
+    ///
+    /// The distances from `s` to every node, from every node to `s` and from `s` to itself
+    /// are one batch; the node-to-node ones come from the table kept with the graph.
+    pub fn consider(&mut self, s: &[f32], d: &dyn Distance) -> Result<Considered> {
+        let table = match self.table.take() {
+            Some(t) if t.fits(&self.graph) => t,
+            _ => DistanceTable::of(&self.graph, d)?,
+        };
         let tau = self.config.tau;
         let nodes: Vec<(NodeIndex, &[f32])> = self.graph.nodes().collect();
-        let from_s: Vec<f32> = nodes.iter().map(|(_, w)| d(s, w)).collect();
-        let to_s: Vec<f32> = nodes.iter().map(|(_, w)| d(w, s)).collect();
-        for (i, &(n, ns)) in nodes.iter().enumerate() {
+        let n = nodes.len();
+        let mut pairs: Vec<(&[f32], &[f32])> = Vec::with_capacity(2 * n + 1);
+        pairs.extend(nodes.iter().map(|&(_, w)| (s, w)));
+        pairs.extend(nodes.iter().map(|&(_, w)| (w, s)));
+        pairs.push((s, s));
+        let ds = match d.batch(&pairs) {
+            Ok(ds) => ds,
+            Err(e) => {
+                self.table = Some(table);
+                return Err(e);
+            }
+        };
+        let (from_s, to_s) = (&ds[..n], &ds[n..2 * n]);
+        for (i, &(node, _)) in nodes.iter().enumerate() {
             // w = n first: with a metric it decides alone, and it rejects most nodes cheaply.
-            let self_d = d(ns, ns);
+            let self_d = table.d[i][i];
             if (self_d - from_s[i]).abs() > tau || (self_d - to_s[i]).abs() > tau {
                 continue;
             }
-            let redundant = nodes.iter().enumerate().all(|(j, &(_, ws))| {
-                (d(ns, ws) - from_s[j]).abs() <= tau && (d(ws, ns) - to_s[j]).abs() <= tau
+            let redundant = (0..n).all(|j| {
+                (table.d[i][j] - from_s[j]).abs() <= tau && (table.d[j][i] - to_s[j]).abs() <= tau
             });
             if redundant {
-                return Considered::Redundant(n);
+                self.table = Some(table);
+                return Ok(Considered::Redundant(node));
             }
         }
-        let ids: Vec<NodeIndex> = nodes.iter().map(|&(n, _)| n).collect();
+        let ids: Vec<NodeIndex> = nodes.iter().map(|&(id, _)| id).collect();
+        let (from_s, to_s, self_s) = (from_s.to_vec(), to_s.to_vec(), ds[2 * n]);
         let new = self.graph.add_node(s.to_vec());
+        let mut table = table;
+        for (row, &to) in table.d.iter_mut().zip(&to_s) {
+            row.push(to);
+        }
+        let mut row = from_s.clone();
+        row.push(self_s);
+        table.d.push(row);
+        table.ids.push(new.index());
+        self.table = Some(table);
         let max = self.config.max_distance;
-        for (i, &n) in ids.iter().enumerate() {
+        for (i, &node) in ids.iter().enumerate() {
             // Weights are distances (finite, >= 0 for a sane d); set_edge refuses others.
             if from_s[i] < max {
-                let _ = self.graph.set_edge(new, n, from_s[i]);
+                let _ = self.graph.set_edge(new, node, from_s[i]);
             }
             if to_s[i] < max {
-                let _ = self.graph.set_edge(n, new, to_s[i]);
-                self.keep_nearest(n);
+                let _ = self.graph.set_edge(node, new, to_s[i]);
+                self.keep_nearest(node);
             }
         }
         self.keep_nearest(new);
-        Considered::Added(new)
+        Ok(Considered::Added(new))
     }
 
     /// Drops `n`'s out-edges beyond its `knn` lowest-weight ones (ties: lower target id kept).
@@ -151,12 +257,24 @@ impl Sgm {
     }
 
     /// Rebuilds the graph from scratch by offering `states` in order (edges removed by
-    /// cleanup come back).
-    pub fn rebuild<'s>(&mut self, states: impl IntoIterator<Item = &'s [f32]>, d: &Distance) {
+    /// cleanup come back). A state equal to the one offered just before it is skipped: the
+    /// graph has not changed since, so it would be redundant again (a transition's end is
+    /// the next one's start).
+    pub fn rebuild<'s>(
+        &mut self,
+        states: impl IntoIterator<Item = &'s [f32]>,
+        d: &dyn Distance,
+    ) -> Result<()> {
         self.graph.clear();
+        self.table = Some(DistanceTable::default());
+        let mut previous: Option<&[f32]> = None;
         for s in states {
-            self.consider(s, d);
+            if previous != Some(s) {
+                self.consider(s, d)?;
+            }
+            previous = Some(s);
         }
+        Ok(())
     }
 }
 
@@ -177,7 +295,7 @@ mod tests {
                 .iter()
                 .map(|k| euclid(k, &s))
                 .fold(f32::INFINITY, f32::min);
-            let got = sgm.consider(&s, &euclid);
+            let got = sgm.consider(&s, &euclid).unwrap();
             match got {
                 Considered::Added(_) => {
                     assert!(nearest > 0.4, "added {s:?} at {nearest} from a node");
@@ -235,7 +353,7 @@ mod tests {
             (0.15, Considered::Redundant(node(0))),
             (0.75, Considered::Added(node(3))),
         ] {
-            assert_eq!(sgm.consider(&[x], &uphill), want, "offering {x}");
+            assert_eq!(sgm.consider(&[x], &uphill).unwrap(), want, "offering {x}");
         }
         // Every directed pair with d < 1.45, and only those:
         // 0->1 1.0, 1->0 2.0 (none); 0->0.3 0.3, 0.3->0 0.6; 1->0.3 1.4, 0.3->1 0.7;
@@ -272,7 +390,7 @@ mod tests {
         };
         let mut sgm = Sgm::new(config);
         for x in [0.0, 1.0, 3.0, 6.0] {
-            sgm.consider(&[x, 0.0], &euclid);
+            sgm.consider(&[x, 0.0], &euclid).unwrap();
         }
         for (n, _) in sgm.graph().nodes() {
             assert!(sgm.graph().out_edges(n).len() <= 2);
@@ -296,14 +414,16 @@ mod tests {
     fn rebuild_restores_removed_edges() {
         let mut sgm = Sgm::new(SgmConfig::default());
         let states = [[0.0f32, 0.0], [0.6, 0.0], [1.2, 0.0]];
-        sgm.rebuild(states.iter().map(|s| s.as_slice()), &euclid);
+        sgm.rebuild(states.iter().map(|s| s.as_slice()), &euclid)
+            .unwrap();
         let before = sgm.graph().edge_count();
         assert_eq!(before, 4);
         assert!(
             sgm.graph_mut()
                 .remove_edge(NodeIndex::new(0), NodeIndex::new(1))
         );
-        sgm.rebuild(states.iter().map(|s| s.as_slice()), &euclid);
+        sgm.rebuild(states.iter().map(|s| s.as_slice()), &euclid)
+            .unwrap();
         assert_eq!(sgm.graph().edge_count(), before);
     }
 }

@@ -217,6 +217,7 @@ impl GoalEnv for PointEnv {
             goal_dim: 2,
             action_dim: 2,
             action_bound: self.config.step_radius as f32,
+            max_episode_steps: self.config.max_episode_steps,
         }
     }
 
@@ -277,7 +278,7 @@ impl GoalEnv for PointEnv {
         self.steps += 1;
         let obs = self.obs();
         let reward = self.compute_reward(&obs.achieved_goal, &obs.desired_goal);
-        let terminated = reward == SUCCESS_REWARD;
+        let terminated = self.compute_terminated(&obs.achieved_goal, &obs.desired_goal);
         let truncated = self.steps >= self.config.max_episode_steps;
         if terminated || truncated {
             self.running = false;
@@ -300,6 +301,11 @@ impl GoalEnv for PointEnv {
             (Some(a), Some(d)) if self.reaches(a, d) => SUCCESS_REWARD,
             _ => STEP_REWARD,
         }
+    }
+
+    /// Success: [`GoalEnv::compute_reward`] is [`SUCCESS_REWARD`].
+    fn compute_terminated(&self, achieved: &[f32], desired: &[f32]) -> bool {
+        self.compute_reward(achieved, desired) == SUCCESS_REWARD
     }
 
     /// The euclidean distance, ignoring walls; NaN when the lengths differ.

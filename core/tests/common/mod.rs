@@ -32,6 +32,7 @@ impl GoalEnv for Scripted {
             goal_dim: 2,
             action_dim: 2,
             action_bound: 1.0,
+            max_episode_steps: self.limit,
         }
     }
     fn reset(&mut self, _rng: &mut Rng) -> Obs {
@@ -49,6 +50,9 @@ impl GoalEnv for Scripted {
     }
     fn compute_reward(&self, _a: &[f32], _d: &[f32]) -> f32 {
         -1.0
+    }
+    fn compute_terminated(&self, _a: &[f32], _d: &[f32]) -> bool {
+        false
     }
     fn true_distance(&self, a: &[f32], b: &[f32]) -> f32 {
         hgb_core::graph::euclidean(a, b)
@@ -87,6 +91,7 @@ pub fn small_agent(env: &impl GoalEnv, graph: bool) -> Agent<NativeBackend> {
         config,
         NoiseConfig::default(),
         memory,
+        hgb_core::distance::DistanceConfig::default(),
         &mut rng_for(0, 0),
     )
     .unwrap()

@@ -1,0 +1,289 @@
+//! The distance the graph and the planner measure with (SPEC §3, §6): the env's true
+//! distance, or one learned by the critic, always evaluated in batches of pairs.
+//!
+//! A learned distance is in steps. The critic's `Q(s, mu(s, g), g)` with a reward of -1 per
+//! step is `-(1 - gamma^d) / (1 - gamma)` for `d` steps to go, so
+//! `d = ln(1 + (1 - gamma) Q) / ln(gamma)` ([`steps_from_q`]), clipped to
+//! `[0, max_episode_steps]`; the distributional critic's distance is its expected bin.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Result, check};
+
+/// `d(from, to)` for many pairs at once; `d` may be asymmetric.
+pub trait Distance {
+    /// `d(from, to)` of each pair, in order: one network forward for a learned distance.
+    fn batch(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>>;
+
+    /// `d(from, to)` of one pair.
+    fn one(&self, from: &[f32], to: &[f32]) -> Result<f32> {
+        Ok(self.batch(&[(from, to)])?[0])
+    }
+}
+
+/// Any `Fn(from, to) -> f32` is a distance (the env's true distance, a test's stub).
+impl<F: Fn(&[f32], &[f32]) -> f32> Distance for F {
+    fn batch(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>> {
+        Ok(pairs.iter().map(|(a, b)| self(a, b)).collect())
+    }
+}
+
+/// Which distance the graph uses: `[distance] kind = ...`, recorded in `graph.json`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum DistanceKind {
+    /// The env's true distance (PointEnv: euclidean, walls ignored), the thesis's.
+    #[default]
+    True,
+    /// Steps to go from the critic's Q.
+    Critic,
+    /// The largest of `ensemble` critics' steps to go (pessimistic, as SoRB).
+    Ensemble,
+    /// The expected bin of a critic over distance bins `1..=max_episode_steps` (SoRB).
+    Distributional,
+}
+
+impl DistanceKind {
+    /// Every kind.
+    pub const ALL: [DistanceKind; 4] = [
+        DistanceKind::True,
+        DistanceKind::Critic,
+        DistanceKind::Ensemble,
+        DistanceKind::Distributional,
+    ];
+
+    /// The name in config files and `graph.json`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            DistanceKind::True => "true",
+            DistanceKind::Critic => "critic",
+            DistanceKind::Ensemble => "ensemble",
+            DistanceKind::Distributional => "distributional",
+        }
+    }
+
+    /// Whether the distance comes from the networks.
+    pub const fn is_learned(self) -> bool {
+        !matches!(self, DistanceKind::True)
+    }
+
+    /// The default thresholds in this kind's unit: the SPEC's for `true` (env units), and
+    /// for the learned kinds (steps) the values the ablation in the results report chose.
+    pub const fn default_thresholds(self) -> Thresholds {
+        match self {
+            DistanceKind::True => Thresholds {
+                tau: 0.4,
+                max_distance: 1.0,
+                close_enough: 0.5,
+            },
+            // One step reaching the goal is d = 0 for the scalar critics ...
+            DistanceKind::Critic | DistanceKind::Ensemble => Thresholds {
+                tau: 1.0,
+                max_distance: 3.0,
+                close_enough: 0.5,
+            },
+            // ... and bin 1 for the distributional one.
+            DistanceKind::Distributional => Thresholds {
+                tau: 1.0,
+                max_distance: 4.0,
+                close_enough: 1.5,
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for DistanceKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The thresholds that are in the distance's unit: `sgm.tau`, `sgm.max_distance` and
+/// `planner.close_enough`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Thresholds {
+    pub tau: f32,
+    pub max_distance: f32,
+    pub close_enough: f32,
+}
+
+/// The `[distance]` section of a config.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DistanceConfig {
+    /// Which distance the graph uses.
+    pub kind: DistanceKind,
+    /// Critics of the `ensemble` kind (SoRB: 3).
+    pub ensemble: usize,
+}
+
+impl Default for DistanceConfig {
+    fn default() -> Self {
+        DistanceConfig {
+            kind: DistanceKind::True,
+            ensemble: 3,
+        }
+    }
+}
+
+impl DistanceConfig {
+    /// Refuses values out of range.
+    pub fn validate(&self) -> Result<()> {
+        check(
+            (2..=16).contains(&self.ensemble),
+            "distance.ensemble",
+            self.ensemble,
+            "must be in [2, 16]",
+        )
+    }
+
+    /// The critics the learner trains for this distance.
+    pub fn critics(&self) -> Critics {
+        match self.kind {
+            DistanceKind::True | DistanceKind::Critic => Critics::Scalar { count: 1 },
+            DistanceKind::Ensemble => Critics::Scalar {
+                count: self.ensemble,
+            },
+            DistanceKind::Distributional => Critics::Distributional,
+        }
+    }
+}
+
+/// What the learner's critics are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Critics {
+    /// `count` critics of one output each (SPEC §2's critic when `count` is 1), each with
+    /// its own initialisation, target network and optimiser; the actor follows their mean.
+    Scalar { count: usize },
+    /// One critic over the distance bins `1..=max_episode_steps` (SoRB).
+    Distributional,
+}
+
+/// Steps to go for a critic value `q` (reward -1 per step, discount `gamma`):
+/// `ln(1 + (1 - gamma) q) / ln(gamma)` (`-q` when `gamma` is 1), clipped to `[0, max]`; a
+/// `q` at or below `-1 / (1 - gamma)` (never reached) is `max`.
+pub fn steps_from_q(q: f32, gamma: f32, max: f32) -> f32 {
+    let d = if gamma >= 1.0 {
+        -q
+    } else {
+        let inner = 1.0 + (1.0 - gamma) * q;
+        if inner <= 0.0 {
+            max
+        } else {
+            inner.ln() / gamma.ln()
+        }
+    };
+    d.clamp(0.0, max)
+}
+
+/// The critic value of `d` steps to go: `-(1 - gamma^d) / (1 - gamma)` (`-d` when `gamma`
+/// is 1); the inverse of [`steps_from_q`] on `[0, max]`.
+pub fn q_from_steps(d: f32, gamma: f32) -> f32 {
+    if gamma >= 1.0 {
+        -d
+    } else {
+        -(1.0 - gamma.powf(d)) / (1.0 - gamma)
+    }
+}
+
+/// The distributional critic's target for one transition over `bins` bins (bin `j` is
+/// `j + 1` steps): one-hot on bin 1 when the transition reached its goal (`terminated`),
+/// else the next state's distribution `next` shifted by one bin, the last bin keeping its
+/// mass ("`bins` or more").
+pub fn distributional_target(next: &[f32], terminated: bool) -> Vec<f32> {
+    let bins = next.len();
+    let mut target = vec![0.0; bins];
+    if terminated || bins == 1 {
+        target[0] = 1.0;
+        return target;
+    }
+    target[1..].copy_from_slice(&next[..bins - 1]);
+    target[bins - 1] += next[bins - 1];
+    target
+}
+
+/// The expected bin of a distribution over bins `1..=p.len()`.
+pub fn expected_bin(p: &[f32]) -> f32 {
+    p.iter().enumerate().map(|(j, &p)| (j + 1) as f32 * p).sum()
+}
+
+/// Softmax of one row of logits.
+pub fn softmax(logits: &[f32]) -> Vec<f32> {
+    let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let exp: Vec<f32> = logits.iter().map(|&x| (x - max).exp()).collect();
+    let sum: f32 = exp.iter().sum();
+    exp.into_iter().map(|e| e / sum).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steps_round_trip_through_q() {
+        for gamma in [0.9f32, 0.99, 1.0] {
+            for d in [0.0f32, 0.5, 1.0, 7.0, 42.0, 99.0] {
+                let q = q_from_steps(d, gamma);
+                let back = steps_from_q(q, gamma, 100.0);
+                assert!(
+                    (back - d).abs() < 2e-3 * d.max(1.0),
+                    "gamma {gamma}: {d} -> {q} -> {back}"
+                );
+            }
+        }
+        // hand-checked: gamma 0.99, 10 steps: Q = -(1 - 0.99^10) / 0.01 = -9.5617925
+        assert!((q_from_steps(10.0, 0.99) + 9.561_792).abs() < 1e-3);
+        assert!((steps_from_q(-9.561_792, 0.99, 100.0) - 10.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn steps_are_clipped_to_the_horizon() {
+        assert_eq!(steps_from_q(0.5, 0.99, 100.0), 0.0);
+        assert_eq!(steps_from_q(-100.0, 0.99, 100.0), 100.0);
+        assert_eq!(steps_from_q(-1e6, 0.99, 100.0), 100.0);
+        assert_eq!(steps_from_q(-99.0, 0.99, 100.0), 100.0); // ln(0.01)/ln(0.99) = 458
+        assert_eq!(steps_from_q(-150.0, 1.0, 100.0), 100.0);
+    }
+
+    #[test]
+    fn the_distributional_target_is_one_hot_or_shifted() {
+        let next = [0.1, 0.2, 0.3, 0.4];
+        assert_eq!(distributional_target(&next, true), vec![1.0, 0.0, 0.0, 0.0]);
+        let t = distributional_target(&next, false);
+        assert_eq!(t, vec![0.0, 0.1, 0.2, 0.3 + 0.4]);
+        assert!((t.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        assert_eq!(distributional_target(&[1.0], false), vec![1.0]);
+        // the expected bin: 1 * 0.1 + 2 * 0.2 + 3 * 0.3 + 4 * 0.4 = 3.0
+        assert!((expected_bin(&next) - 3.0).abs() < 1e-6);
+        let p = softmax(&[0.0, (2.0f32).ln()]);
+        assert!((p[0] - 1.0 / 3.0).abs() < 1e-6 && (p[1] - 2.0 / 3.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn closures_are_batched_distances() {
+        let d = |a: &[f32], b: &[f32]| b[0] - a[0];
+        let (x, y, z) = ([1.0f32], [3.0f32], [0.5f32]);
+        assert_eq!(d.batch(&[(&x, &y), (&y, &z)]).unwrap(), vec![2.0, -2.5]);
+        assert_eq!(d.one(&z, &x).unwrap(), 0.5);
+    }
+
+    #[test]
+    fn kinds_parse_by_name_and_the_ensemble_is_checked() {
+        for kind in DistanceKind::ALL {
+            let text = format!("\"{}\"", kind.name());
+            assert_eq!(serde_json::from_str::<DistanceKind>(&text).unwrap(), kind);
+        }
+        assert!(serde_json::from_str::<DistanceKind>("\"oracle\"").is_err());
+        let bad = DistanceConfig {
+            ensemble: 1,
+            ..DistanceConfig::default()
+        };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("distance.ensemble")
+        );
+    }
+}
