@@ -9,6 +9,9 @@
 //! - [`eval`]: `hgb eval`: the trained agent, networks frozen, on a given graph;
 //! - [`render`]: `hgb render`: the four panels of the thesis's figure 23 as SVG or PNG;
 //! - [`view`]: `hgb view`: one self-contained HTML page to browse snapshots and edit the graph;
+//! - [`distance_quality`]: how well a distance orders random pairs of points against the
+//!   exact geodesic (Spearman's rank correlation);
+//! - [`distance_map`]: a heat map of a distance to one goal over the arena, PNG and SVG;
 //! - [`env_picture`]: the env as `render` and `view` both draw it (walls, start and goal disks,
 //!   their colours).
 //!
@@ -16,6 +19,8 @@
 
 pub mod backends;
 pub mod config;
+pub mod distance_map;
+pub mod distance_quality;
 pub mod env_picture;
 pub mod error;
 pub mod eval;

@@ -265,7 +265,7 @@ pub fn picture(scene: &Scene, format: Format, size: u32) -> Result<Vec<u8>> {
     }
 }
 
-fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>> {
+pub(crate) fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>> {
     let mut bytes = Vec::new();
     let mut encoder = png::Encoder::new(&mut bytes, w, h);
     encoder.set_color(png::ColorType::Rgb);
@@ -277,12 +277,12 @@ fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>> {
     Ok(bytes)
 }
 
-fn fail(e: impl std::fmt::Display) -> Error {
+pub(crate) fn fail(e: impl std::fmt::Display) -> Error {
     Error::Render(e.to_string())
 }
 
 /// Registers the embedded font as `sans-serif`, once.
-fn register_font() -> Result<()> {
+pub(crate) fn register_font() -> Result<()> {
     static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
         plotters::style::register_font("sans-serif", FontStyle::Normal, ttf_noto_sans::REGULAR)

@@ -6,6 +6,8 @@
 //! - [`config`]: [`PointEnvConfig`] with its nine thesis variants
 //!   (`{empty,oneline,hooks}-{close,mid,far}`, see [`variant_names`]), the collection
 //!   variant, TOML loading and validation ([`ConfigError`]).
+//! - [`geodesic`]: [`Geodesic`], exact shortest wall-avoiding path lengths (the visibility
+//!   graph over the wall endpoints), behind [`PointEnv::geodesic_length`].
 //! - [`sampling`]: uniform draws in disks, annuli and the arena, redrawn off the walls.
 //! - [`point_env`]: [`PointEnv`], the [`GoalEnv`](hgb_core::env::GoalEnv) itself.
 //!
@@ -22,6 +24,7 @@
 //! ```
 
 pub mod config;
+pub mod geodesic;
 pub mod geometry;
 pub mod point_env;
 pub mod sampling;
@@ -30,6 +33,7 @@ pub use config::{
     COLLECTION_NAME, CUSTOM_NAME, ConfigError, PointEnvConfig, Sampling, VARIANT_NAMES, WallConfig,
     variant_names,
 };
+pub use geodesic::Geodesic;
 pub use geometry::{Arena, Point, Segment};
 pub use point_env::{PlacementError, PointEnv, STEP_REWARD, SUCCESS_REWARD};
 pub use sampling::WALL_CLEARANCE;

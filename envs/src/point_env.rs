@@ -6,11 +6,14 @@
 //! `step_radius` circle when longer); a move that would meet a wall (interior or border)
 //! stops `bounce` short of the first contact, back along the way it came.
 
+use std::sync::OnceLock;
+
 use hgb_core::Rng;
 use hgb_core::env::{EnvError, EnvSpec, GoalEnv, Obs, Step};
 use rand::RngExt;
 
 use crate::config::{ConfigError, PointEnvConfig, Sampling};
+use crate::geodesic::Geodesic;
 use crate::geometry::{Arena, Point, Segment};
 use crate::sampling::{self, is_free};
 
@@ -43,6 +46,8 @@ pub struct PointEnv {
     walls: Vec<Segment>,
     /// The interior walls, then the four borders.
     obstacles: Vec<Segment>,
+    /// The visibility graph of the obstacles, built on the first geodesic query.
+    geodesic: OnceLock<Geodesic>,
     position: Point,
     goal: Point,
     steps: usize,
@@ -75,6 +80,7 @@ impl PointEnv {
             arena,
             walls,
             obstacles,
+            geodesic: OnceLock::new(),
             position: Point::default(),
             goal: Point::default(),
             steps: 0,
@@ -106,6 +112,46 @@ impl PointEnv {
     pub fn crosses_wall(&self, a: Point, b: Point) -> bool {
         let path = Segment::new(a, b);
         self.walls.iter().any(|wall| path.intersects(wall))
+    }
+
+    /// The geodesic of the arena: its interior walls and its borders (see
+    /// [`Geodesic`]), built on first use and kept.
+    pub fn geodesic(&self) -> &Geodesic {
+        self.geodesic.get_or_init(|| Geodesic::new(&self.obstacles))
+    }
+
+    /// The length of the shortest path from `a` to `b` inside the arena that crosses no
+    /// interior wall; it may touch and turn round a wall's free end and run along a wall.
+    /// `f64::INFINITY` when no such path exists (the walls separate the points, or one lies
+    /// outside the arena); NaN when a point is not finite. A point on a wall counts as on
+    /// both of its sides. The euclidean distance when the segment from `a` to `b` meets no
+    /// wall (see [`PointEnv::crosses_wall`]).
+    ///
+    /// Exact: the shortest path in the visibility graph over `a`, `b` and the wall endpoints
+    /// (see [`Geodesic`]); the graph among the wall endpoints is built once per env.
+    pub fn geodesic_length(&self, a: Point, b: Point) -> f64 {
+        if !(a.is_finite() && b.is_finite()) {
+            return f64::NAN;
+        }
+        if !(self.arena.contains(a) && self.arena.contains(b)) {
+            return f64::INFINITY;
+        }
+        self.geodesic().length(a, b)
+    }
+
+    /// `ceil(geodesic_length(a, b) / step_radius)`: no episode gets the agent from `a` to
+    /// exactly `b` in fewer steps, since a step moves at most `step_radius` and never through
+    /// a wall (reaching within `success_radius` of `b` can take fewer). A whole number;
+    /// `f64::INFINITY` when `b` cannot be reached, NaN when a point is not finite. A length
+    /// within 1e-9 steps above a whole number counts as that number, so that rounding in the
+    /// sum of a path's pieces cannot add a step.
+    pub fn geodesic_steps(&self, a: Point, b: Point) -> f64 {
+        let steps = self.geodesic_length(a, b) / self.config.step_radius;
+        if steps.is_finite() {
+            (steps - 1e-9).ceil().max(0.0)
+        } else {
+            steps
+        }
     }
 
     /// The agent's position, in full precision.
