@@ -19,6 +19,7 @@
 
 pub mod backends;
 pub mod config;
+pub mod distance_cmd;
 pub mod distance_map;
 pub mod distance_quality;
 pub mod env_picture;

@@ -115,6 +115,16 @@ struct EvalArgs {
     json: bool,
 }
 
+/// `hgb distance`'s flags.
+#[derive(Args)]
+struct DistanceArgs {
+    #[command(flatten)]
+    options: hgb::distance_cmd::DistanceOptions,
+    /// Print the result as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Collect with the random policy, then train; writes a run directory.
@@ -126,6 +136,9 @@ enum Command {
     Graph(GraphCommand),
     /// Evaluate a run's trained agent (networks frozen, no noise) on its graph or another.
     Eval(Box<EvalArgs>),
+    /// How good a run's learned distance is: rank correlation with the exact geodesic, and a
+    /// heat map of d(s, goal).
+    Distance(DistanceArgs),
     /// Write one self-contained HTML page to browse the snapshots and edit the graph.
     View(hgb::view::ViewOptions),
     /// List the env variants.
@@ -224,6 +237,15 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Graph(command) => graph_command(command),
+        Command::Distance(args) => {
+            let report = hgb::distance_cmd::distance(&args.options)?;
+            if args.json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{report}");
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Eval(args) => {
             let report = hgb::eval::eval(&args.options)?;
             if args.json {

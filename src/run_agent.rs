@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use hgb_core::agent::Agent;
+use hgb_core::agent::{Agent, GraphDistance};
 use hgb_core::distance::Distance;
 use hgb_core::env::GoalEnv;
 use hgb_core::planner::PlannerConfig;
@@ -74,6 +74,25 @@ pub fn with_run_distance<T>(
     backend: Option<&str>,
     f: impl FnOnce(&dyn Distance, &PointEnv) -> Result<T>,
 ) -> Result<T> {
+    run_distance(run_dir, backend, false, f)
+}
+
+/// [`with_run_distance`] with the distance its critics learned, also for a run that planned
+/// with the true distance (its critic's steps to go, the `critic` kind).
+pub fn with_learned_distance<T>(
+    run_dir: &Path,
+    backend: Option<&str>,
+    f: impl FnOnce(&dyn Distance, &PointEnv) -> Result<T>,
+) -> Result<T> {
+    run_distance(run_dir, backend, true, f)
+}
+
+fn run_distance<T>(
+    run_dir: &Path,
+    backend: Option<&str>,
+    learned: bool,
+    f: impl FnOnce(&dyn Distance, &PointEnv) -> Result<T>,
+) -> Result<T> {
     let config = read_config(run_dir)?;
     let env = PointEnv::new(config.run.env_config()?)?;
     let weights = Weights::read(run_dir)?;
@@ -85,6 +104,7 @@ pub fn with_run_distance<T>(
             config: &config,
             env: &env,
             weights: &weights,
+            learned,
             f: Box::new(f),
         },
     )?
@@ -96,6 +116,7 @@ struct DistanceJob<'a, T> {
     config: &'a RunConfig,
     env: &'a PointEnv,
     weights: &'a Weights,
+    learned: bool,
     f: DistanceFn<'a, T>,
 }
 
@@ -107,6 +128,13 @@ impl<T> BackendJob for DistanceJob<'_, T> {
         let agent = self
             .weights
             .agent(backend, self.config, self.env.spec(), None, seed)?;
-        (self.f)(&agent.distance(self.env), self.env)
+        if self.learned {
+            (self.f)(
+                &GraphDistance::<B, PointEnv>::Learned(agent.ddpg()),
+                self.env,
+            )
+        } else {
+            (self.f)(&agent.distance(self.env), self.env)
+        }
     }
 }

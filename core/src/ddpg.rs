@@ -535,3 +535,185 @@ impl<B: Backend> Ddpg<B> {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::distance::q_from_steps;
+    use crate::native::NativeBackend;
+
+    fn spec(max_episode_steps: usize) -> EnvSpec {
+        EnvSpec {
+            obs_dim: 2,
+            goal_dim: 2,
+            action_dim: 2,
+            action_bound: 1.0,
+            max_episode_steps,
+        }
+    }
+
+    /// A learner with one hidden layer of 2 whose critics are set by hand.
+    fn learner(kind: Critics, steps: usize) -> Ddpg<NativeBackend> {
+        let config = DdpgConfig {
+            hidden: vec![2],
+            ..DdpgConfig::default()
+        };
+        Ddpg::new(
+            NativeBackend,
+            config,
+            spec(steps),
+            kind,
+            &mut crate::rng_for(0, 0),
+        )
+        .unwrap()
+    }
+
+    /// Sets critic `i` to `[w0 (2 x 6), b0 (2), w1 (out x 2), b1 (out)]`.
+    fn set_critic(d: &mut Ddpg<NativeBackend>, i: usize, w0: &[f32], w1: &[f32], b1: &[f32]) {
+        let out = b1.len();
+        let mut file = TensorFile::new();
+        file.insert("c.fc0.weight", vec![2, 6], w0.to_vec());
+        file.insert("c.fc0.bias", vec![2], vec![0.0, 0.0]);
+        file.insert("c.fc1.weight", vec![out, 2], w1.to_vec());
+        file.insert("c.fc1.bias", vec![out], b1.to_vec());
+        d.critics[i]
+            .net
+            .load_from(&NativeBackend, "c", &file)
+            .unwrap();
+    }
+
+    /// Hidden unit 0 is `relu(gx - x)`: the x-coordinate still to go.
+    const TO_GO: [f32; 12] = [-1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+
+    #[test]
+    fn a_hand_set_critic_gives_the_formulas_distances() {
+        // Q = -(x still to go): d = ln(1 - 0.01 (gx - x)) / ln 0.99, clipped to [0, 100]
+        let mut d = learner(Critics::Scalar { count: 1 }, 100);
+        set_critic(&mut d, 0, &TO_GO, &[-1.0, 0.0], &[0.0]);
+        let (s, near, far, behind) = ([1.0f32, 2.0], [4.0f32, 9.0], [51.0f32, 0.0], [0.0f32, 2.0]);
+        let got = d
+            .distances(&[(&s, &near), (&s, &far), (&s, &behind), (&near, &s)])
+            .unwrap();
+        let want = |dx: f32| (1.0 - 0.01 * dx).ln() / 0.99f32.ln();
+        assert!((got[0] - want(3.0)).abs() < 1e-4, "{got:?}");
+        assert!((got[1] - want(50.0)).abs() < 1e-3, "{got:?}");
+        // 99 to go is ln(0.01) / ln(0.99) = 458 steps: clipped to the horizon
+        assert_eq!(
+            d.distances(&[(&[0.0, 0.0], &[99.0, 0.0])]).unwrap()[0],
+            100.0
+        );
+        assert_eq!(got[2], 0.0, "nothing to go: Q = 0");
+        assert_eq!(got[3], 0.0, "the pair's order is (from, to)");
+        // Q at 10 steps gives 10 steps
+        set_critic(&mut d, 0, &TO_GO, &[0.0, 0.0], &[q_from_steps(10.0, 0.99)]);
+        assert!((d.distances(&[(&s, &near)]).unwrap()[0] - 10.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn an_ensemble_takes_the_largest_distance() {
+        let mut d = learner(Critics::Scalar { count: 2 }, 100);
+        set_critic(&mut d, 0, &TO_GO, &[-1.0, 0.0], &[0.0]);
+        set_critic(&mut d, 1, &TO_GO, &[-2.0, 0.0], &[0.0]);
+        let (s, g) = ([1.0f32, 2.0], [4.0f32, 9.0]);
+        let got = d.distances(&[(&s, &g), (&g, &s)]).unwrap();
+        let want = (1.0 - 0.01 * 6.0f32).ln() / 0.99f32.ln();
+        assert!((got[0] - want).abs() < 1e-4, "{got:?}");
+        assert_eq!(got[1], 0.0);
+        // and the other way round: the first critic the pessimist
+        set_critic(&mut d, 0, &TO_GO, &[-3.0, 0.0], &[0.0]);
+        let want = (1.0 - 0.01 * 9.0f32).ln() / 0.99f32.ln();
+        assert!((d.distances(&[(&s, &g)]).unwrap()[0] - want).abs() < 1e-4);
+    }
+
+    #[test]
+    fn the_distributional_distance_is_the_expected_bin() {
+        // logits [0, ln 2, 0, 0]: p = [1, 2, 1, 1] / 5, expected bin 1.2 + ... = 2.4
+        let mut d = learner(Critics::Distributional, 4);
+        set_critic(
+            &mut d,
+            0,
+            &[0.0; 12],
+            &[0.0; 8],
+            &[0.0, 2f32.ln(), 0.0, 0.0],
+        );
+        let (s, g) = ([1.0f32, 2.0], [4.0f32, 9.0]);
+        let got = d.distances(&[(&s, &g)]).unwrap();
+        assert!((got[0] - 2.4).abs() < 1e-5, "{got:?}");
+    }
+
+    #[test]
+    fn a_learned_distance_needs_observations_that_are_goals() {
+        let mut s = spec(100);
+        s.obs_dim = 3;
+        let d = Ddpg::new(
+            NativeBackend,
+            DdpgConfig::default(),
+            s,
+            Critics::Scalar { count: 1 },
+            &mut crate::rng_for(0, 0),
+        )
+        .unwrap();
+        let e = d.distances(&[(&[0.0, 0.0], &[1.0, 1.0])]).unwrap_err();
+        assert!(e.to_string().contains("observations that are goals"), "{e}");
+    }
+
+    #[test]
+    fn every_kind_of_critic_trains_and_saves_under_its_names() {
+        let replay = {
+            let mut r = crate::replay::ReplayBuffer::new(100);
+            for i in 0..100 {
+                let x = (i % 10) as f32;
+                r.push(crate::replay::Transition {
+                    obs: vec![x, 1.0],
+                    achieved_goal: vec![x, 1.0],
+                    goal: vec![5.0, 5.0],
+                    action: vec![0.5, 0.5],
+                    reward: if i % 7 == 0 { 0.0 } else { -1.0 },
+                    next_obs: vec![x + 0.5, 1.5],
+                    next_achieved_goal: vec![x + 0.5, 1.5],
+                    terminated: i % 7 == 0,
+                });
+            }
+            r
+        };
+        for kind in [
+            Critics::Scalar { count: 1 },
+            Critics::Scalar { count: 3 },
+            Critics::Distributional,
+        ] {
+            let mut d = learner(kind, 10);
+            let mut rng = crate::rng_for(1, 4);
+            for _ in 0..5 {
+                let l = d
+                    .update(&replay.sample(16, &mut rng, None).unwrap())
+                    .unwrap();
+                assert!(
+                    l.critic.is_finite() && l.actor.is_finite(),
+                    "{kind:?}: {l:?}"
+                );
+            }
+            let mut file = TensorFile::new();
+            d.save_into(&mut file).unwrap();
+            let names: Vec<&str> = file.names().collect();
+            let count = match kind {
+                Critics::Scalar { count } => count,
+                Critics::Distributional => 1,
+            };
+            for i in 0..count {
+                let name = Ddpg::<NativeBackend>::critic_name(i);
+                assert!(names.contains(&format!("{name}_target.fc0.weight").as_str()));
+            }
+            let mut back = learner(kind, 10);
+            back.load_weights(
+                &d.actor().to_safetensors(&NativeBackend, "actor").unwrap(),
+                &d.critics_to_safetensors().unwrap(),
+            )
+            .unwrap();
+            let pairs: [(&[f32], &[f32]); 1] = [(&[1.0, 1.0], &[5.0, 5.0])];
+            assert_eq!(
+                d.distances(&pairs).unwrap(),
+                back.distances(&pairs).unwrap()
+            );
+        }
+    }
+}

@@ -339,4 +339,112 @@ mod tests {
             assert!((1800..2200).contains(&c), "{counts:?}");
         }
     }
+
+    /// A transition of a hand-built episode: from `x` to `x + 1` on the line, heading for
+    /// goal 100 (never reached).
+    fn step(x: f32) -> Transition {
+        Transition {
+            obs: vec![x],
+            achieved_goal: vec![x],
+            goal: vec![100.0],
+            action: vec![1.0],
+            reward: -1.0,
+            next_obs: vec![x + 1.0],
+            next_achieved_goal: vec![x + 1.0],
+            terminated: false,
+        }
+    }
+
+    /// Success within 0.5 of the goal, as PointEnv's reward.
+    struct Line;
+
+    impl Relabel for Line {
+        fn outcome(&self, achieved: &[f32], desired: &[f32]) -> (f32, bool) {
+            let reached = (achieved[0] - desired[0]).abs() <= 0.5;
+            (if reached { 0.0 } else { -1.0 }, reached)
+        }
+    }
+
+    #[test]
+    fn her_relabels_with_a_later_achieved_goal_of_the_same_episode() {
+        // Episodes 0 -> 3 and 10 -> 12 in a ring of 5, so that the second wraps round the
+        // end and overwrites the first one's start: slots hold x = 11, 2, 10 (wrapped)...
+        let mut buf = ReplayBuffer::new(5);
+        for x in [0.0, 1.0, 2.0] {
+            buf.push(step(x));
+        }
+        buf.end_episode();
+        for x in [10.0, 11.0, 12.0] {
+            buf.push(step(x));
+        }
+        buf.end_episode();
+        let xs: Vec<f32> = buf.iter().map(|t| t.obs[0]).collect();
+        assert_eq!(xs, vec![1.0, 2.0, 10.0, 11.0, 12.0]);
+        // the achieved goals after each transition's own step and the later ones of its episode
+        let futures = |x: f32| -> Vec<f32> {
+            match x {
+                1.0 => vec![2.0, 3.0],
+                2.0 => vec![3.0],
+                10.0 => vec![11.0, 12.0, 13.0],
+                11.0 => vec![12.0, 13.0],
+                12.0 => vec![13.0],
+                _ => unreachable!(),
+            }
+        };
+        let her = HerConfig {
+            strategy: HerStrategy::Future,
+            k: 4,
+        };
+        assert_eq!(her.relabelled(64), 51);
+        assert_eq!(her.relabelled(5), 4);
+        let mut rng = crate::rng_for(3, 0);
+        let mut seen: Vec<(f32, f32)> = Vec::new();
+        for _ in 0..400 {
+            let b = buf.sample(5, &mut rng, Some((&her, &Line))).unwrap();
+            for row in 0..5 {
+                let (x, g) = (b.obs_goal[2 * row], b.obs_goal[2 * row + 1]);
+                assert_eq!(
+                    b.next_obs_goal[2 * row + 1],
+                    g,
+                    "the same goal after the step"
+                );
+                if row < 4 {
+                    assert!(futures(x).contains(&g), "x {x} relabelled with {g}");
+                    // reached exactly when the new goal is this step's own end
+                    let own = g == x + 1.0;
+                    assert_eq!(b.reward[row], if own { 0.0 } else { -1.0 });
+                    assert_eq!(b.not_done[row], if own { 0.0 } else { 1.0 });
+                    seen.push((x, g));
+                } else {
+                    assert_eq!((g, b.reward[row], b.not_done[row]), (100.0, -1.0, 1.0));
+                }
+            }
+        }
+        // every future goal of every transition turns up
+        for x in [1.0, 2.0, 10.0, 11.0, 12.0] {
+            for g in futures(x) {
+                assert!(seen.contains(&(x, g)), "never relabelled {x} with {g}");
+            }
+        }
+        // without HER the same buffer gives the stored goals
+        let b = buf.sample(5, &mut rng, None).unwrap();
+        assert!(b.obs_goal.chunks(2).all(|r| r[1] == 100.0));
+    }
+
+    #[test]
+    fn an_episode_in_progress_relabels_with_its_own_step_only() {
+        let mut buf = ReplayBuffer::new(10);
+        for x in [0.0, 1.0] {
+            buf.push(step(x));
+        }
+        let her = HerConfig {
+            strategy: HerStrategy::Future,
+            k: 1,
+        };
+        let mut rng = crate::rng_for(4, 0);
+        for _ in 0..50 {
+            let b = buf.sample(2, &mut rng, Some((&her, &Line))).unwrap();
+            assert_eq!(b.obs_goal[1], b.obs_goal[0] + 1.0);
+        }
+    }
 }

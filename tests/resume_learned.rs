@@ -1,0 +1,97 @@
+//! A run checkpointed and resumed ends bit for bit where the uninterrupted run ends, with HER
+//! and with each learned distance (whose graph keeps node-to-node distances the critic has
+//! moved on from, so the checkpoint must keep them).
+
+use hgb_core::agent::AgentKind;
+use hgb_core::distance::DistanceKind;
+use hgb_core::experiment::{Config, Phase, Runner};
+use hgb_core::graph_file::GraphFile;
+use hgb_core::native::NativeBackend;
+use hgb_core::replay::{HerConfig, HerStrategy};
+use hgb_envs::PointEnv;
+
+fn config(kind: DistanceKind, her: bool) -> Config {
+    let mut c = Config::with_distance(AgentKind::Hgb, kind);
+    c.experiment.seed = 5;
+    c.experiment.collect_episodes = 40;
+    c.experiment.iterations = 15;
+    c.experiment.graph_reconstruct_freq = 3;
+    c.ddpg.hidden = vec![16, 16];
+    c.ddpg.her = her.then_some(HerConfig {
+        strategy: HerStrategy::Future,
+        k: 4,
+    });
+    c
+}
+
+/// Everything a run leaves: the episode records (wall time aside), the weights, the graph.
+fn outcome(r: &Runner<NativeBackend>) -> (Vec<String>, Vec<u8>, Vec<u8>, String) {
+    let records = r
+        .records()
+        .iter()
+        .map(|e| {
+            format!(
+                "{} {} {} {} {} {} {:?} {:?}",
+                e.episode,
+                e.success,
+                e.ret,
+                e.steps,
+                e.graph_nodes,
+                e.graph_edges,
+                e.critic_loss,
+                e.actor_loss
+            )
+        })
+        .collect();
+    let ddpg = r.agent().ddpg();
+    let graph = r.agent().memory().unwrap().sgm.graph();
+    (
+        records,
+        ddpg.actor()
+            .to_safetensors(ddpg.backend(), "actor")
+            .unwrap(),
+        ddpg.critics_to_safetensors().unwrap(),
+        GraphFile::from_graph(graph, "oneline-mid", r.agent().distance_kind()).to_json(),
+    )
+}
+
+fn run(config: &Config, episodes: usize, stop_at: Option<usize>) -> Runner<NativeBackend> {
+    let mut env = PointEnv::variant("oneline-mid").unwrap();
+    let spec = hgb_core::env::GoalEnv::spec(&env);
+    let mut r = Runner::new(NativeBackend, config.clone(), spec).unwrap();
+    r.collect(&mut PointEnv::collection()).unwrap();
+    for i in 0..episodes {
+        if stop_at == Some(i) {
+            let bytes = r.checkpoint().unwrap();
+            r = Runner::resume(NativeBackend, config.clone(), spec, &bytes).unwrap();
+        }
+        r.episode(&mut env, Phase::Train).unwrap();
+    }
+    r
+}
+
+#[test]
+fn resume_is_bit_identical_with_her_and_each_learned_distance() {
+    for (kind, her) in [
+        (DistanceKind::True, true),
+        (DistanceKind::Critic, false),
+        (DistanceKind::Critic, true),
+        (DistanceKind::Ensemble, false),
+        (DistanceKind::Distributional, true),
+    ] {
+        let c = config(kind, her);
+        let reference = run(&c, 8, None);
+        // 4 is past a rebuild (episode 3) and before the next (episode 6)
+        let resumed = run(&c, 8, Some(4));
+        let (a, b) = (outcome(&reference), outcome(&resumed));
+        let what = format!("{kind}, HER {her}");
+        assert_eq!(a.0, b.0, "{what}: episode records differ");
+        assert!(a.1 == b.1, "{what}: actor differs");
+        assert!(a.2 == b.2, "{what}: critics differ");
+        assert_eq!(a.3, b.3, "{what}: graph differs");
+        assert!(
+            reference.agent().memory().unwrap().sgm.graph().node_count() > 1,
+            "{what}: the graph is empty, the test shows nothing"
+        );
+    }
+}
