@@ -229,6 +229,7 @@ impl RunConfig {
             given("sgm", "tau"),
             given("sgm", "max_distance"),
             given("planner", "close_enough"),
+            given("sgm", "clip_twc"),
         ];
         let mut algorithm: Config =
             toml::Value::Table(table)
@@ -239,7 +240,7 @@ impl RunConfig {
                 })?;
         // The thresholds in the distance's unit default to its kind's values.
         let t = algorithm.distance.kind.default_thresholds();
-        let [tau, max_distance, close_enough] = given;
+        let [tau, max_distance, close_enough, clip_twc] = given;
         if !tau {
             algorithm.sgm.tau = t.tau;
         }
@@ -248,6 +249,9 @@ impl RunConfig {
         }
         if !close_enough {
             algorithm.planner.close_enough = t.close_enough;
+        }
+        if !clip_twc {
+            algorithm.sgm.clip_twc = t.clip_twc;
         }
         Ok(RunConfig { run, algorithm })
     }

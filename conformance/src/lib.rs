@@ -791,6 +791,73 @@ pub fn check_ddpg_matches_native<B: Backend>(b: &B) {
     }
 }
 
+/// `updates` updates of a learner with `critics` (an ensemble, a distributional critic) from
+/// seed `seed` on the synthetic replay buffer, and then its learned distance between the
+/// first and the second half of each [`probe_states`] row.
+fn critics_run<B: Backend>(
+    b: &B,
+    critics: hgb_core::distance::Critics,
+    seed: u64,
+    updates: usize,
+) -> (Vec<hgb_core::ddpg::Losses>, Vec<f32>) {
+    use hgb_core::ddpg::{Ddpg, DdpgConfig};
+    let config = DdpgConfig {
+        hidden: vec![64, 64],
+        ..DdpgConfig::default()
+    };
+    let mut ddpg = Ddpg::new(
+        b.clone(),
+        config,
+        point_spec(),
+        critics,
+        &mut hgb_core::rng_for(seed, 0),
+    )
+    .unwrap_or_else(|e| panic!("{}: Ddpg::new: {e}", b.name()));
+    let replay = synthetic_replay(2_000, seed);
+    let mut rng = hgb_core::rng_for(seed, 4);
+    let losses = (0..updates)
+        .map(|i| {
+            let batch = replay.sample(64, &mut rng, None).expect("a batch");
+            ddpg.update(&batch)
+                .unwrap_or_else(|e| panic!("{}: update {i}: {e}", b.name()))
+        })
+        .collect();
+    let probes = probe_states();
+    let pairs: Vec<(&[f32], &[f32])> = probes.chunks(4).map(|r| (&r[..2], &r[2..])).collect();
+    let d = ddpg
+        .distances(&pairs)
+        .unwrap_or_else(|e| panic!("{}: distances: {e}", b.name()));
+    (losses, d)
+}
+
+/// An ensemble of 3 critics and a distributional critic train on every backend as on
+/// native: the first 10 updates' losses and then the learned distances within 1e-4
+/// relative (the new ops, `exp` and `log_softmax`, in the update and in the distance).
+pub fn check_learned_critics_match_native<B: Backend>(b: &B) {
+    use hgb_core::distance::Critics;
+    let name = b.name();
+    for critics in [Critics::Scalar { count: 3 }, Critics::Distributional] {
+        let (lb, db) = critics_run(b, critics, 9, 10);
+        let (ln, dn) = critics_run(&NativeBackend, critics, 9, 10);
+        for (i, (x, y)) in lb.iter().zip(&ln).enumerate() {
+            for (what, x, y) in [("critic", x.critic, y.critic), ("actor", x.actor, y.actor)] {
+                let rel = relative(x, y);
+                assert!(
+                    rel <= 1e-4,
+                    "{name}, {critics:?}: update {i} {what} loss {x} vs native {y} ({rel:.2e})"
+                );
+            }
+        }
+        for (k, (x, y)) in db.iter().zip(&dn).enumerate() {
+            let rel = relative(*x, *y);
+            assert!(
+                rel <= 1e-4 || (x - y).abs() <= 1e-4,
+                "{name}, {critics:?}: distance {k}: {x} vs native {y} ({rel:.2e})"
+            );
+        }
+    }
+}
+
 /// The bound on the relative difference from the native backend's losses over 200 updates.
 ///
 /// Backends sum matrix products in different orders, so their weights differ by rounding
@@ -1108,6 +1175,11 @@ macro_rules! conformance_tests {
         #[test]
         fn conformance_ddpg_losses_match_native() {
             $crate::check_ddpg_matches_native(&$backend);
+        }
+
+        #[test]
+        fn conformance_learned_critics_match_native() {
+            $crate::check_learned_critics_match_native(&$backend);
         }
 
         #[test]

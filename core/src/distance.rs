@@ -76,18 +76,21 @@ impl DistanceKind {
                 tau: 0.4,
                 max_distance: 1.0,
                 close_enough: 0.5,
+                clip_twc: false,
             },
             // One step reaching the goal is d = 0 for the scalar critics ...
             DistanceKind::Critic | DistanceKind::Ensemble => Thresholds {
                 tau: 1.0,
-                max_distance: 3.0,
+                max_distance: 2.0,
                 close_enough: 0.5,
+                clip_twc: true,
             },
             // ... and bin 1 for the distributional one.
             DistanceKind::Distributional => Thresholds {
                 tau: 1.0,
-                max_distance: 4.0,
+                max_distance: 3.0,
                 close_enough: 1.5,
+                clip_twc: true,
             },
         }
     }
@@ -99,13 +102,14 @@ impl std::fmt::Display for DistanceKind {
     }
 }
 
-/// The thresholds that are in the distance's unit: `sgm.tau`, `sgm.max_distance` and
-/// `planner.close_enough`.
+/// The settings that depend on the distance's unit: `sgm.tau`, `sgm.max_distance`,
+/// `planner.close_enough`, and `sgm.clip_twc`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Thresholds {
     pub tau: f32,
     pub max_distance: f32,
     pub close_enough: f32,
+    pub clip_twc: bool,
 }
 
 /// The `[distance]` section of a config.

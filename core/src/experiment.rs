@@ -110,6 +110,7 @@ impl Config {
         config.sgm.tau = t.tau;
         config.sgm.max_distance = t.max_distance;
         config.planner.close_enough = t.close_enough;
+        config.sgm.clip_twc = t.clip_twc;
         config
     }
 

@@ -19,6 +19,13 @@ pub struct SgmConfig {
     /// Keep only each node's `knn` lowest-weight out-edges (SGM's k-NN filter); off if
     /// absent.
     pub knn: Option<usize>,
+    /// Compare distances clipped at `max_distance + 2 tau` in the TWC test (the learned
+    /// kinds' default): far apart, a learned distance is too noisy for `|d(n, w) - d(s, w)|`
+    /// to say anything, and SoRB and SGM trust it only up to MAXDIST. Clipped, the test is
+    /// still the SPEC's over every node `w`, and the path bound still holds (a clipped
+    /// quasi-metric is one, and no edge of G_B or G_TWC is longer than the clip). Off: the
+    /// SPEC's rule on the raw distance.
+    pub clip_twc: bool,
 }
 
 impl Default for SgmConfig {
@@ -27,6 +34,7 @@ impl Default for SgmConfig {
             tau: 0.4,
             max_distance: 1.0,
             knn: None,
+            clip_twc: false,
         }
     }
 }
@@ -188,6 +196,13 @@ impl Sgm {
             _ => DistanceTable::of(&self.graph, d)?,
         };
         let tau = self.config.tau;
+        let clip = if self.config.clip_twc {
+            self.config.max_distance + 2.0 * tau
+        } else {
+            f32::INFINITY
+        };
+        // a - b after clipping both at `clip` (exactly a - b when off)
+        let diff = |a: f32, b: f32| (a.min(clip) - b.min(clip)).abs();
         let nodes: Vec<(NodeIndex, &[f32])> = self.graph.nodes().collect();
         let n = nodes.len();
         let mut pairs: Vec<(&[f32], &[f32])> = Vec::with_capacity(2 * n + 1);
@@ -205,11 +220,11 @@ impl Sgm {
         for (i, &(node, _)) in nodes.iter().enumerate() {
             // w = n first: with a metric it decides alone, and it rejects most nodes cheaply.
             let self_d = table.d[i][i];
-            if (self_d - from_s[i]).abs() > tau || (self_d - to_s[i]).abs() > tau {
+            if diff(self_d, from_s[i]) > tau || diff(self_d, to_s[i]) > tau {
                 continue;
             }
             let redundant = (0..n).all(|j| {
-                (table.d[i][j] - from_s[j]).abs() <= tau && (table.d[j][i] - to_s[j]).abs() <= tau
+                diff(table.d[i][j], from_s[j]) <= tau && diff(table.d[j][i], to_s[j]) <= tau
             });
             if redundant {
                 self.table = Some(table);
@@ -382,11 +397,36 @@ mod tests {
     }
 
     #[test]
+    fn clipped_twc_ignores_disagreement_beyond_the_clip() {
+        // d = |dx| but 10x beyond x = 5: node 0 and candidate 0.3 disagree about node 8
+        // (|d(0, 8) - d(0.3, 8)| = 3) unless both are clipped at 1 + 2 * 0.4 = 1.8.
+        let d = |a: &[f32], b: &[f32]| {
+            let far = a[0] > 5.0 || b[0] > 5.0;
+            (a[0] - b[0]).abs() * if far { 10.0 } else { 1.0 }
+        };
+        for (clip_twc, want) in [(false, false), (true, true)] {
+            let mut sgm = Sgm::new(SgmConfig {
+                clip_twc,
+                ..SgmConfig::default()
+            });
+            sgm.consider(&[0.0], &d).unwrap();
+            sgm.consider(&[8.0], &d).unwrap();
+            let got = sgm.consider(&[0.3], &d).unwrap();
+            assert_eq!(
+                matches!(got, Considered::Redundant(_)),
+                want,
+                "clip {clip_twc}"
+            );
+        }
+    }
+
+    #[test]
     fn the_knn_filter_keeps_the_lowest_out_edges() {
         let config = SgmConfig {
             tau: 0.1,
             max_distance: 10.0,
             knn: Some(2),
+            clip_twc: false,
         };
         let mut sgm = Sgm::new(config);
         for x in [0.0, 1.0, 3.0, 6.0] {

@@ -4,7 +4,8 @@
 //!
 //! The proof needs the triangle inequality and `d(x, x) = 0` only, not symmetry, so the bound
 //! holds for an asymmetric quasi-metric too, which is what a learned distance aims at: the
-//! second property runs it with one (a stub whose uphill steps cost more).
+//! second property runs it with one (a stub whose uphill steps cost more), with and without
+//! the learned kinds' clipping of the TWC test (`sgm.clip_twc`).
 
 use petgraph::algo::{astar, dijkstra};
 use petgraph::graph::{DiGraph, NodeIndex};
@@ -47,12 +48,14 @@ fn check_bound(
     states: &[Vec<f32>],
     tau: f32,
     d: fn(&[f32], &[f32]) -> f32,
+    clip_twc: bool,
 ) -> Result<(), TestCaseError> {
     let max_distance = 1.0;
     let mut sgm = Sgm::new(SgmConfig {
         tau,
         max_distance,
         knn: None,
+        clip_twc,
     });
     // representative of each buffer state: the node it became or was redundant with
     let rep: Vec<usize> = states
@@ -109,11 +112,16 @@ proptest! {
 
     #[test]
     fn twc_paths_are_at_most_2k_tau_longer(states in points(60), tau in 0.1f32..0.6) {
-        check_bound(&states, tau, euclid)?;
+        check_bound(&states, tau, euclid, false)?;
     }
 
     #[test]
-    fn the_bound_holds_for_an_asymmetric_quasi_metric(states in points(60), tau in 0.1f32..0.6) {
-        check_bound(&states, tau, uphill)?;
+    fn the_bound_holds_for_an_asymmetric_quasi_metric(
+        states in points(60),
+        tau in 0.1f32..0.6,
+        clip_twc: bool,
+    ) {
+        // clipped as the learned kinds clip, and not
+        check_bound(&states, tau, uphill, clip_twc)?;
     }
 }
