@@ -326,6 +326,43 @@ mod tests {
     }
 
     #[test]
+    fn a_learned_distance_brings_its_thresholds_unless_they_are_set() {
+        use hgb_core::distance::DistanceKind;
+        let c = RunConfig::from_toml("", &["distance.kind=critic".into()]).unwrap();
+        let t = DistanceKind::Critic.default_thresholds();
+        let a = &c.algorithm;
+        assert_eq!(a.distance.kind, DistanceKind::Critic);
+        assert_eq!(
+            (
+                a.sgm.tau,
+                a.sgm.max_distance,
+                a.planner.close_enough,
+                a.sgm.clip_twc
+            ),
+            (t.tau, t.max_distance, t.close_enough, true)
+        );
+        assert_eq!(
+            a,
+            &Config::with_distance(AgentKind::Hgb, DistanceKind::Critic)
+        );
+        // a value given is kept, the others still follow the kind
+        let text = "[distance]\nkind = \"distributional\"\n[sgm]\ntau = 2.5\n";
+        let c = RunConfig::from_toml(text, &["planner.close_enough=0.25".into()]).unwrap();
+        let t = DistanceKind::Distributional.default_thresholds();
+        let a = &c.algorithm;
+        assert_eq!(
+            (a.sgm.tau, a.sgm.max_distance, a.planner.close_enough),
+            (2.5, t.max_distance, 0.25)
+        );
+        // and the written config reads back the same
+        let back = RunConfig::from_toml(&c.to_toml().unwrap(), &[]).unwrap();
+        assert_eq!(back, c);
+        // a kind that is none is refused, naming the field
+        let e = RunConfig::from_toml("", &["distance.kind=oracle".into()]).unwrap_err();
+        assert!(format!("{:#}", anyhow::Error::new(e)).contains("oracle"));
+    }
+
+    #[test]
     fn file_then_overrides_apply_in_order() {
         let text = "agent = \"hddpg\"\n[ddpg]\ngamma = 0.9\n[run]\nenv = \"oneline-far\"\n";
         let c = RunConfig::from_toml(

@@ -17,6 +17,13 @@ fn config(kind: DistanceKind, her: bool) -> Config {
     c.experiment.iterations = 15;
     c.experiment.graph_reconstruct_freq = 3;
     c.ddpg.hidden = vec![16, 16];
+    if kind.is_learned() {
+        // a barely trained critic's distances differ little between states: a fine TWC
+        // threshold still gives a graph of many nodes, whose distance table must survive
+        // (unclipped: a distributional critic's untrained distances are all near 50 bins)
+        c.sgm.tau = 0.002;
+        c.sgm.clip_twc = false;
+    }
     c.ddpg.her = her.then_some(HerConfig {
         strategy: HerStrategy::Future,
         k: 4,
@@ -73,11 +80,11 @@ fn run(config: &Config, episodes: usize, stop_at: Option<usize>) -> Runner<Nativ
 #[test]
 fn resume_is_bit_identical_with_her_and_each_learned_distance() {
     for (kind, her) in [
+        (DistanceKind::Distributional, true),
         (DistanceKind::True, true),
         (DistanceKind::Critic, false),
         (DistanceKind::Critic, true),
         (DistanceKind::Ensemble, false),
-        (DistanceKind::Distributional, true),
     ] {
         let c = config(kind, her);
         let reference = run(&c, 8, None);
@@ -90,7 +97,7 @@ fn resume_is_bit_identical_with_her_and_each_learned_distance() {
         assert!(a.2 == b.2, "{what}: critics differ");
         assert_eq!(a.3, b.3, "{what}: graph differs");
         assert!(
-            reference.agent().memory().unwrap().sgm.graph().node_count() > 1,
+            reference.agent().memory().unwrap().sgm.graph().node_count() > 10,
             "{what}: the graph is empty, the test shows nothing"
         );
     }

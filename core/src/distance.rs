@@ -81,14 +81,14 @@ impl DistanceKind {
             // One step reaching the goal is d = 0 for the scalar critics ...
             DistanceKind::Critic | DistanceKind::Ensemble => Thresholds {
                 tau: 1.0,
-                max_distance: 2.0,
+                max_distance: 1.0,
                 close_enough: 0.5,
                 clip_twc: true,
             },
-            // ... and bin 1 for the distributional one.
+            // ... and bin 1 for the distributional one: the same thresholds one bin on.
             DistanceKind::Distributional => Thresholds {
                 tau: 1.0,
-                max_distance: 3.0,
+                max_distance: 2.0,
                 close_enough: 1.5,
                 clip_twc: true,
             },
