@@ -3,6 +3,33 @@
 use faer::linalg::matmul::matmul as faer_matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 
+/// `dst (+)= a · b` by faer, single-threaded, leaving the vector registers clean.
+///
+/// faer's x86 micro-kernels (hand-written assembly) return with the upper halves of the
+/// AVX-512 registers dirty, and then every SSE instruction that follows (this file's loops
+/// are compiled for baseline x86-64, and so is libm's `logf`) pays a transition penalty until
+/// a `vzeroupper`. Measured on this machine: `distance::steps_from_q` took 439 ns a call
+/// right after a product, 14.5 ns alone.
+fn product(dst: MatMut<'_, f32>, accum: Accum, a: MatRef<'_, f32>, b: MatRef<'_, f32>) {
+    faer_matmul(dst, accum, a, b, 1.0, Par::Seq);
+    clear_upper_registers();
+}
+
+#[cfg(target_arch = "x86_64")]
+fn clear_upper_registers() {
+    #[target_feature(enable = "avx")]
+    fn zero_upper() {
+        std::arch::x86_64::_mm256_zeroupper();
+    }
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, checked just above.
+        unsafe { zero_upper() }
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+fn clear_upper_registers() {}
+
 /// Products with an output side this narrow (the networks' last layers, of 1 or 2 units, and
 /// the actor at batch 1) run as plain dot products and axpys: faer's micro-kernels pad such
 /// a side to 32 rows.
@@ -43,13 +70,11 @@ pub(super) fn matmul_t(x: &[f32], n: usize, k: usize, w: &[f32], m: usize) -> Ve
         narrow_matmul_t_add(&mut out, x, k, w, m);
         return out;
     }
-    faer_matmul(
+    product(
         MatMut::from_row_major_slice_mut(&mut out, n, m),
         Accum::Replace,
         MatRef::from_row_major_slice(x, n, k),
         MatRef::from_row_major_slice(w, m, k).transpose(),
-        1.0,
-        Par::Seq,
     );
     out
 }
@@ -65,13 +90,11 @@ pub(super) fn linear(x: &[f32], n: usize, k: usize, w: &[f32], m: usize, b: &[f3
         narrow_matmul_t_add(&mut out, x, k, w, m);
         return out;
     }
-    faer_matmul(
+    product(
         MatMut::from_row_major_slice_mut(&mut out, n, m),
         Accum::Add,
         MatRef::from_row_major_slice(x, n, k),
         MatRef::from_row_major_slice(w, m, k).transpose(),
-        1.0,
-        Par::Seq,
     );
     out
 }
@@ -79,13 +102,11 @@ pub(super) fn linear(x: &[f32], n: usize, k: usize, w: &[f32], m: usize, b: &[f3
 /// `g · w` for `g: [n, m]` and `w: [m, k]`, giving `[n, k]`.
 pub(super) fn matmul(g: &[f32], n: usize, m: usize, w: &[f32], k: usize) -> Vec<f32> {
     let mut out = vec![0.0; n * k];
-    faer_matmul(
+    product(
         MatMut::from_row_major_slice_mut(&mut out, n, k),
         Accum::Replace,
         MatRef::from_row_major_slice(g, n, m),
         MatRef::from_row_major_slice(w, m, k),
-        1.0,
-        Par::Seq,
     );
     out
 }
@@ -103,13 +124,11 @@ pub(super) fn matmul_tn(g: &[f32], n: usize, m: usize, x: &[f32], k: usize) -> V
         }
         return out;
     }
-    faer_matmul(
+    product(
         MatMut::from_row_major_slice_mut(&mut out, m, k),
         Accum::Replace,
         MatRef::from_row_major_slice(g, n, m).transpose(),
         MatRef::from_row_major_slice(x, n, k),
-        1.0,
-        Par::Seq,
     );
     out
 }
