@@ -411,7 +411,8 @@ struct GradProblem<B: Backend> {
 }
 
 /// A small scalar function that uses every differentiable operation:
-/// `mean((tanh(linear(concat(relu(linear(x, w1, b1)), x), w2, b2)) * c - (0.5 o + 0.1) + c)^2)`.
+/// `mean((tanh(linear(concat(relu(linear(x, w1, b1)), x), w2, b2)) * c - (0.5 o + 0.1) + c)^2)
+/// + mean(linear_relu(x, w1, b1))`, the last term left out when the hidden layer is cut.
 fn composite<B: Backend>(b: &B, x: &B::Tensor, p: &[B::Tensor], cut_hidden: bool) -> B::Tensor {
     let pre = b.linear(x, &p[0], &p[1]).expect("linear");
     let mut h = b.relu(&pre).expect("relu");
@@ -429,7 +430,12 @@ fn composite<B: Backend>(b: &B, x: &B::Tensor, p: &[B::Tensor], cut_hidden: bool
         )
         .expect("sub");
     let u = b.add(&e, &p[4]).expect("add");
-    b.mean(&b.mul(&u, &u).expect("mul")).expect("mean")
+    let loss = b.mean(&b.mul(&u, &u).expect("mul")).expect("mean");
+    if cut_hidden {
+        return loss;
+    }
+    let fused = b.linear_relu(x, &p[0], &p[1]).expect("linear_relu");
+    b.add(&loss, &b.mean(&fused).expect("mean")).expect("add")
 }
 
 fn grad_problem<B: Backend>(b: &B) -> GradProblem<B> {
@@ -1039,8 +1045,9 @@ impl<B: Backend> Backend for Defaults<B> {
     }
 }
 
-/// The backend's `linear`, `adamw_step` and `soft_update` (overridden or not) against the
-/// provided versions over its own primitives: `linear` within rounding, the optimiser steps
+/// The backend's `linear`, `linear_relu`, `adamw_step` and `soft_update` (overridden or not)
+/// against the provided versions over its own primitives: `linear` and `linear_relu` within
+/// rounding, the optimiser steps
 /// bit for bit over five steps with moments that go through zero.
 pub fn check_overrides_match_defaults<B: Backend>(b: &B) {
     let name = b.name();
@@ -1066,6 +1073,12 @@ pub fn check_overrides_match_defaults<B: Backend>(b: &B) {
         &format!("{name} linear"),
         &v(b, &b.linear(&x, &w, &bias).expect("linear")),
         &v(b, &plain.linear(&x, &w, &bias).expect("linear")),
+        1e-6,
+    );
+    assert_close(
+        &format!("{name} linear_relu"),
+        &v(b, &b.linear_relu(&x, &w, &bias).expect("linear_relu")),
+        &v(b, &plain.linear_relu(&x, &w, &bias).expect("linear_relu")),
         1e-6,
     );
     let bits = |x: &B::Tensor| -> Vec<u32> { v(b, x).iter().map(|x| x.to_bits()).collect() };

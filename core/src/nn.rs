@@ -90,10 +90,12 @@ impl<B: Backend> Mlp<B> {
         let layers = self.params.len() / 2;
         let mut h = x.clone();
         for i in 0..layers {
-            h = b.linear(&h, &self.params[2 * i], &self.params[2 * i + 1])?;
-            if i + 1 < layers {
-                h = b.relu(&h)?;
-            }
+            let (w, bias) = (&self.params[2 * i], &self.params[2 * i + 1]);
+            h = if i + 1 < layers {
+                b.linear_relu(&h, w, bias)?
+            } else {
+                b.linear(&h, w, bias)?
+            };
         }
         Ok(match self.output {
             Output::Linear => h,

@@ -165,6 +165,18 @@ pub trait Backend: Clone + Debug {
         self.add_row(&self.matmul_t(x, w)?, b)
     }
 
+    /// A hidden layer: `max(x · wᵀ + b, 0)`. A backend may fuse it (native does: the ReLU
+    /// runs in place on the product, and its backward masks the gradient before the linear
+    /// layer's), giving the same values as `relu(linear(x, w, b))`.
+    fn linear_relu(
+        &self,
+        x: &Self::Tensor,
+        w: &Self::Tensor,
+        b: &Self::Tensor,
+    ) -> BackendResult<Self::Tensor> {
+        self.relu(&self.linear(x, w, b)?)
+    }
+
     /// One AdamW step on one parameter (see [`AdamStep`] for the formula). `param` stays a
     /// gradient leaf; `m` and `v` are the first and second moment estimates.
     fn adamw_step(

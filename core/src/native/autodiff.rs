@@ -18,6 +18,8 @@ pub(super) enum Op {
     MatmulT(Tensor, Tensor),
     /// `x · wᵀ + b`: input, weight, bias.
     Linear(Tensor, Tensor, Tensor),
+    /// `max(x · wᵀ + b, 0)`: input, weight, bias and the output values (the mask).
+    LinearRelu(Tensor, Tensor, Tensor, Rc<Vec<f32>>),
     AddRow(Tensor, Tensor),
     /// The input and the output values (the mask is `output > 0`).
     Relu(Tensor, Rc<Vec<f32>>),
@@ -74,7 +76,7 @@ impl Node {
             | Op::Affine(a, _)
             | Op::Mean(a) => vec![a],
             Op::ConcatCols(parts) => parts.iter().collect(),
-            Op::Linear(x, w, b) => vec![x, w, b],
+            Op::Linear(x, w, b) | Op::LinearRelu(x, w, b, _) => vec![x, w, b],
         }
     }
 }
@@ -150,6 +152,15 @@ fn propagate(op: &Op, g: &[f32], grads: &mut HashMap<u64, Vec<f32>>) {
         Op::Linear(x, w, b) => {
             matmul_t_backward(x, w, g, grads);
             bias_backward(b, g, grads);
+        }
+        Op::LinearRelu(x, w, b, out) => {
+            let g: Vec<f32> = g
+                .iter()
+                .zip(out.iter())
+                .map(|(&g, &y)| if y > 0.0 { g } else { 0.0 })
+                .collect();
+            matmul_t_backward(x, w, &g, grads);
+            bias_backward(b, &g, grads);
         }
         Op::AddRow(x, b) => {
             bias_backward(b, g, grads);

@@ -305,6 +305,28 @@ impl Backend for NativeBackend {
         }))
     }
 
+    /// Fused: the ReLU runs in place on the product, while it is still in cache.
+    fn linear_relu(&self, x: &Tensor, w: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
+        check::linear(x.dims(), w.dims(), b.dims())?;
+        let mut out = kernels::linear(&x.data, x.rows, x.cols, &w.data, w.rows, &b.data);
+        out.iter_mut().for_each(|v| *v = v.max(0.0));
+        let data = Rc::new(out);
+        let node = (x.tracked() || w.tracked() || b.tracked()).then(|| {
+            Node::new(Op::LinearRelu(
+                x.clone(),
+                w.clone(),
+                b.clone(),
+                data.clone(),
+            ))
+        });
+        Ok(Tensor {
+            rows: x.rows,
+            cols: w.rows,
+            data,
+            node,
+        })
+    }
+
     fn zeros(&self, rows: usize, cols: usize) -> BackendResult<Tensor> {
         Ok(Tensor::new(rows, cols, vec![0.0; rows * cols], None))
     }
