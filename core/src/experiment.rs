@@ -274,7 +274,7 @@ impl<B: Backend> Runner<B> {
 
     /// Everything that decides the rest of the run, as safetensors bytes: the networks, the
     /// target networks and the optimiser moments as tensors; the config, counters, records,
-    /// random generators, noise, replay buffer and graph as JSON metadata.
+    /// random generators, noise, replay buffer and graph as JSON in a byte blob.
     pub fn checkpoint(&self) -> Result<Vec<u8>> {
         let mut file = TensorFile::new();
         let state = RunState {
@@ -288,7 +288,9 @@ impl<B: Backend> Runner<B> {
             agent: self.agent.save(&mut file)?,
         };
         let json = serde_json::to_string(&state).map_err(Error::json("writing a run state"))?;
-        file.set_metadata(STATE_KEY, json);
+        // a blob, not metadata: the header is capped at 100 MB, and the graph of a run with
+        // a learned distance can pass that
+        file.insert_bytes(STATE_KEY, json.into_bytes());
         file.to_bytes()
     }
 
@@ -301,10 +303,14 @@ impl<B: Backend> Runner<B> {
         checkpoint: &[u8],
     ) -> Result<Self> {
         let file = TensorFile::from_bytes(checkpoint).map_err(Error::in_checkpoint("its file"))?;
-        let json = file.metadata(STATE_KEY).ok_or_else(|| {
-            Error::Checkpoint(format!("no `{STATE_KEY}` entry: not an hgb checkpoint"))
-        })?;
-        let state: RunState = serde_json::from_str(json)
+        // checkpoints written before the run state moved to a blob hold it in the metadata
+        let json = file
+            .bytes(STATE_KEY)
+            .or_else(|| file.metadata(STATE_KEY).map(str::as_bytes))
+            .ok_or_else(|| {
+                Error::Checkpoint(format!("no `{STATE_KEY}` entry: not an hgb checkpoint"))
+            })?;
+        let state: RunState = serde_json::from_slice(json)
             .map_err(Error::json("reading a run state"))
             .map_err(Error::in_checkpoint("its run state"))?;
         if state.config != config {

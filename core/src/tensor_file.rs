@@ -1,5 +1,5 @@
-//! Named `f32` tensors and text metadata, in the safetensors format: weights files and
-//! checkpoints. Reading validates everything (format, dtype, shapes, finiteness, and the
+//! Named `f32` tensors, byte blobs and text metadata, in the safetensors format: weights
+//! files and checkpoints. Reading validates everything (format, dtype, shapes, finiteness, and the
 //! CRC-32 that hgb writes into the metadata) before any value reaches a network.
 
 use std::collections::{BTreeMap, HashMap};
@@ -9,10 +9,13 @@ use crate::error::{Error, Result};
 /// The metadata key of the CRC-32 that [`TensorFile::to_bytes`] writes.
 const CHECKSUM_KEY: &str = "hgb.crc32";
 
-/// Named `f32` tensors with their shapes, plus string metadata.
+/// Named `f32` tensors with their shapes, named byte blobs (`U8` tensors of one dimension),
+/// plus string metadata. Metadata lives in the safetensors header, which readers cap at
+/// 100 MB; anything that can grow with a run (a checkpoint's run state) goes in a blob.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct TensorFile {
     tensors: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
+    blobs: BTreeMap<String, Vec<u8>>,
     metadata: HashMap<String, String>,
 }
 
@@ -26,6 +29,16 @@ impl TensorFile {
     pub fn insert(&mut self, name: impl Into<String>, shape: Vec<usize>, values: Vec<f32>) {
         debug_assert_eq!(shape.iter().product::<usize>(), values.len());
         self.tensors.insert(name.into(), (shape, values));
+    }
+
+    /// Adds (or replaces) a byte blob.
+    pub fn insert_bytes(&mut self, name: impl Into<String>, bytes: Vec<u8>) {
+        self.blobs.insert(name.into(), bytes);
+    }
+
+    /// The byte blob `name`, if there is one.
+    pub fn bytes(&self, name: &str) -> Option<&[u8]> {
+        self.blobs.get(name).map(Vec::as_slice)
     }
 
     /// Sets a metadata entry.
@@ -62,8 +75,9 @@ impl TensorFile {
         self.tensors.keys().map(String::as_str)
     }
 
-    /// CRC-32 over the tensors (name, shape, values, in name order) and the metadata (in key
-    /// order, the checksum's own entry excepted).
+    /// CRC-32 over the tensors (name, shape, values, in name order), the blobs (name,
+    /// length, bytes, in name order) and the metadata (in key order, the checksum's own entry
+    /// excepted).
     fn checksum(&self) -> u32 {
         let mut h = crc32fast::Hasher::new();
         for (name, (shape, values)) in &self.tensors {
@@ -74,6 +88,11 @@ impl TensorFile {
             for v in values {
                 h.update(&v.to_le_bytes());
             }
+        }
+        for (name, bytes) in &self.blobs {
+            h.update(name.as_bytes());
+            h.update(&(bytes.len() as u64).to_le_bytes());
+            h.update(bytes);
         }
         let mut keys: Vec<&String> = self
             .metadata
@@ -107,6 +126,10 @@ impl TensorFile {
                 safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.to_vec(), data)
                     .map(|v| (name.to_string(), v))
             })
+            .chain(self.blobs.iter().map(|(name, data)| {
+                safetensors::tensor::TensorView::new(safetensors::Dtype::U8, vec![data.len()], data)
+                    .map(|v| (name.to_string(), v))
+            }))
             .collect::<std::result::Result<Vec<_>, _>>()
             .map_err(|source| Error::Safetensors {
                 what: "a tensor safetensors cannot hold",
@@ -120,7 +143,8 @@ impl TensorFile {
         })
     }
 
-    /// Reads safetensors bytes; refuses anything but `F32` tensors, and a file whose hgb
+    /// Reads safetensors bytes; refuses anything but `F32` tensors and `U8` blobs, and a file
+    /// whose hgb
     /// checksum does not match (files from elsewhere, without one, are accepted).
     pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
         let invalid = |source| Error::Safetensors {
@@ -131,10 +155,15 @@ impl TensorFile {
         let file = safetensors::SafeTensors::deserialize(bytes).map_err(invalid)?;
         let mut out = TensorFile::new();
         for (name, view) in file.tensors() {
+            if view.dtype() == safetensors::Dtype::U8 && view.shape().len() == 1 {
+                out.blobs.insert(name, view.data().to_vec());
+                continue;
+            }
             if view.dtype() != safetensors::Dtype::F32 {
                 return Err(Error::Weights(format!(
-                    "`{name}` is {:?}, only F32 is supported",
-                    view.dtype()
+                    "`{name}` is {:?} of shape {:?}; only F32 tensors and U8 blobs are supported",
+                    view.dtype(),
+                    view.shape()
                 )));
             }
             let values = view
@@ -172,11 +201,32 @@ mod tests {
             vec![1.0, -2.0, 3.5, 0.0, 1e-30, -0.0],
         );
         f.insert("a.bias", vec![2], vec![0.25, 7.0]);
+        f.insert_bytes("state", b"{\"x\": 1}".to_vec());
+        f.insert_bytes("empty", Vec::new());
         f.set_metadata("note", "hello");
         let back = TensorFile::from_bytes(&f.to_bytes().unwrap()).unwrap();
         assert_eq!(back, f);
         assert_eq!(back.get("a.bias", &[2]).unwrap(), &[0.25, 7.0]);
+        assert_eq!(back.bytes("state"), Some(&b"{\"x\": 1}"[..]));
+        assert_eq!(back.bytes("empty"), Some(&[][..]));
+        assert_eq!(back.bytes("none"), None);
         assert_eq!(back.metadata("note"), Some("hello"));
+    }
+
+    /// A blob past the 100 MB the header may hold (a checkpoint's run state with a large
+    /// graph) round-trips, and a flipped byte inside it fails the checksum.
+    #[test]
+    fn a_blob_larger_than_any_header_round_trips() {
+        let mut f = TensorFile::new();
+        let big: Vec<u8> = (0..101_000_000u32).map(|i| (i % 251) as u8).collect();
+        f.insert_bytes("state", big);
+        let mut bytes = f.to_bytes().unwrap();
+        let back = TensorFile::from_bytes(&bytes).unwrap();
+        assert_eq!(back, f);
+        let middle = bytes.len() / 2;
+        bytes[middle] ^= 1;
+        let err = TensorFile::from_bytes(&bytes).unwrap_err().to_string();
+        assert!(err.contains("checksum"), "{err}");
     }
 
     #[test]

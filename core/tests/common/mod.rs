@@ -78,7 +78,8 @@ impl Scripted {
 }
 
 /// A native agent with one hidden layer of 8 for `env`, with a graph memory (SGM and planner
-/// defaults) when `graph` is set.
+/// defaults) when `graph` is set. (`checkpoint_layout` runs a whole `Runner` instead.)
+#[allow(dead_code)]
 pub fn small_agent(env: &impl GoalEnv, graph: bool) -> Agent<NativeBackend> {
     let config = DdpgConfig {
         hidden: vec![8],
