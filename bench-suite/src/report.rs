@@ -181,13 +181,26 @@ pub fn write_speed(r: &SpeedReport, out: &Path) -> Result<()> {
     }
     let (m, s) = spread_cell(&r.core.env_steps_per_second);
     let _ = writeln!(md, "| env steps | — | {m} | {s} | steps/s |");
-    if let Some(l) = &r.learned_protocol {
+    if !r.learned_protocol.is_empty() {
         let _ = writeln!(
             md,
-            "\nThe protocol run on native with `distance.kind=critic`: {:.1} s (success {:.3}) \
-             against {:.1} s with `true`: {:.2}x.",
-            l.critic_seconds, l.critic_success_rate, l.true_seconds, l.ratio
+            "\nThe protocol run on native with a learned distance, each beside a run with \
+             `true` at the same time (one per core):\n\n\
+             | learned run sets | learned | success | `true` beside it | ratio |\n\
+             |---|---|---|---|---|"
         );
+        for l in &r.learned_protocol {
+            let sets: Vec<String> = l.overrides.iter().map(|o| format!("`{o}`")).collect();
+            let _ = writeln!(
+                md,
+                "| {} | {:.1} s | {:.3} | {:.1} s | {:.2}x |",
+                sets.join(" "),
+                l.learned_seconds,
+                l.learned_success_rate,
+                l.true_seconds,
+                l.ratio
+            );
+        }
     }
     let _ = writeln!(md, "\n![speed](plots/speed.svg)");
     std::fs::create_dir_all(out.join("plots"))?;

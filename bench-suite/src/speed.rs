@@ -130,10 +130,13 @@ pub struct CoreSpeed {
 /// The protocol run on native with the `critic` distance, beside native's with `true`.
 #[derive(Debug, Clone, Serialize)]
 pub struct LearnedProtocol {
-    pub critic_seconds: f64,
-    pub critic_success_rate: f64,
+    /// What the learned run sets beside the protocol (`distance.kind=critic`, ...).
+    pub overrides: Vec<String>,
+    pub learned_seconds: f64,
+    pub learned_success_rate: f64,
+    /// The `true`-distance run that ran at the same time, on the other core.
     pub true_seconds: f64,
-    /// `critic_seconds / true_seconds` (the issue's bound: at most 2).
+    /// `learned_seconds / true_seconds` (issue 15's bound: at most 2).
     pub ratio: f64,
 }
 
@@ -422,7 +425,9 @@ pub struct SpeedReport {
     pub backends: Vec<BackendSpeed>,
     pub core: CoreSpeed,
     /// Native's protocol run with the `critic` distance (when native was measured).
-    pub learned_protocol: Option<LearnedProtocol>,
+    /// The protocol run on native with each of [`LEARNED`], each against a `true` run at
+    /// the same time.
+    pub learned_protocol: Vec<LearnedProtocol>,
     pub torch: Option<TorchSpeed>,
     /// Why PyTorch was not measured, when it was not.
     pub torch_missing: Option<String>,
@@ -450,6 +455,52 @@ pub struct Ratio {
     pub vs_fastest: f64,
 }
 
+/// The learned distances the suite times a protocol run with: the `critic` kind as it
+/// comes, and with HER (the setting the results recommend).
+pub const LEARNED: [&[&str]; 2] = [
+    &["distance.kind=critic"],
+    &["distance.kind=critic", "ddpg.her={strategy=\"future\",k=4}"],
+];
+
+/// One protocol run on native with `sets` and one with the `true` distance, at once (one
+/// per core), so that the machine's drift over minutes hits both alike.
+fn learned_protocol(plan: &Plan, sets: &[&str], out: &Path) -> Result<LearnedProtocol> {
+    eprintln!(
+        "native: a protocol run with {} beside one with the true distance",
+        sets.join(" ")
+    );
+    let mut base = plan.protocol_overrides();
+    base.push("run.backend=native".into());
+    let mut learned = base.clone();
+    learned.extend(sets.iter().map(|s| s.to_string()));
+    let name = sets.join(",").replace(['"', '{', '}', '='], "_");
+    let timed = |dir: PathBuf, overrides: &[String]| -> Result<(f64, f64)> {
+        let start = Instant::now();
+        let summary = crate::jobs::train_run(&dir, overrides, false)?;
+        Ok((start.elapsed().as_secs_f64(), summary.success_rate))
+    };
+    let (learned_run, true_run) = std::thread::scope(|scope| {
+        let dir = out.join("protocol-run").join(format!("native-{name}"));
+        let learned = scope.spawn(|| timed(dir, &learned));
+        let truth = timed(
+            out.join("protocol-run")
+                .join(format!("native-true-beside-{name}")),
+            &base,
+        );
+        (learned.join(), truth)
+    });
+    let (learned_seconds, learned_success_rate) =
+        learned_run.map_err(|_| anyhow::anyhow!("the learned protocol run panicked"))??;
+    let (true_seconds, _) = true_run?;
+    Ok(LearnedProtocol {
+        overrides: sets.iter().map(|s| s.to_string()).collect(),
+        learned_seconds,
+        learned_success_rate,
+        true_seconds,
+        ratio: learned_seconds / true_seconds,
+    })
+}
+
 /// Runs the suite on `backends` and writes `out/report.md`, `out/report.json` and
 /// `out/plots/speed.svg`.
 pub fn run(quick: bool, backends: &[String], out: &Path) -> Result<SpeedReport> {
@@ -474,23 +525,13 @@ pub fn run(quick: bool, backends: &[String], out: &Path) -> Result<SpeedReport> 
             protocol_success_rate: summary.success_rate,
         });
     }
-    let learned_protocol = match measured.iter().find(|b| b.backend == "native") {
-        Some(native) => {
-            eprintln!("native: one protocol run with the critic distance");
-            let mut o = plan.protocol_overrides();
-            o.extend(["run.backend=native".into(), "distance.kind=critic".into()]);
-            let dir = out.join("protocol-run").join("native-critic");
-            let start = Instant::now();
-            let summary = crate::jobs::train_run(&dir, &o, false)?;
-            let critic_seconds = start.elapsed().as_secs_f64();
-            Some(LearnedProtocol {
-                critic_seconds,
-                critic_success_rate: summary.success_rate,
-                true_seconds: native.protocol_run_seconds,
-                ratio: critic_seconds / native.protocol_run_seconds,
-            })
-        }
-        None => None,
+    let learned_protocol = if backends.iter().any(|b| b == "native") {
+        LEARNED
+            .iter()
+            .map(|sets| learned_protocol(&plan, sets, out))
+            .collect::<Result<_>>()?
+    } else {
+        Vec::new()
     };
     eprintln!("core: SGM insertion, Dijkstra, env steps");
     let core = core_speed(&plan)?;

@@ -111,6 +111,24 @@ fn quick_suites_write_complete_reports() {
             .collect();
         assert_eq!(at, [100, 1000, 10000]);
     }
+    // a protocol run per learned distance, each beside a true run
+    let learned = r["learned_protocol"].as_array().unwrap();
+    assert_eq!(learned.len(), 2, "critic, and critic + HER");
+    for l in learned {
+        let ratio = num(&l["ratio"], "learned ratio");
+        let (a, b) = (
+            num(&l["learned_seconds"], "learned seconds"),
+            num(&l["true_seconds"], "true seconds"),
+        );
+        assert!(a > 0.0 && b > 0.0 && (ratio - a / b).abs() < 1e-9, "{l}");
+        assert_eq!(l["overrides"][0], "distance.kind=critic");
+    }
+    assert!(
+        learned[1]["overrides"][1]
+            .as_str()
+            .unwrap()
+            .starts_with("ddpg.her=")
+    );
     spread(&r["core"]["env_steps_per_second"], "env steps");
     let torch = !r["torch"].is_null();
     assert_eq!(torch, r["torch_missing"].is_null());
@@ -129,6 +147,7 @@ fn quick_suites_write_complete_reports() {
         "Dijkstra",
         "env steps",
         "speed / PyTorch",
+        "| `distance.kind=critic` |",
     ] {
         assert!(md.contains(needle), "speed report.md lacks {needle}");
     }
