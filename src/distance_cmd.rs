@@ -3,7 +3,9 @@
 //! Over random pairs of free states of the run's env, the Spearman rank correlation of the
 //! learned distance (the run's kind; the `critic` kind of its critic for a run that planned
 //! with the true distance) with the geodesic steps around the walls, beside the euclidean
-//! distance's; and, for a goal named with `--goal`, a heat map of `d(s, goal)` over the arena.
+//! distance's; the SGM path bound (SPEC §3) measured over random free states, which a learned
+//! distance, not being a metric, need not keep; and, for a goal named with `--goal`, a heat
+//! map of `d(s, goal)` over the arena.
 //! Writes `distance.json` (and `distance-map.png` / `.svg`) into `--out`, the run directory
 //! by default.
 
@@ -11,10 +13,11 @@ use std::fmt;
 use std::path::PathBuf;
 
 use hgb_core::distance::{Distance, DistanceKind};
+use hgb_core::sgm_bound::{PathBound, measure};
 use serde::Serialize;
 
 use crate::distance_map::heat_map;
-use crate::distance_quality::{Quality, quality};
+use crate::distance_quality::{Quality, quality, random_pairs};
 use crate::error::{Error, Result};
 
 /// What to measure.
@@ -40,6 +43,9 @@ pub struct DistanceOptions {
     /// The backend (the run's by default).
     #[arg(long)]
     pub backend: Option<String>,
+    /// Random free states to measure the SGM path bound over (0: skip it).
+    #[arg(long, default_value_t = 300)]
+    pub bound_states: usize,
 }
 
 /// `X,Y` as a point.
@@ -61,8 +67,22 @@ pub struct DistanceReport {
     pub distance: DistanceKind,
     #[serde(flatten)]
     pub quality: Quality,
+    /// The SGM path bound over `--bound-states` random free states (drawn as the pairs'
+    /// first points), offered in order to an SGM with the run's thresholds (the `critic`
+    /// kind's defaults for a run that planned with the true distance); `None` for 0.
+    pub path_bound: Option<PathBoundReport>,
     /// The heat map's files, when `--goal` was given.
     pub heat_map: Option<[PathBuf; 2]>,
+}
+
+/// The path bound and the SGM thresholds it was measured with.
+#[derive(Debug, Clone, Serialize)]
+pub struct PathBoundReport {
+    pub tau: f32,
+    pub max_distance: f32,
+    pub clip_twc: bool,
+    #[serde(flatten)]
+    pub bound: PathBound,
 }
 
 impl fmt::Display for DistanceReport {
@@ -91,6 +111,24 @@ impl fmt::Display for DistanceReport {
             "pairs the walls lengthen: {} (learned vs geodesic over them {:.3})",
             q.detour_pairs, q.spearman_learned_geodesic_detour
         )?;
+        if let Some(p) = &self.path_bound {
+            let b = &p.bound;
+            writeln!(
+                f,
+                "SGM path bound over {} random states (tau {}, max_distance {}): {} nodes, \
+                 {} connected pairs, {} without a TWC path, {} beyond cost + 2 k tau \
+                 (worst excess {})",
+                b.states,
+                p.tau,
+                p.max_distance,
+                b.nodes,
+                b.pairs,
+                b.missing,
+                b.exceeded,
+                b.worst_excess
+                    .map_or_else(|| "-".to_string(), |w| format!("{w:.3}"))
+            )?;
+        }
         if let Some([png, svg]) = &self.heat_map {
             writeln!(f, "heat map: {} and {}", png.display(), svg.display())?;
         }
@@ -110,6 +148,11 @@ pub fn distance(opts: &DistanceOptions) -> Result<DistanceReport> {
         DistanceKind::True => DistanceKind::Critic,
         learned => learned,
     };
+    let mut sgm = config.algorithm.sgm;
+    if config.algorithm.distance.kind == DistanceKind::True {
+        let t = kind.default_thresholds();
+        (sgm.tau, sgm.max_distance, sgm.clip_twc) = (t.tau, t.max_distance, t.clip_twc);
+    }
     let report = crate::run_agent::with_learned_distance(
         &opts.run_dir,
         opts.backend.as_deref(),
@@ -132,10 +175,26 @@ pub fn distance(opts: &DistanceOptions) -> Result<DistanceReport> {
                 }
                 None => None,
             };
+            let path_bound = match opts.bound_states {
+                0 => None,
+                n => {
+                    let states: Vec<Vec<f32>> = random_pairs(env, n, opts.seed)
+                        .into_iter()
+                        .map(|(s, _)| s.to_vec())
+                        .collect();
+                    Some(PathBoundReport {
+                        tau: sgm.tau,
+                        max_distance: sgm.max_distance,
+                        clip_twc: sgm.clip_twc,
+                        bound: measure(&states, sgm, d)?,
+                    })
+                }
+            };
             Ok(DistanceReport {
                 run_dir: opts.run_dir.clone(),
                 distance: kind,
                 quality: q,
+                path_bound,
                 heat_map: heat,
             })
         },

@@ -82,6 +82,8 @@ fn a_critic_run_is_measured_planned_on_and_edited_with_its_distance() {
         "9.5,9.5",
         "--cells",
         "12",
+        "--bound-states",
+        "60",
         "--json",
         "--out",
         out.to_str().unwrap(),
@@ -92,6 +94,15 @@ fn a_critic_run_is_measured_planned_on_and_edited_with_its_distance() {
     let rho = report["spearman_euclidean_geodesic"].as_f64().unwrap();
     assert!(rho > 0.5 && rho <= 1.0, "euclidean vs geodesic {rho}");
     assert!(report["spearman_learned_geodesic"].is_number());
+    // the path bound, measured with the run's thresholds over 60 states
+    let bound = &report["path_bound"];
+    assert_eq!(bound["states"], 60);
+    assert!((bound["tau"].as_f64().unwrap() - 0.01).abs() < 1e-6, "{bound}");
+    let nodes = bound["nodes"].as_u64().unwrap();
+    assert!((1..=60).contains(&nodes), "{bound}");
+    let pairs = bound["pairs"].as_u64().unwrap();
+    assert!(pairs <= 60 * 59);
+    assert!(bound["missing"].as_u64().unwrap() + bound["exceeded"].as_u64().unwrap() <= pairs);
     let file: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("distance.json")).unwrap()).unwrap();
     assert_eq!(file, report);
