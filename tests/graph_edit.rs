@@ -4,7 +4,6 @@
 //! problem; snapshots are written and `hgb render` draws them.
 
 use std::path::Path;
-use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 use hgb_core::graph::NodeIndex;
@@ -12,27 +11,13 @@ use hgb_core::graph_file::{EdgeRecord, GraphFile};
 use hgb_envs::{Point, PointEnv};
 use serde_json::Value;
 
-fn hgb(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hgb"))
-        .args(args)
-        .output()
-        .expect("run hgb")
-}
+mod common;
 
-fn ok(args: &[&str]) -> String {
-    let o = hgb(args);
-    assert!(
-        o.status.success(),
-        "hgb {args:?} failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
+use common::ok;
 
+/// `hgb ARGS` must fail with an error that mentions each of `want`.
 fn refused(args: &[&str], want: &[&str]) {
-    let o = hgb(args);
-    assert!(!o.status.success(), "hgb {args:?} was accepted");
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = common::refused(args);
     for w in want {
         assert!(
             err.contains(w),

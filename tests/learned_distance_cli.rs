@@ -4,34 +4,14 @@
 //! another kind; `hgb graph add-edge` takes its default weight from the run's critic.
 
 use std::path::Path;
-use std::process::{Command, Output};
 
 use hgb_core::distance::DistanceKind;
 use hgb_core::graph_file::GraphFile;
 use serde_json::Value;
 
-fn hgb(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hgb"))
-        .args(args)
-        .output()
-        .expect("run hgb")
-}
+mod common;
 
-fn ok(args: &[&str]) -> String {
-    let o = hgb(args);
-    assert!(
-        o.status.success(),
-        "hgb {args:?} failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn refused(args: &[&str]) -> String {
-    let o = hgb(args);
-    assert!(!o.status.success(), "hgb {args:?} succeeded");
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use common::{ok, refused};
 
 #[test]
 fn a_critic_run_is_measured_planned_on_and_edited_with_its_distance() {
@@ -97,7 +77,10 @@ fn a_critic_run_is_measured_planned_on_and_edited_with_its_distance() {
     // the path bound, measured with the run's thresholds over 60 states
     let bound = &report["path_bound"];
     assert_eq!(bound["states"], 60);
-    assert!((bound["tau"].as_f64().unwrap() - 0.01).abs() < 1e-6, "{bound}");
+    assert!(
+        (bound["tau"].as_f64().unwrap() - 0.01).abs() < 1e-6,
+        "{bound}"
+    );
     let nodes = bound["nodes"].as_u64().unwrap();
     assert!((1..=60).contains(&nodes), "{bound}");
     let pairs = bound["pairs"].as_u64().unwrap();

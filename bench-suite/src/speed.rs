@@ -238,6 +238,30 @@ impl Distance for CriticDistance {
     }
 }
 
+/// Microseconds per candidate, `plan.repeats` times: `candidates` points uniform over
+/// `[0, width] x [0, height]`, drawn from `rng`, each offered to `sgm` under `d`.
+fn time_candidates(
+    sgm: &mut Sgm,
+    d: &dyn Distance,
+    candidates: usize,
+    (width, height): (f32, f32),
+    plan: &Plan,
+    rng: &mut hgb_core::Rng,
+) -> Result<Spread> {
+    let mut times = Vec::new();
+    for _ in 0..plan.repeats {
+        let points: Vec<[f32; 2]> = (0..candidates)
+            .map(|_| [rng.random::<f32>() * width, rng.random::<f32>() * height])
+            .collect();
+        let start = Instant::now();
+        for p in &points {
+            std::hint::black_box(sgm.consider(p, d)?);
+        }
+        times.push(start.elapsed().as_secs_f64() * 1e6 / candidates as f64);
+    }
+    Ok(Spread::of(&times))
+}
+
 fn core_speed(plan: &Plan) -> Result<CoreSpeed> {
     let env = PointEnv::variant("hooks-far")?;
     let d = |a: &[f32], b: &[f32]| env.true_distance(a, b);
@@ -259,22 +283,9 @@ fn core_speed(plan: &Plan) -> Result<CoreSpeed> {
         // Candidates uniform over the grid's full rows: each is within 0.36 < tau of a node,
         // so it is redundant (as most visited states are) and the graph keeps its size.
         let candidates = (plan.graph_work / n).max(20);
-        let mut times = Vec::new();
-        for _ in 0..plan.repeats {
-            let points: Vec<[f32; 2]> = (0..candidates)
-                .map(|_| [rng.random::<f32>() * width, rng.random::<f32>() * height])
-                .collect();
-            let start = Instant::now();
-            for p in &points {
-                std::hint::black_box(sgm.consider(p, &d)?);
-            }
-            times.push(start.elapsed().as_secs_f64() * 1e6 / candidates as f64);
-        }
+        let spread = time_candidates(&mut sgm, &d, candidates, (width, height), plan, &mut rng)?;
         assert_eq!(sgm.graph().node_count(), n);
-        sgm_insert_us.push(AtSize {
-            size: n,
-            spread: Spread::of(&times),
-        });
+        sgm_insert_us.push(AtSize { size: n, spread });
         // The critic's candidates go to a copy, whose node-to-node table holds the true
         // distances: filling it with the critic's would take n^2 forwards (10^8 at 10,000
         // nodes), and what a candidate costs is its own batch of 2 n + 1 distances and the
@@ -282,21 +293,15 @@ fn core_speed(plan: &Plan) -> Result<CoreSpeed> {
         // candidate; that is the work an added candidate costs.
         let mut learned = sgm.clone();
         let candidates = (plan.graph_work / 50 / n).max(3);
-        let mut times = Vec::new();
-        for _ in 0..plan.repeats {
-            let points: Vec<[f32; 2]> = (0..candidates)
-                .map(|_| [rng.random::<f32>() * width, rng.random::<f32>() * height])
-                .collect();
-            let start = Instant::now();
-            for p in &points {
-                std::hint::black_box(learned.consider(p, &critic)?);
-            }
-            times.push(start.elapsed().as_secs_f64() * 1e6 / candidates as f64);
-        }
-        sgm_insert_critic_us.push(AtSize {
-            size: n,
-            spread: Spread::of(&times),
-        });
+        let spread = time_candidates(
+            &mut learned,
+            &critic,
+            candidates,
+            (width, height),
+            plan,
+            &mut rng,
+        )?;
+        sgm_insert_critic_us.push(AtSize { size: n, spread });
         let graph = sgm.graph();
         let ids: Vec<_> = graph.nodes().map(|(id, _)| id).collect();
         let plans = (plan.graph_work / n / 4).max(10);
@@ -457,14 +462,23 @@ pub struct Ratio {
 
 /// The learned distances the suite times a protocol run with: the `critic` kind as it
 /// comes, and with HER (the setting the results recommend).
-pub const LEARNED: [&[&str]; 2] = [
-    &["distance.kind=critic"],
-    &["distance.kind=critic", "ddpg.her={strategy=\"future\",k=4}"],
+/// Each with the name of its runs' directories.
+pub const LEARNED: [(&str, &[&str]); 2] = [
+    ("critic", &["distance.kind=critic"]),
+    (
+        "critic-her",
+        &["distance.kind=critic", "ddpg.her={strategy=\"future\",k=4}"],
+    ),
 ];
 
 /// One protocol run on native with `sets` and one with the `true` distance, at once (one
-/// per core), so that the machine's drift over minutes hits both alike.
-fn learned_protocol(plan: &Plan, sets: &[&str], out: &Path) -> Result<LearnedProtocol> {
+/// per core), so that the machine's drift over minutes hits both alike; into
+/// `protocol-run/native-NAME` and `protocol-run/native-true-beside-NAME`.
+fn learned_protocol(
+    plan: &Plan,
+    (name, sets): (&str, &[&str]),
+    out: &Path,
+) -> Result<LearnedProtocol> {
     eprintln!(
         "native: a protocol run with {} beside one with the true distance",
         sets.join(" ")
@@ -473,7 +487,6 @@ fn learned_protocol(plan: &Plan, sets: &[&str], out: &Path) -> Result<LearnedPro
     base.push("run.backend=native".into());
     let mut learned = base.clone();
     learned.extend(sets.iter().map(|s| s.to_string()));
-    let name = sets.join(",").replace(['"', '{', '}', '='], "_");
     let timed = |dir: PathBuf, overrides: &[String]| -> Result<(f64, f64)> {
         let start = Instant::now();
         let summary = crate::jobs::train_run(&dir, overrides, false)?;
@@ -528,7 +541,7 @@ pub fn run(quick: bool, backends: &[String], out: &Path) -> Result<SpeedReport> 
     let learned_protocol = if backends.iter().any(|b| b == "native") {
         LEARNED
             .iter()
-            .map(|sets| learned_protocol(&plan, sets, out))
+            .map(|&learned| learned_protocol(&plan, learned, out))
             .collect::<Result<_>>()?
     } else {
         Vec::new()
