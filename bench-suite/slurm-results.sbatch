@@ -2,13 +2,16 @@
 # The results sweep (SPEC §5: 9 variants x {hddpg, hgb} x 10 seeds x 3 protocols) as a Slurm
 # job array: task i runs shard i of N (`hgb-bench results --shard i/N`, 0-based). Every job
 # writes its own result file, so tasks never share a file, and a task that is resubmitted
-# skips the jobs that already finished.
+# skips the jobs that already finished. Settings, from the environment sbatch is called in
+# (sbatch exports it all by default; not through `--export=NAME=VALUE`, which splits values
+# at their commas): OUT, BACKENDS, PROTOCOLS, SEEDS, HGB_BENCH (the binary) and EXTRA (more
+# options of `hgb-bench results`).
 #
 #   cargo build --release -p hgb-bench            # once, on a node with the toolchain
 #   # from the repository root: the in-distribution runs, then the out-of-distribution ones,
 #   # which start from the in-distribution empty-close runs (same backend, agent, seed)
-#   id=$(sbatch --parsable --export=ALL,PROTOCOLS=indist bench-suite/slurm-results.sbatch)
-#   sbatch --dependency=afterok:$id --export=ALL,PROTOCOLS=ood-frozen,ood-finetune \
+#   id=$(PROTOCOLS=indist sbatch --parsable bench-suite/slurm-results.sbatch)
+#   PROTOCOLS=ood-frozen,ood-finetune sbatch --dependency=afterok:$id \
 #     bench-suite/slurm-results.sbatch
 #   # when every task is done:
 #   target/release/hgb-bench merge sweeps/results
@@ -32,9 +35,14 @@ N=${SLURM_ARRAY_TASK_COUNT:-64}
 OUT=${OUT:-$PWD/sweeps/results}
 BACKENDS=${BACKENDS:-native,candle}
 PROTOCOLS=${PROTOCOLS:-indist,ood-frozen,ood-finetune}
+SEEDS=${SEEDS:-10}
+HGB_BENCH=${HGB_BENCH:-target/release/hgb-bench}
+# more `hgb-bench results` options, split at spaces (scripts/slurm-smoke.sh: `--quick
+# --variants empty-close,oneline-mid`)
+read -r -a extra <<<"${EXTRA:-}"
 
 export RAYON_NUM_THREADS=1 CANDLE_NUM_THREADS=1
-exec target/release/hgb-bench results \
-  --backends "$BACKENDS" --protocols "$PROTOCOLS" --seeds 10 \
+exec "$HGB_BENCH" results \
+  --backends "$BACKENDS" --protocols "$PROTOCOLS" --seeds "$SEEDS" \
   --shard "${SLURM_ARRAY_TASK_ID}/${N}" --jobs 1 \
-  --out "$OUT"
+  --out "$OUT" "${extra[@]}"
