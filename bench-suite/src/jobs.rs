@@ -123,9 +123,10 @@ impl Job {
             .join(format!("seed{}", self.seed))
     }
 
-    /// Done: the result file exists.
+    /// Done: its result files are there and agree ([`crate::merge::read_run`]); a job whose
+    /// files were cut short or damaged is not, and runs again.
     pub fn is_done(&self, root: &Path) -> bool {
-        self.dir(root).join("summary.json").is_file()
+        crate::merge::read_run(&self.dir(root)).is_ok()
     }
 
     /// The in-distribution run an out-of-distribution job starts from: the H-DDPG run on
@@ -310,6 +311,8 @@ pub fn run_job(job: &Job, root: &Path, budget: &Budget) -> Result<Summary> {
 pub struct SweepOutcome {
     pub ran: usize,
     pub skipped: usize,
+    /// Jobs another process was running (their lock was held), left to it.
+    pub held_elsewhere: usize,
     pub failed: Vec<(Job, String)>,
 }
 
@@ -321,6 +324,43 @@ struct Progress {
     failed: Vec<(Job, String)>,
     /// Jobs another process on the same directory finished while this one ran.
     finished_elsewhere: usize,
+    /// Jobs another process was running when this one came to them.
+    held_elsewhere: usize,
+}
+
+/// A job's lock: the file `seedN.lock` beside its directory, held with an advisory lock
+/// ([`File::try_lock`]: `flock(2)` on Linux, which Linux's NFS client maps to a lock the
+/// server holds) while the job runs, so that two shards on one output directory never run
+/// one job at the same time. The kernel releases such a lock when the process holding it
+/// exits, however it exits (SIGKILL, a cancelled Slurm task, a crash): a dead holder cannot
+/// keep a job locked, so there is no pid or age to judge staleness by. The file stays (an
+/// empty file, git-ignored): removing it could let two processes lock two different files
+/// of the same name.
+struct JobLock {
+    _file: std::fs::File,
+}
+
+impl JobLock {
+    /// The lock of the job in `dir`, or `None` while another process holds it.
+    fn try_acquire(dir: &Path) -> Result<Option<JobLock>> {
+        let path = dir.with_extension("lock");
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).with_context(|| parent.display().to_string())?;
+        }
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .with_context(|| path.display().to_string())?;
+        match file.try_lock() {
+            Ok(()) => Ok(Some(JobLock { _file: file })),
+            Err(std::fs::TryLockError::WouldBlock) => Ok(None),
+            Err(std::fs::TryLockError::Error(e)) => {
+                Err(e).with_context(|| format!("locking {}", path.display()))
+            }
+        }
+    }
 }
 
 /// Runs `jobs` on `workers` threads, in-distribution jobs before the others (so the
@@ -349,6 +389,12 @@ pub fn run_all(jobs: &[Job], root: &Path, budget: &Budget, workers: usize) -> Re
                 let Some(job) = queue.lock().expect("queue").pop_front() else {
                     return Ok(());
                 };
+                let Some(_lock) = JobLock::try_acquire(&job.dir(root))? else {
+                    eprintln!("{}: running in another process, left to it", job.label());
+                    progress.lock().expect("progress").held_elsewhere += 1;
+                    continue;
+                };
+                // after the lock: another process may have finished it since the queue was made
                 if job.is_done(root) {
                     progress.lock().expect("progress").finished_elsewhere += 1;
                     continue;
@@ -385,6 +431,7 @@ pub fn run_all(jobs: &[Job], root: &Path, budget: &Budget, workers: usize) -> Re
     Ok(SweepOutcome {
         ran: p.ran - p.failed.len(),
         skipped: skipped + p.finished_elsewhere,
+        held_elsewhere: p.held_elsewhere,
         failed: p.failed,
     })
 }

@@ -276,9 +276,10 @@ fn main() -> Result<()> {
                 .map(|(j, e)| format!("{}: {e}", j.label()))
                 .collect();
             eprintln!(
-                "{} ran, {} skipped, {} failed ({:.0} s)",
+                "{} ran, {} skipped, {} left to another process, {} failed ({:.0} s)",
                 outcome.ran,
                 outcome.skipped,
+                outcome.held_elsewhere,
                 failed.len(),
                 started.elapsed().as_secs_f64()
             );
@@ -288,12 +289,13 @@ fn main() -> Result<()> {
                     out.display()
                 );
             } else {
-                let runs = merge::collect(&[out.join("jobs")])?;
+                let found = merge::collect(&[out.join("jobs")])?;
+                report_unreadable(&found.unreadable);
                 report::write_results(
                     &out,
                     &[out.join("jobs")],
                     Some(budget.overrides.clone()),
-                    &runs,
+                    &found.runs,
                     failed.clone(),
                 )?;
                 eprintln!("results report in {}", out.join("report.md").display());
@@ -305,17 +307,34 @@ fn main() -> Result<()> {
         Command::Merge { dirs, out } => {
             let out = out.unwrap_or_else(|| dirs[0].clone());
             let budget = sweep_budget(&dirs)?;
-            let runs = merge::collect(&dirs)?;
-            if runs.is_empty() {
-                bail!("no run (a directory with a summary.json) under the given directories");
+            let found = merge::collect(&dirs)?;
+            report_unreadable(&found.unreadable);
+            if found.runs.is_empty() {
+                bail!(
+                    "no readable run (a directory with a summary.json) under the given directories"
+                );
             }
-            report::write_results(&out, &dirs, budget, &runs, Vec::new())?;
+            report::write_results(&out, &dirs, budget, &found.runs, Vec::new())?;
             eprintln!(
                 "{} runs; report in {}",
-                runs.len(),
+                found.runs.len(),
                 out.join("report.md").display()
             );
+            if !found.unreadable.is_empty() {
+                bail!(
+                    "{} run(s) not merged: their result files are damaged (`hgb-bench results` \
+                     runs their jobs again)",
+                    found.unreadable.len()
+                );
+            }
         }
     }
     Ok(())
+}
+
+/// Names on stderr each run whose result files could not be read; they are left out.
+fn report_unreadable(unreadable: &[(PathBuf, String)]) {
+    for (dir, why) in unreadable {
+        eprintln!("not merged: {}: {why}", dir.display());
+    }
 }

@@ -8,7 +8,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 
 use crate::jobs::Protocol;
@@ -55,17 +55,33 @@ pub struct RunResult {
     pub successes: Vec<f64>,
 }
 
+/// What [`collect`] found.
+pub struct Collected {
+    /// Every readable run, one per (backend, protocol, env, agent, seed).
+    pub runs: Vec<RunResult>,
+    /// The run directories whose result files could not be read, or disagree with each
+    /// other (a truncated `episodes.csv`, a corrupted `summary.json`), with the reason; not
+    /// merged.
+    pub unreadable: Vec<(PathBuf, String)>,
+}
+
 /// Every run found under `roots`, one per (backend, protocol, env, agent, seed): the first
 /// found wins, and duplicates are reported on stderr.
-pub fn collect(roots: &[PathBuf]) -> Result<Vec<RunResult>> {
+pub fn collect(roots: &[PathBuf]) -> Result<Collected> {
     let mut dirs = Vec::new();
     for root in roots {
         walk(root, &mut dirs).with_context(|| format!("reading {}", root.display()))?;
     }
     let mut runs: BTreeMap<(String, String, String, String, u64), RunResult> = BTreeMap::new();
+    let mut unreadable = Vec::new();
     for dir in dirs {
-        let run =
-            read_run(&dir).with_context(|| format!("reading the run in {}", dir.display()))?;
+        let run = match read_run(&dir) {
+            Ok(run) => run,
+            Err(e) => {
+                unreadable.push((dir, format!("{e:#}")));
+                continue;
+            }
+        };
         let key = (
             run.backend.clone(),
             run.protocol.clone(),
@@ -83,7 +99,10 @@ pub fn collect(roots: &[PathBuf]) -> Result<Vec<RunResult>> {
         }
         runs.insert(key, run);
     }
-    Ok(runs.into_values().collect())
+    Ok(Collected {
+        runs: runs.into_values().collect(),
+        unreadable,
+    })
 }
 
 fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
@@ -106,8 +125,14 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
     Ok(())
 }
 
-fn read_run(dir: &Path) -> Result<RunResult> {
-    let s: SummaryFile = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json"))?)?;
+/// The run in `dir`, from its `summary.json`, `episodes.csv` and (out-of-distribution)
+/// `ood.json`, which must agree: one row per episode of the summary, and the summary's
+/// success rate the rows' mean. A file cut short or damaged on disk fails here.
+pub fn read_run(dir: &Path) -> Result<RunResult> {
+    let s: SummaryFile = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("summary.json")).context("summary.json")?,
+    )
+    .context("summary.json")?;
     let mut pretrained_agent = None;
     let protocol = if let Ok(text) = std::fs::read_to_string(dir.join("ood.json")) {
         let ood: OodFile = serde_json::from_str(&text)?;
@@ -123,18 +148,34 @@ fn read_run(dir: &Path) -> Result<RunResult> {
             .to_string()
     };
     let mut successes = Vec::new();
-    let csv_path = dir.join("episodes.csv");
-    if csv_path.is_file() {
-        let mut reader = csv::Reader::from_path(&csv_path)?;
-        let column = reader
-            .headers()?
-            .iter()
-            .position(|h| h == "success")
-            .context("episodes.csv has no `success` column")?;
-        for row in reader.records() {
-            let row = row?;
-            successes.push(row.get(column).unwrap_or("").parse::<f64>()?);
-        }
+    let mut reader = csv::Reader::from_path(dir.join("episodes.csv")).context("episodes.csv")?;
+    let column = reader
+        .headers()?
+        .iter()
+        .position(|h| h == "success")
+        .context("episodes.csv has no `success` column")?;
+    for row in reader.records() {
+        let row = row.context("episodes.csv")?;
+        successes.push(
+            row.get(column)
+                .unwrap_or("")
+                .parse::<f64>()
+                .context("episodes.csv: a `success` that is not a number")?,
+        );
+    }
+    if successes.len() != s.episodes {
+        bail!(
+            "episodes.csv has {} episodes, summary.json says {}",
+            successes.len(),
+            s.episodes
+        );
+    }
+    let mean = successes.iter().sum::<f64>() / successes.len().max(1) as f64;
+    if (mean - s.success_rate).abs() > 1e-6 {
+        bail!(
+            "episodes.csv's success rate is {mean}, summary.json says {}",
+            s.success_rate
+        );
     }
     Ok(RunResult {
         backend: s.backend,
