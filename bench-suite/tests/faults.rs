@@ -1,7 +1,8 @@
-//! Faults during a sweep (issue 18): result files damaged on disk are named by `merge`, not
-//! merged, and run again by `results`; two processes on one output directory never run a job
-//! at the same time; a job whose lock holder died is run, one whose holder lives is left to
-//! it. Each sweep here is two quick H-DDPG jobs (seconds).
+//! Faults during a sweep (issue 18): a sweep killed mid-job and started again ends with the
+//! result files of an uninterrupted one; result files damaged on disk are named by `merge`,
+//! not merged, and run again by `results`; two processes on one output directory never run a
+//! job at the same time; a job whose lock holder died is run, one whose holder lives is left
+//! to it. Each sweep here is two quick H-DDPG jobs (seconds).
 
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
@@ -32,8 +33,14 @@ fn bench(args: &[&str]) -> Output {
 }
 
 fn sweep(out: &Path) -> Output {
+    sweep_with(out, &[])
+}
+
+/// The sweep with more `results` options after its own.
+fn sweep_with(out: &Path, more: &[&str]) -> Output {
     let mut args = SWEEP.to_vec();
     args.push(out.to_str().unwrap());
+    args.extend(more);
     bench(&args)
 }
 
@@ -62,6 +69,63 @@ fn results_of(dir: &Path) -> (String, serde_json::Value) {
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     summary.as_object_mut().unwrap().remove("wall_seconds");
     (rows.join("\n"), summary)
+}
+
+/// Jobs long enough to be killed in the middle (30 episodes of 200 updates, a checkpoint
+/// every 5), as a Slurm task is by `scancel` or a node's failure.
+const LONGER: &[&str] = &[
+    "--set",
+    "experiment.episodes=30",
+    "--set",
+    "experiment.iterations=200",
+    "--set",
+    "run.checkpoint_every=5",
+];
+
+#[test]
+fn a_sweep_killed_mid_job_and_started_again_ends_as_an_uninterrupted_one() {
+    let tmp = tempfile::tempdir().unwrap();
+    let reference = tmp.path().join("reference");
+    let whole = sweep_with(&reference, LONGER);
+    assert!(whole.status.success(), "{}", stderr(&whole));
+
+    let out = tmp.path().join("killed");
+    let mut args = SWEEP.to_vec();
+    args.push(out.to_str().unwrap());
+    args.extend(LONGER);
+    let mut task = Command::new(env!("CARGO_BIN_EXE_hgb-bench"))
+        .args(&args)
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // SIGKILL once seed 0 is past its first training checkpoint and not finished
+    let csv = job(&out, 0).join("episodes.csv");
+    let past_a_checkpoint = || std::fs::read_to_string(&csv).is_ok_and(|t| t.lines().count() > 8);
+    let started = std::time::Instant::now();
+    while !past_a_checkpoint() {
+        assert!(
+            started.elapsed().as_secs() < 300,
+            "seed 0 never got past a checkpoint"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    task.kill().unwrap();
+    task.wait().unwrap();
+    assert!(
+        !job(&out, 0).join("summary.json").exists(),
+        "seed 0 finished before the kill: the jobs are too short for this machine"
+    );
+    assert!(job(&out, 0).join("checkpoint.safetensors").exists());
+
+    let again = sweep_with(&out, LONGER);
+    assert!(again.status.success(), "{}", stderr(&again));
+    for seed in [0, 1] {
+        assert_eq!(
+            results_of(&job(&out, seed)),
+            results_of(&job(&reference, seed)),
+            "seed {seed} differs from the uninterrupted sweep's"
+        );
+    }
 }
 
 #[test]
