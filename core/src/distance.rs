@@ -21,6 +21,19 @@ pub trait Distance {
     }
 }
 
+/// `d` between every two of `points`, in one batch: row `i` holds `d(points[i], .)`.
+pub fn all_pairs(points: &[&[f32]], d: &dyn Distance) -> Result<Vec<Vec<f32>>> {
+    let pairs: Vec<(&[f32], &[f32])> = points
+        .iter()
+        .flat_map(|&a| points.iter().map(move |&b| (a, b)))
+        .collect();
+    let flat = d.batch(&pairs)?;
+    Ok(flat
+        .chunks(points.len().max(1))
+        .map(<[f32]>::to_vec)
+        .collect())
+}
+
 /// Any `Fn(from, to) -> f32` is a distance (the env's true distance, a test's stub).
 impl<F: Fn(&[f32], &[f32]) -> f32> Distance for F {
     fn batch(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>> {

@@ -4,7 +4,7 @@
 use petgraph::stable_graph::NodeIndex;
 use serde::{Deserialize, Serialize};
 
-use crate::distance::Distance;
+use crate::distance::{Distance, all_pairs};
 use crate::error::{Error, Result, check};
 use crate::graph::Graph;
 
@@ -94,19 +94,11 @@ impl DistanceTable {
 
     /// The table of `graph` under `d`, in one batch.
     fn of(graph: &Graph, d: &dyn Distance) -> Result<Self> {
-        let nodes: Vec<(NodeIndex, &[f32])> = graph.nodes().collect();
-        let pairs: Vec<(&[f32], &[f32])> = nodes
-            .iter()
-            .flat_map(|&(_, a)| nodes.iter().map(move |&(_, b)| (a, b)))
-            .collect();
-        let flat = d.batch(&pairs)?;
+        let (ids, states): (Vec<usize>, Vec<&[f32]>) =
+            graph.nodes().map(|(n, s)| (n.index(), s)).unzip();
         Ok(DistanceTable {
-            ids: nodes.iter().map(|(n, _)| n.index()).collect(),
-            d: if nodes.is_empty() {
-                Vec::new()
-            } else {
-                flat.chunks(nodes.len()).map(<[f32]>::to_vec).collect()
-            },
+            ids,
+            d: all_pairs(&states, d)?,
         })
     }
 }

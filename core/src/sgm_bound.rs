@@ -14,7 +14,7 @@ use petgraph::algo::dijkstra;
 use petgraph::graph::{DiGraph, NodeIndex};
 use serde::Serialize;
 
-use crate::distance::Distance;
+use crate::distance::{Distance, all_pairs};
 use crate::error::{Error, Result};
 use crate::sgm::{Considered, Sgm, SgmConfig};
 
@@ -77,21 +77,9 @@ fn threshold_graph(d: &[Vec<f32>], cutoff: f32) -> DiGraph<(), Walk> {
     g
 }
 
-/// The distances between every two of `points`, in one batch.
-fn all_pairs(points: &[&[f32]], d: &dyn Distance) -> Result<Vec<Vec<f32>>> {
-    let pairs: Vec<(&[f32], &[f32])> = points
-        .iter()
-        .flat_map(|&a| points.iter().map(move |&b| (a, b)))
-        .collect();
-    let flat = d.batch(&pairs)?;
-    Ok(flat
-        .chunks(points.len().max(1))
-        .map(<[f32]>::to_vec)
-        .collect())
-}
-
 /// Offers `states` in order to a fresh SGM with `config` under `d` and measures the bound.
-/// G_B needs `d` between every two states: one batch of `states.len()^2` distances.
+/// G_B needs `d` between every two states: one batch of `states.len()^2` distances; G_TWC
+/// takes the node-to-node distances the SGM keeps.
 pub fn measure(states: &[Vec<f32>], config: SgmConfig, d: &dyn Distance) -> Result<PathBound> {
     let mut sgm = Sgm::new(config);
     let mut rep = Vec::with_capacity(states.len());
@@ -107,14 +95,14 @@ pub fn measure(states: &[Vec<f32>], config: SgmConfig, d: &dyn Distance) -> Resu
             .ok_or_else(|| Error::Graph(format!("node {} is not in the graph", n.index())))
     };
     let rep: Vec<usize> = rep.into_iter().map(position).collect::<Result<_>>()?;
-    let node_states: Vec<&[f32]> = sgm.graph().nodes().map(|(_, s)| s).collect();
     let state_refs: Vec<&[f32]> = states.iter().map(Vec::as_slice).collect();
     let tau = config.tau;
     let g_b = threshold_graph(&all_pairs(&state_refs, d)?, config.max_distance);
-    let g_twc = threshold_graph(
-        &all_pairs(&node_states, d)?,
-        config.max_distance + 2.0 * tau,
-    );
+    // the node-to-node distances the SGM kept as it grew, in node order
+    let table = sgm
+        .table()
+        .ok_or_else(|| Error::Graph("the SGM lost its distance table".into()))?;
+    let g_twc = threshold_graph(&table.d, config.max_distance + 2.0 * tau);
     let mut out = PathBound {
         states: states.len(),
         nodes: nodes.len(),
