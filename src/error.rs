@@ -56,6 +56,13 @@ pub enum Error {
     /// overwrite the input, ...).
     #[error("graph edit: {0}")]
     Edit(String),
+    /// An edits file (`edits.jsonl`) that cannot be read or is invalid; `source` says why.
+    #[error("edits {}", path.display())]
+    EditsFile {
+        path: PathBuf,
+        #[source]
+        source: hgb_core::Error,
+    },
     /// A snapshot file that cannot be read or does not fit its graph.
     #[error("snapshot {}: {reason}", path.display())]
     Snapshot {

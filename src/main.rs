@@ -38,9 +38,13 @@ struct TrainArgs {
     /// config.toml (other run flags are refused).
     #[arg(long, value_name = "RUN_DIR", conflicts_with_all = [
         "agent", "env", "backend", "episodes", "collect_episodes", "iterations", "seed",
-        "config", "set", "out", "snapshot_every",
+        "config", "set", "out", "snapshot_every", "edits",
     ])]
     resume: Option<PathBuf>,
+    /// Apply the hand edits of this file (another run's edits.jsonl), each before the
+    /// episode it names: the same seed and edits give the same run (HGB-DDPG only).
+    #[arg(long, value_name = "FILE")]
+    edits: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -365,6 +369,7 @@ fn train_command(args: TrainArgs) -> anyhow::Result<ExitCode> {
         force: args.force,
         progress: !args.quiet,
         stop: Some(stop_flag()?),
+        ..TrainOptions::default()
     };
     if let Some(dir) = &args.resume {
         let outcome = hgb::train::resume(dir, &opts)?;
@@ -372,6 +377,9 @@ fn train_command(args: TrainArgs) -> anyhow::Result<ExitCode> {
     }
     let config = args.config.resolve()?;
     opts.out = args.out.clone().unwrap_or_else(|| default_out(&config));
+    if let Some(file) = &args.edits {
+        opts.edits = hgb::run_dir::read_edits(file)?;
+    }
     let outcome = train(&config, &opts)?;
     Ok(report(outcome, &opts.out))
 }

@@ -1,5 +1,6 @@
 //! The files a run writes: `config.toml`, `episodes.csv`, `graph.json`,
-//! `actor.safetensors`, `critic.safetensors` and `summary.json`. Whole files are written
+//! `actor.safetensors`, `critic.safetensors`, `summary.json` and, with hand edits,
+//! `edits.jsonl`. Whole files are written
 //! atomically (a temporary file in the same directory, synced, then renamed), so a reader
 //! never sees half a file; `episodes.csv` grows a row, flushed, per episode.
 //!
@@ -10,6 +11,7 @@ use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use hgb_core::edits::Edit;
 use hgb_core::experiment::EpisodeRecord;
 use hgb_envs::PointEnv;
 use serde::Serialize;
@@ -73,6 +75,18 @@ pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
     let text =
         serde_json::to_vec_pretty(value).map_err(Error::json_write(path.display().to_string()))?;
     write_atomic(path, &text)
+}
+
+/// The file of the hand edits a run applied, one JSON line each ([`hgb_core::edits`]).
+pub const EDITS: &str = "edits.jsonl";
+
+/// The edits of an edits file, refusing one that does not parse (naming the file and line).
+pub fn read_edits(path: &Path) -> Result<Vec<Edit>> {
+    let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
+    hgb_core::edits::parse_jsonl(&text).map_err(|source| Error::EditsFile {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// An open run directory.
@@ -143,6 +157,23 @@ impl RunDir {
     /// Writes a JSON file of the run atomically.
     pub fn write_json(&self, name: &str, value: &impl Serialize) -> Result<()> {
         write_json(&self.path.join(name), value)
+    }
+
+    /// Appends `edits` to `edits.jsonl` (made when missing) in one write, synced.
+    pub fn append_edits(&self, edits: &[Edit]) -> Result<()> {
+        if edits.is_empty() {
+            return Ok(());
+        }
+        let path = self.path.join(EDITS);
+        let text = hgb_core::edits::to_jsonl(edits)?;
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .map_err(Error::io(&path))?;
+        file.write_all(text.as_bytes())
+            .and_then(|()| file.sync_data())
+            .map_err(Error::io(path))
     }
 
     /// Appends one row to `episodes.csv` and flushes it.

@@ -5,6 +5,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use hgb_core::agent::AgentKind;
+use hgb_core::edits::Edit;
 use hgb_core::env::GoalEnv;
 use hgb_core::experiment::{EpisodeRecord, Phase, Runner};
 use hgb_core::graph_file::GraphFile;
@@ -16,7 +18,7 @@ use serde::Serialize;
 use crate::backends::{BackendJob, run_on};
 use crate::config::RunConfig;
 use crate::error::{Error, Result};
-use crate::run_dir::RunDir;
+use crate::run_dir::{EDITS, RunDir};
 use crate::snapshot::{self, Snapshot};
 
 /// The checkpoint's file name in a run directory.
@@ -34,6 +36,8 @@ pub struct TrainOptions {
     /// Set to a signal number (by the binary's signal handler) to stop after the current
     /// episode, with a checkpoint.
     pub stop: Option<Arc<AtomicUsize>>,
+    /// Hand edits to apply, each before its episode (`--edits`; a fresh run only).
+    pub edits: Vec<Edit>,
 }
 
 /// `summary.json`: what a run achieved and how long it took.
@@ -72,14 +76,37 @@ pub enum Outcome {
 pub fn train(config: &RunConfig, opts: &TrainOptions) -> Result<Outcome> {
     config.validate()?;
     let env = PointEnv::new(config.run.env_config()?)?;
+    if !opts.edits.is_empty() && config.algorithm.agent != AgentKind::Hgb {
+        return Err(Error::Config(
+            "--edits edits the graph, and only HGB-DDPG has one (--agent hgb)".into(),
+        ));
+    }
+    for e in &opts.edits {
+        e.edit.validate(env.spec().goal_dim)?;
+    }
     let dir = RunDir::create(&opts.out, opts.force)?;
     snapshot::clear(dir.path())?;
+    remove_if_present(&dir.path().join(EDITS))?;
     dir.write("config.toml", config.to_toml()?.as_bytes())?;
     start(config, opts, env, dir, None)
 }
 
-/// Continues the run in `dir` from its checkpoint, with the run's own `config.toml`.
+fn remove_if_present(path: &Path) -> Result<()> {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(Error::io(path)(e)),
+        _ => Ok(()),
+    }
+}
+
+/// Continues the run in `dir` from its checkpoint, with the run's own `config.toml`. The
+/// hand edits the run had written to `edits.jsonl` after that checkpoint are applied again
+/// at their episodes.
 pub fn resume(dir: &Path, opts: &TrainOptions) -> Result<Outcome> {
+    if !opts.edits.is_empty() {
+        return Err(Error::Config(
+            "edits are scheduled into a fresh run; a resumed run keeps its own".into(),
+        ));
+    }
     let text = std::fs::read_to_string(dir.join("config.toml"))
         .map_err(Error::io(dir.join("config.toml")))?;
     let config = RunConfig::from_toml(&text, &[])?;
@@ -151,13 +178,26 @@ impl BackendJob for TrainJob<'_> {
         let a = &config.algorithm;
         let mut runner = match &checkpoint {
             Some(bytes) => {
-                let runner = Runner::resume(backend, a.clone(), env.spec(), bytes)?;
+                let mut runner = Runner::resume(backend, a.clone(), env.spec(), bytes)?;
+                let edits = dir.path().join(EDITS);
+                let written = edits.exists();
+                if written {
+                    runner.recover_edits(crate::run_dir::read_edits(&edits)?)?;
+                }
+                if written || !runner.edits().is_empty() {
+                    dir.write(EDITS, hgb_core::edits::to_jsonl(runner.edits())?.as_bytes())?;
+                }
                 dir.rewrite_episodes(runner.records())?;
                 tracing::info!(episode = runner.next_episode(), "resuming");
                 runner
             }
-            None => Runner::new(backend, a.clone(), env.spec())?,
+            None => {
+                let mut runner = Runner::new(backend, a.clone(), env.spec())?;
+                runner.schedule(opts.edits.clone())?;
+                runner
+            }
         };
+        let mut edits_written = runner.edits().len();
         let save = |runner: &Runner<B>, dir: &RunDir| -> Result<()> {
             dir.write(CHECKPOINT, &runner.checkpoint()?)
         };
@@ -193,14 +233,17 @@ impl BackendJob for TrainJob<'_> {
                 });
             }
             let episode = runner.next_episode();
-            let (record, outcome) =
-                runner
-                    .episode(&mut env, Phase::Train)
-                    .map_err(|e| Error::Stopped {
-                        episode,
-                        source: Box::new(e.into()),
-                        checkpoint: dir.path().join(CHECKPOINT),
-                    })?;
+            let stopped = |e: hgb_core::Error| Error::Stopped {
+                episode,
+                source: Box::new(e.into()),
+                checkpoint: dir.path().join(CHECKPOINT),
+            };
+            // the edits due now are on disk before the episode runs, so that a resume
+            // after a crash in it applies them again
+            runner.apply_due_edits(&env).map_err(stopped)?;
+            dir.append_edits(&runner.edits()[edits_written..])?;
+            edits_written = runner.edits().len();
+            let (record, outcome) = runner.episode(&mut env, Phase::Train).map_err(stopped)?;
             dir.append_episode(&record)?;
             if snapshot::is_due(episode, config.run.snapshot_every, total) {
                 let agent = runner.agent();

@@ -27,9 +27,7 @@ fn pretrain(dir: &Path) {
     let config = RunConfig::from_toml("", &overrides).unwrap();
     let opts = TrainOptions {
         out: dir.to_path_buf(),
-        force: false,
-        progress: false,
-        stop: None,
+        ..TrainOptions::default()
     };
     assert!(matches!(
         train(&config, &opts).unwrap(),

@@ -2,9 +2,13 @@
 //! and then resumed, ends bit for bit where an uninterrupted run with the same seed ends
 //! (`episodes.csv` but wall time, and the final weights), on every compiled backend.
 
+mod common;
+
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
+
+use common::{episodes, rows};
 
 fn hgb() -> Command {
     Command::new(env!("CARGO_BIN_EXE_hgb"))
@@ -73,24 +77,6 @@ fn resume(out: &Path) {
             .output()
             .unwrap(),
     );
-}
-
-/// `episodes.csv` without its wall-time column.
-fn episodes(dir: &Path) -> Vec<String> {
-    std::fs::read_to_string(dir.join("episodes.csv"))
-        .unwrap()
-        .lines()
-        .map(|line| {
-            let mut cols: Vec<&str> = line.split(',').collect();
-            cols.remove(6);
-            cols.join(",")
-        })
-        .collect()
-}
-
-fn rows(dir: &Path) -> usize {
-    std::fs::read_to_string(dir.join("episodes.csv"))
-        .map_or(0, |t| t.lines().count().saturating_sub(1))
 }
 
 /// Waits until the run has written `n` episode rows; panics if it ends first.

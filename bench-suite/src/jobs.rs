@@ -227,8 +227,7 @@ pub fn train_run(dir: &Path, overrides: &[String], keep_checkpoint: bool) -> Res
     let opts = TrainOptions {
         out: dir.to_path_buf(),
         force: true,
-        progress: false,
-        stop: None,
+        ..TrainOptions::default()
     };
     let resumable = dir.join(hgb::train::CHECKPOINT).is_file() && dir.join("config.toml").is_file();
     let outcome = match resumable.then(|| hgb::train::resume(dir, &opts)) {

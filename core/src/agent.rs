@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::Rng;
 use crate::ddpg::{Ddpg, DdpgConfig, Losses, OptimiserSteps};
 use crate::distance::{Distance, DistanceConfig, DistanceKind};
+use crate::edits::GraphEdit;
 use crate::env::{EnvSpec, GoalEnv};
 use crate::error::{Error, Result};
 use crate::graph::Graph;
@@ -317,6 +318,11 @@ impl<B: Backend> Agent<B> {
         }
     }
 
+    /// The env's dimensions the agent was made for.
+    pub fn spec(&self) -> EnvSpec {
+        self.spec
+    }
+
     /// Which agent this is.
     pub fn kind(&self) -> AgentKind {
         if self.memory.is_some() {
@@ -377,6 +383,18 @@ impl<B: Backend> Agent<B> {
         })?;
         *memory.sgm.graph_mut() = graph;
         Ok(())
+    }
+
+    /// Applies a hand edit to the graph now, with the agent's distance for `env`, and keeps
+    /// its veto through later growth and rebuilds ([`crate::edits`]). Refuses H-DDPG (no
+    /// graph) and an edit whose states are not this env's goals; nothing changes then.
+    pub fn edit_graph<E: GoalEnv + ?Sized>(&mut self, edit: &GraphEdit, env: &E) -> Result<()> {
+        edit.validate(self.spec.goal_dim)?;
+        let memory = self.memory.as_mut().ok_or_else(|| {
+            Error::Graph("this agent has no graph memory (H-DDPG); it cannot be edited".into())
+        })?;
+        let d = GraphDistance::new(self.distance, &self.ddpg, env);
+        memory.sgm.edit(edit, &d)
     }
 
     /// Rebuilds the graph from every state a stored transition starts or ends in, oldest

@@ -11,6 +11,7 @@ use crate::agent::{
 };
 use crate::ddpg::DdpgConfig;
 use crate::distance::{DistanceConfig, DistanceKind};
+use crate::edits::{Edit, GraphEdit, Vetoes};
 use crate::env::GoalEnv;
 use crate::error::{Error, Result, check};
 use crate::noise::NoiseConfig;
@@ -226,6 +227,10 @@ pub struct Runner<B: Backend> {
     /// The episode index at which [`Runner::rebuild_graph`] last ran, so that the schedule
     /// does not rebuild the same buffer twice.
     graph_rebuilt_at: Option<usize>,
+    /// The hand edits applied so far, in order.
+    edits: Vec<Edit>,
+    /// Hand edits scheduled for coming episodes ([`Runner::schedule`]), by episode.
+    pending: Vec<Edit>,
 }
 
 /// Everything of a run but its tensors, as a checkpoint stores it.
@@ -239,6 +244,10 @@ struct RunState {
     records: Vec<EpisodeRecord>,
     rngs: Rngs,
     agent: AgentState,
+    #[serde(default)]
+    edits: Vec<Edit>,
+    #[serde(default)]
+    pending: Vec<Edit>,
 }
 
 /// The metadata key under which a checkpoint holds its [`RunState`] as JSON.
@@ -269,12 +278,15 @@ impl<B: Backend> Runner<B> {
             records: Vec::new(),
             started: Instant::now(),
             graph_rebuilt_at: None,
+            edits: Vec::new(),
+            pending: Vec::new(),
         })
     }
 
     /// Everything that decides the rest of the run, as safetensors bytes: the networks, the
     /// target networks and the optimiser moments as tensors; the config, counters, records,
-    /// random generators, noise, replay buffer and graph as JSON in a byte blob.
+    /// random generators, noise, replay buffer, graph and hand edits (applied and scheduled)
+    /// as JSON in a byte blob.
     pub fn checkpoint(&self) -> Result<Vec<u8>> {
         let mut file = TensorFile::new();
         let state = RunState {
@@ -286,6 +298,8 @@ impl<B: Backend> Runner<B> {
             records: self.records.clone(),
             rngs: self.rngs.clone(),
             agent: self.agent.save(&mut file)?,
+            edits: self.edits.clone(),
+            pending: self.pending.clone(),
         };
         let json = serde_json::to_string(&state).map_err(Error::json("writing a run state"))?;
         // a blob, not metadata: the header is capped at 100 MB, and the graph of a run with
@@ -336,6 +350,17 @@ impl<B: Backend> Runner<B> {
             .agent
             .restore(state.agent, &file)
             .map_err(Error::in_checkpoint("restoring the agent"))?;
+        if !state.edits.is_empty() {
+            let memory = runner.agent.memory_mut().ok_or_else(|| {
+                Error::Checkpoint("hand edits of the graph in a run without one".into())
+            })?;
+            // the restored graph has them applied; growth and rebuilds keep their vetoes
+            memory
+                .sgm
+                .set_vetoes(Vetoes::of(state.edits.iter().map(|e| &e.edit)));
+        }
+        runner.edits = state.edits;
+        runner.pending = state.pending;
         runner.rngs = state.rngs;
         runner.next_episode = state.next_episode;
         runner.updates = state.updates;
@@ -367,6 +392,82 @@ impl<B: Backend> Runner<B> {
         self.agent.rebuild_graph(env)?;
         self.graph_rebuilt_at = Some(self.next_episode);
         Ok(())
+    }
+
+    /// Schedules hand edits for coming episodes (`hgb train --edits`): each is applied at
+    /// the start of its episode, after those scheduled before it for the same episode.
+    /// Refuses an edit for an episode already begun, and any edit of a run without a graph.
+    pub fn schedule(&mut self, edits: Vec<Edit>) -> Result<()> {
+        if edits.is_empty() {
+            return Ok(());
+        }
+        if self.agent.memory().is_none() {
+            return Err(Error::Graph(
+                "an H-DDPG run has no graph to edit; edits need --agent hgb".into(),
+            ));
+        }
+        if let Some(e) = edits.iter().find(|e| e.episode < self.next_episode) {
+            return Err(Error::Graph(format!(
+                "an edit for episode {} is too late: the run is at episode {}",
+                e.episode, self.next_episode
+            )));
+        }
+        for e in &edits {
+            e.edit.validate(self.agent.spec().goal_dim)?;
+        }
+        self.pending.extend(edits);
+        // stable: the order within an episode is kept
+        self.pending.sort_by_key(|e| e.episode);
+        Ok(())
+    }
+
+    /// Applies a hand edit now, before the next episode, and logs it with that episode.
+    pub fn edit<E: GoalEnv + ?Sized>(&mut self, edit: GraphEdit, env: &E) -> Result<&Edit> {
+        self.agent.edit_graph(&edit, env)?;
+        self.edits.push(Edit {
+            episode: self.next_episode,
+            edit,
+        });
+        Ok(&self.edits[self.edits.len() - 1])
+    }
+
+    /// Applies the scheduled edits due at the next episode ([`Runner::episode`] does it
+    /// first; call it before to see them in [`Runner::edits`] before the episode runs).
+    pub fn apply_due_edits<E: GoalEnv + ?Sized>(&mut self, env: &E) -> Result<()> {
+        let due = self
+            .pending
+            .iter()
+            .take_while(|e| e.episode <= self.next_episode)
+            .count();
+        for e in self.pending.drain(..due).collect::<Vec<_>>() {
+            self.edit(e.edit, env)?;
+        }
+        Ok(())
+    }
+
+    /// Takes over, after a crash, the edits a killed process had written to its run's
+    /// edits file (`written`, in order) past this resumed run's checkpoint: those up to
+    /// the checkpoint must be the checkpoint's own; the later ones are applied again at
+    /// their episodes, in place of the scheduled edits they include (every edit due at an
+    /// episode up to the last one written was written).
+    pub fn recover_edits(&mut self, written: Vec<Edit>) -> Result<()> {
+        let logged = self.edits.len();
+        if written.len() < logged || written[..logged] != self.edits[..] {
+            return Err(Error::Checkpoint(format!(
+                "the edits file does not begin with the checkpoint's {logged} edits"
+            )));
+        }
+        let later: Vec<Edit> = written.into_iter().skip(logged).collect();
+        if let Some(last) = later.last().map(|e| e.episode) {
+            self.pending.retain(|e| e.episode > last);
+            self.schedule(later)?;
+        }
+        Ok(())
+    }
+
+    /// The hand edits applied so far, in order.
+    pub fn edits(&self) -> &[Edit] {
+        &self.edits
     }
 
     /// The collection phase's statistics, once it has run.
@@ -434,13 +535,15 @@ impl<B: Backend> Runner<B> {
         Ok(stats)
     }
 
-    /// One training-phase episode on `env`: the graph is rebuilt first when the schedule
-    /// says so, and in [`Phase::Train`] the DDPG updates follow.
+    /// One training-phase episode on `env`: the scheduled hand edits due now are applied
+    /// first, then the graph is rebuilt when the schedule says so, and in [`Phase::Train`]
+    /// the DDPG updates follow.
     pub fn episode<E: GoalEnv>(
         &mut self,
         env: &mut E,
         phase: Phase,
     ) -> Result<(EpisodeRecord, EpisodeOutcome)> {
+        self.apply_due_edits(&*env)?;
         if self.next_episode % self.config.experiment.graph_reconstruct_freq == 0
             && self.graph_rebuilt_at != Some(self.next_episode)
         {

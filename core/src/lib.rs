@@ -11,6 +11,7 @@
 pub mod agent;
 pub mod ddpg;
 pub mod distance;
+pub mod edits;
 pub mod env;
 pub mod error;
 pub mod experiment;

@@ -5,6 +5,7 @@ use petgraph::stable_graph::NodeIndex;
 use serde::{Deserialize, Serialize};
 
 use crate::distance::{Distance, all_pairs};
+use crate::edits::{GraphEdit, Vetoes, same};
 use crate::error::{Error, Result, check};
 use crate::graph::Graph;
 
@@ -68,6 +69,18 @@ pub enum Considered {
     Added(NodeIndex),
     /// The state was redundant with this node and was not added.
     Redundant(NodeIndex),
+    /// The state is the same node as one a hand edit removed, and was not added.
+    Vetoed,
+}
+
+impl Considered {
+    /// The node that stands for the state: the new one or the one it was redundant with.
+    pub fn node(self) -> Option<NodeIndex> {
+        match self {
+            Considered::Added(n) | Considered::Redundant(n) => Some(n),
+            Considered::Vetoed => None,
+        }
+    }
 }
 
 /// The distances between the graph's nodes, kept as the graph grows so that a candidate
@@ -110,6 +123,8 @@ pub struct Sgm {
     graph: Graph,
     /// The node-to-node distances of `graph`; `None` when an edit made them unknown.
     table: Option<DistanceTable>,
+    /// What hand edits keep out of the graph, or in it ([`crate::edits`]).
+    vetoes: Vetoes,
 }
 
 impl Sgm {
@@ -119,6 +134,7 @@ impl Sgm {
             config,
             graph: Graph::new(),
             table: Some(DistanceTable::default()),
+            vetoes: Vetoes::default(),
         }
     }
 
@@ -129,6 +145,7 @@ impl Sgm {
             config,
             graph,
             table: None,
+            vetoes: Vetoes::default(),
         }
     }
 
@@ -152,6 +169,112 @@ impl Sgm {
     /// Removes the edge `from -> to` (cleanup), keeping the node-to-node distances.
     pub fn remove_edge(&mut self, from: NodeIndex, to: NodeIndex) -> bool {
         self.graph.remove_edge(from, to)
+    }
+
+    /// Removes node `n` and its edges, keeping the node-to-node distances of the others.
+    pub fn remove_node(&mut self, n: NodeIndex) -> bool {
+        if let Some(t) = &mut self.table
+            && let Some(i) = t.ids.iter().position(|&id| id == n.index())
+        {
+            t.ids.remove(i);
+            t.d.remove(i);
+            for row in &mut t.d {
+                row.remove(i);
+            }
+        }
+        self.graph.remove_node(n)
+    }
+
+    /// The standing vetoes of the hand edits so far.
+    pub fn vetoes(&self) -> &Vetoes {
+        &self.vetoes
+    }
+
+    /// Sets the vetoes without applying them (a resumed run's graph already has them).
+    pub fn set_vetoes(&mut self, vetoes: Vetoes) {
+        self.vetoes = vetoes;
+    }
+
+    /// Applies a hand edit to the graph now and keeps its veto for the growth and rebuilds
+    /// to come (the rules are [`crate::edits`]'s). The edit's states must be of the graph's
+    /// dimension ([`GraphEdit::validate`]).
+    pub fn edit(&mut self, edit: &GraphEdit, d: &dyn Distance) -> Result<()> {
+        match edit {
+            GraphEdit::RemoveNode { state } => {
+                for (n, _) in self.same_nodes(state, d)? {
+                    self.remove_node(n);
+                }
+            }
+            GraphEdit::RemoveEdge { from, to, both } => {
+                let us = self.same_nodes(from, d)?;
+                let vs = self.same_nodes(to, d)?;
+                for &(u, _) in &us {
+                    for &(v, _) in &vs {
+                        self.graph.remove_edge(u, v);
+                        if *both {
+                            self.graph.remove_edge(v, u);
+                        }
+                    }
+                }
+            }
+            GraphEdit::AddEdge { from, to, weight } => self.add_edge(from, to, *weight, d)?,
+        }
+        self.vetoes.record(edit);
+        Ok(())
+    }
+
+    /// The nodes that are the same node as `state` (equal, or within `tau` both ways), each
+    /// with `max(d(n, state), d(state, n))`, in id order: one batch of `2 N` distances.
+    fn same_nodes(&self, state: &[f32], d: &dyn Distance) -> Result<Vec<(NodeIndex, f32)>> {
+        let nodes: Vec<(NodeIndex, &[f32])> = self.graph.nodes().collect();
+        let mut pairs: Vec<(&[f32], &[f32])> = nodes.iter().map(|&(_, w)| (w, state)).collect();
+        pairs.extend(nodes.iter().map(|&(_, w)| (state, w)));
+        let ds = d.batch(&pairs)?;
+        let n = nodes.len();
+        let tau = self.config.tau;
+        Ok(nodes
+            .iter()
+            .enumerate()
+            .filter(|&(i, &(_, w))| same(w, state, ds[i], ds[n + i], tau))
+            .map(|(i, &(id, _))| (id, ds[i].max(ds[n + i])))
+            .collect())
+    }
+
+    /// Adds `from -> to` between the nodes the two states are the same as (the nearest of
+    /// each; nothing when either has none, or both are the one node), weighted `weight` or
+    /// the distance between those nodes.
+    fn add_edge(
+        &mut self,
+        from: &[f32],
+        to: &[f32],
+        weight: Option<f32>,
+        d: &dyn Distance,
+    ) -> Result<()> {
+        let nearest = |v: Vec<(NodeIndex, f32)>| {
+            v.into_iter()
+                .reduce(|a, b| if b.1 < a.1 { b } else { a })
+                .map(|(n, _)| n)
+        };
+        let (Some(a), Some(b)) = (
+            nearest(self.same_nodes(from, d)?),
+            nearest(self.same_nodes(to, d)?),
+        ) else {
+            return Ok(());
+        };
+        if a == b {
+            return Ok(());
+        }
+        let w = match weight {
+            Some(w) => w,
+            None => {
+                let (sa, sb) = (self.graph.state(a), self.graph.state(b));
+                let (Some(sa), Some(sb)) = (sa, sb) else {
+                    return Ok(());
+                };
+                d.one(sa, sb)?
+            }
+        };
+        self.graph.set_edge(a, b, w)
     }
 
     /// The node-to-node distances as they stand (for a checkpoint); `None` when an edit made
@@ -201,6 +324,10 @@ impl Sgm {
         pairs.extend(nodes.iter().map(|&(_, w)| (s, w)));
         pairs.extend(nodes.iter().map(|&(_, w)| (w, s)));
         pairs.push((s, s));
+        // with hand edits, the states they name: to and from each (none without edits)
+        let anchors = self.vetoes.anchors();
+        pairs.extend(anchors.iter().map(|&a| (s, a)));
+        pairs.extend(anchors.iter().map(|&a| (a, s)));
         let ds = match d.batch(&pairs) {
             Ok(ds) => ds,
             Err(e) => {
@@ -223,6 +350,29 @@ impl Sgm {
                 return Ok(Considered::Redundant(node));
             }
         }
+        let na = anchors.len();
+        let near: Vec<bool> = (0..na)
+            .map(|k| {
+                same(
+                    s,
+                    anchors[k],
+                    ds[2 * n + 1 + k],
+                    ds[2 * n + 1 + na + k],
+                    tau,
+                )
+            })
+            .collect();
+        if near[..self.vetoes.nodes.len()].contains(&true) {
+            self.table = Some(table);
+            return Ok(Considered::Vetoed);
+        }
+        let (out_ok, in_ok) = match self.allowed_edges(&nodes, from_s, to_s, &near, d) {
+            Ok(ok) => ok,
+            Err(e) => {
+                self.table = Some(table);
+                return Err(e);
+            }
+        };
         let ids: Vec<NodeIndex> = nodes.iter().map(|&(id, _)| id).collect();
         let (from_s, to_s, self_s) = (from_s.to_vec(), to_s.to_vec(), ds[2 * n]);
         let new = self.graph.add_node(s.to_vec());
@@ -238,16 +388,66 @@ impl Sgm {
         let max = self.config.max_distance;
         for (i, &node) in ids.iter().enumerate() {
             // Weights are distances (finite, >= 0 for a sane d); set_edge refuses others.
-            if from_s[i] < max {
+            if from_s[i] < max && out_ok[i] {
                 let _ = self.graph.set_edge(new, node, from_s[i]);
             }
-            if to_s[i] < max {
+            if to_s[i] < max && in_ok[i] {
                 let _ = self.graph.set_edge(node, new, to_s[i]);
                 self.keep_nearest(node);
             }
         }
         self.keep_nearest(new);
         Ok(Considered::Added(new))
+    }
+
+    /// Which of a candidate `s`'s edges the removed edges leave: `(out_ok, in_ok)`, whether
+    /// `s -> node i` and `node i -> s` may be made. `near[k]` says whether `s` is the same
+    /// node as anchor `k` ([`Vetoes::anchors`]). Only when `s` is the same node as one end of
+    /// a removed edge does this cost a batch: the other end against the nodes within
+    /// `max_distance` of `s`.
+    fn allowed_edges(
+        &self,
+        nodes: &[(NodeIndex, &[f32])],
+        from_s: &[f32],
+        to_s: &[f32],
+        near: &[bool],
+        d: &dyn Distance,
+    ) -> Result<(Vec<bool>, Vec<bool>)> {
+        let n = nodes.len();
+        let (mut out_ok, mut in_ok) = (vec![true; n], vec![true; n]);
+        let first = self.vetoes.nodes.len();
+        // (node i, is it s's out-edge, the state node i must not be the same node as)
+        let mut checks: Vec<(usize, bool, &[f32])> = Vec::new();
+        for (j, (from, to)) in self.vetoes.edges.iter().enumerate() {
+            let (near_from, near_to) = (near[first + 2 * j], near[first + 2 * j + 1]);
+            let max = self.config.max_distance;
+            for i in 0..n {
+                if near_from && from_s[i] < max {
+                    checks.push((i, true, to.as_slice()));
+                }
+                if near_to && to_s[i] < max {
+                    checks.push((i, false, from.as_slice()));
+                }
+            }
+        }
+        if checks.is_empty() {
+            return Ok((out_ok, in_ok));
+        }
+        let pairs: Vec<(&[f32], &[f32])> = checks
+            .iter()
+            .flat_map(|&(i, _, t)| [(nodes[i].1, t), (t, nodes[i].1)])
+            .collect();
+        let ds = d.batch(&pairs)?;
+        for (k, &(i, out, t)) in checks.iter().enumerate() {
+            if same(nodes[i].1, t, ds[2 * k], ds[2 * k + 1], self.config.tau) {
+                if out {
+                    out_ok[i] = false;
+                } else {
+                    in_ok[i] = false;
+                }
+            }
+        }
+        Ok((out_ok, in_ok))
     }
 
     /// Drops `n`'s out-edges beyond its `knn` lowest-weight ones (ties: lower target id kept).
@@ -264,7 +464,7 @@ impl Sgm {
     }
 
     /// Rebuilds the graph from scratch by offering `states` in order (edges removed by
-    /// cleanup come back). A state equal to the one offered just before it is skipped: the
+    /// cleanup come back; hand edits' vetoes hold, and their added edges are made again). A state equal to the one offered just before it is skipped: the
     /// graph has not changed since, so it would be redundant again (a transition's end is
     /// the next one's start).
     pub fn rebuild<'s>(
@@ -280,6 +480,9 @@ impl Sgm {
                 self.consider(s, d)?;
             }
             previous = Some(s);
+        }
+        for (from, to, weight) in self.vetoes.added.clone() {
+            self.add_edge(&from, &to, weight, d)?;
         }
         Ok(())
     }
@@ -315,6 +518,7 @@ mod tests {
                     );
                     assert!(euclid(sgm.graph().state(n).unwrap(), &s) <= 0.4);
                 }
+                Considered::Vetoed => panic!("vetoed {s:?} with no hand edits"),
             }
         }
         assert_eq!(sgm.graph().node_count(), kept.len());
@@ -329,6 +533,151 @@ mod tests {
             }
         }
         assert_eq!(sgm.graph().edge_count(), pairs);
+    }
+
+    /// An SGM (tau 0.4, max_distance 1) grown from points on the x axis.
+    fn line(xs: &[f32]) -> Sgm {
+        let mut sgm = Sgm::new(SgmConfig::default());
+        rebuild(&mut sgm, xs);
+        sgm
+    }
+
+    /// The edges as `(from x, to x, weight)`, sorted.
+    fn edges(sgm: &Sgm) -> Vec<(f32, f32, f32)> {
+        let x = |n| sgm.graph().state(n).unwrap()[0];
+        let mut e: Vec<_> = sgm
+            .graph()
+            .edges()
+            .map(|(a, b, w)| (x(a), x(b), w))
+            .collect();
+        e.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        e
+    }
+
+    fn rebuild(sgm: &mut Sgm, xs: &[f32]) {
+        let states: Vec<Vec<f32>> = xs.iter().map(|&x| vec![x]).collect();
+        sgm.rebuild(states.iter().map(Vec::as_slice), &euclid)
+            .unwrap();
+    }
+
+    #[test]
+    fn a_removed_edge_stays_out_through_a_rebuild_onto_nearby_states() {
+        let mut sgm = line(&[0.0, 0.5, 1.0, 1.5]);
+        assert_eq!(edges(&sgm).len(), 6);
+        let edit = GraphEdit::RemoveEdge {
+            from: vec![0.5],
+            to: vec![1.0],
+            both: false,
+        };
+        sgm.edit(&edit, &euclid).unwrap();
+        let without = [
+            (0.0, 0.5, 0.5),
+            (0.5, 0.0, 0.5),
+            (1.0, 0.5, 0.5),
+            (1.0, 1.5, 0.5),
+            (1.5, 1.0, 0.5),
+        ];
+        assert_eq!(edges(&sgm), without);
+        // new nodes 1/16 from the old ones (exact in binary) are the same nodes (tau 0.4):
+        // still no 0.5625 -> 1.0625
+        rebuild(&mut sgm, &[0.0625, 0.5625, 1.0625, 1.5625]);
+        let shifted: Vec<_> = without
+            .iter()
+            .map(|&(a, b, w)| (a + 0.0625, b + 0.0625, w))
+            .collect();
+        let got = edges(&sgm);
+        assert_eq!(got.len(), shifted.len(), "{got:?}");
+        for (g, s) in got.iter().zip(&shifted) {
+            assert!(
+                (g.0 - s.0).abs() < 1e-6 && (g.1 - s.1).abs() < 1e-6,
+                "{got:?}"
+            );
+        }
+        // far from both ends, the same pair of distances makes its edges
+        rebuild(&mut sgm, &[3.0, 3.5]);
+        assert_eq!(edges(&sgm), [(3.0, 3.5, 0.5), (3.5, 3.0, 0.5)]);
+    }
+
+    #[test]
+    fn a_removed_node_goes_with_its_edges_and_no_state_near_it_comes_back() {
+        let mut sgm = line(&[0.0, 0.5, 1.0, 1.5]);
+        sgm.edit(&GraphEdit::RemoveNode { state: vec![1.0] }, &euclid)
+            .unwrap();
+        assert_eq!(
+            edges(&sgm),
+            [(0.0, 0.5, 0.5), (0.5, 0.0, 0.5)],
+            "1.5 is 1.0 from 0.5: no edge (max_distance 1)"
+        );
+        // the kept distance table is still the graph's
+        let table = sgm.table().unwrap().clone();
+        assert_eq!(table, DistanceTable::of(sgm.graph(), &euclid).unwrap());
+        assert_eq!(sgm.consider(&[0.95], &euclid).unwrap(), Considered::Vetoed);
+        assert!(matches!(
+            sgm.consider(&[1.45], &euclid).unwrap(),
+            Considered::Redundant(_)
+        ));
+        rebuild(&mut sgm, &[0.0, 0.5, 1.0, 1.5, 1.05, 2.0]);
+        let xs: Vec<f32> = sgm.graph().nodes().map(|(_, s)| s[0]).collect();
+        assert_eq!(xs, [0.0, 0.5, 1.5, 2.0]);
+    }
+
+    #[test]
+    fn an_added_edge_is_made_again_after_a_rebuild_and_an_opposite_edit_undoes_it() {
+        let mut sgm = line(&[0.0, 0.5, 1.0, 1.5]);
+        let add = GraphEdit::AddEdge {
+            from: vec![0.0],
+            to: vec![1.5],
+            weight: None,
+        };
+        sgm.edit(&add, &euclid).unwrap();
+        assert!(edges(&sgm).contains(&(0.0, 1.5, 1.5)));
+        rebuild(&mut sgm, &[0.1, 0.6, 1.1, 1.6]);
+        assert!(edges(&sgm).contains(&(0.1, 1.6, 1.5)), "{:?}", edges(&sgm));
+        // a given weight is kept as given
+        let heavy = GraphEdit::AddEdge {
+            from: vec![0.1],
+            to: vec![1.1],
+            weight: Some(7.0),
+        };
+        sgm.edit(&heavy, &euclid).unwrap();
+        assert!(edges(&sgm).contains(&(0.1, 1.1, 7.0)));
+        let remove = GraphEdit::RemoveEdge {
+            from: vec![0.0],
+            to: vec![1.5],
+            both: false,
+        };
+        sgm.edit(&remove, &euclid).unwrap();
+        rebuild(&mut sgm, &[0.0, 0.5, 1.0, 1.5]);
+        let e = edges(&sgm);
+        assert!(!e.iter().any(|&(a, b, _)| a == 0.0 && b == 1.5), "{e:?}");
+        assert!(e.contains(&(0.0, 1.0, 7.0)), "{e:?}");
+    }
+
+    #[test]
+    fn without_edits_the_candidate_batch_is_unchanged() {
+        use std::cell::RefCell;
+        let sizes = RefCell::new(Vec::new());
+        let counting = |pairs: &[(&[f32], &[f32])]| {
+            sizes.borrow_mut().push(pairs.len());
+            pairs.iter().map(|(a, b)| euclid(a, b)).collect::<Vec<_>>()
+        };
+        struct Counting<F>(F);
+        impl<F: Fn(&[(&[f32], &[f32])]) -> Vec<f32>> Distance for Counting<F> {
+            fn batch(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>> {
+                Ok((self.0)(pairs))
+            }
+        }
+        let d = Counting(counting);
+        let mut sgm = Sgm::new(SgmConfig::default());
+        for x in [0.0, 0.5, 1.0] {
+            sgm.consider(&[x], &d).unwrap();
+        }
+        assert_eq!(*sizes.borrow(), [1, 3, 5]);
+        sgm.edit(&GraphEdit::RemoveNode { state: vec![5.0] }, &d)
+            .unwrap();
+        sizes.borrow_mut().clear();
+        sgm.consider(&[1.5], &d).unwrap();
+        assert_eq!(*sizes.borrow(), [7 + 2]);
     }
 
     /// An asymmetric distance on the line: going right costs 1 per unit, going left 2.

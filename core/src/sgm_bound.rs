@@ -16,7 +16,7 @@ use serde::Serialize;
 
 use crate::distance::{Distance, all_pairs};
 use crate::error::{Error, Result};
-use crate::sgm::{Considered, Sgm, SgmConfig};
+use crate::sgm::{Sgm, SgmConfig};
 
 /// What [`measure`] found.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -84,7 +84,9 @@ pub fn measure(states: &[Vec<f32>], config: SgmConfig, d: &dyn Distance) -> Resu
     let mut sgm = Sgm::new(config);
     let mut rep = Vec::with_capacity(states.len());
     for s in states {
-        let (Considered::Added(n) | Considered::Redundant(n)) = sgm.consider(s, d)?;
+        let n = sgm.consider(s, d)?.node().ok_or_else(|| {
+            Error::Graph("a fresh SGM, without hand edits, vetoed a state".into())
+        })?;
         rep.push(n);
     }
     let nodes: Vec<NodeIndex> = sgm.graph().nodes().map(|(n, _)| n).collect();

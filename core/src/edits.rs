@@ -1,0 +1,322 @@
+//! Hand edits of HGB-DDPG's graph while it trains, and the vetoes that keep them.
+//!
+//! An edit names nodes by their states, not their ids: a rebuild makes new nodes (and ids)
+//! from the replay buffer, and an edit must outlive it. Two states are *the same node* when
+//! they are equal or within `tau` of each other both ways, `d(a, b) <= tau` and
+//! `d(b, a) <= tau`: SGM's own test of redundancy, with the one node as the only witness.
+//! A removed node then stays removed: no state that is the same node as it becomes a node
+//! again, by growth or rebuild. A removed edge `a -> b` stays removed: no edge `u -> v` is
+//! made with `u` the same node as `a` and `v` the same node as `b`. An added edge is made
+//! at once, and again after every rebuild, between the nodes its two states are the same
+//! as (the nearest such); cleanup can still remove it when the agent fails on it.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// One change to the graph.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "op", rename_all = "snake_case")]
+pub enum GraphEdit {
+    /// Removes `from -> to`, and `to -> from` too when `both`, and keeps them out.
+    RemoveEdge {
+        from: Vec<f32>,
+        to: Vec<f32>,
+        #[serde(default)]
+        both: bool,
+    },
+    /// Adds `from -> to` with `weight`, or the graph's distance between the two nodes when
+    /// absent.
+    AddEdge {
+        from: Vec<f32>,
+        to: Vec<f32>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        weight: Option<f32>,
+    },
+    /// Removes the node at `state` with its edges, and keeps it out.
+    RemoveNode { state: Vec<f32> },
+}
+
+impl GraphEdit {
+    /// The states the edit names.
+    pub fn states(&self) -> Vec<&[f32]> {
+        match self {
+            GraphEdit::RemoveEdge { from, to, .. } | GraphEdit::AddEdge { from, to, .. } => {
+                vec![from, to]
+            }
+            GraphEdit::RemoveNode { state } => vec![state],
+        }
+    }
+
+    /// Refuses states that are not of dimension `dim` or not finite, and a weight that is
+    /// negative or not finite.
+    pub fn validate(&self, dim: usize) -> Result<()> {
+        for s in self.states() {
+            if s.len() != dim {
+                return Err(Error::Graph(format!(
+                    "an edit names a state of dimension {}, but the graph's states have {dim}",
+                    s.len()
+                )));
+            }
+            if s.iter().any(|x| !x.is_finite()) {
+                return Err(Error::Graph(format!(
+                    "an edit names the state {s:?}, which is not finite"
+                )));
+            }
+        }
+        if let GraphEdit::AddEdge {
+            weight: Some(w), ..
+        } = self
+            && !(w.is_finite() && *w >= 0.0)
+        {
+            return Err(Error::Graph(format!(
+                "an added edge's weight must be finite and >= 0, not {w}"
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// An edit as a run applies it: before the training episode `episode` (0-based), after the
+/// one before it. A line of `edits.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Edit {
+    pub episode: usize,
+    #[serde(flatten)]
+    pub edit: GraphEdit,
+}
+
+/// Parses `edits.jsonl`: one [`Edit`] per line, episodes in order; blank lines are skipped.
+/// A line that does not parse is refused with its number.
+pub fn parse_jsonl(text: &str) -> Result<Vec<Edit>> {
+    let mut edits: Vec<Edit> = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let edit: Edit = serde_json::from_str(line).map_err(|e| {
+            Error::Graph(format!("line {} of the edits is not an edit: {e}", i + 1))
+        })?;
+        if let Some(last) = edits.last()
+            && edit.episode < last.episode
+        {
+            return Err(Error::Graph(format!(
+                "line {} of the edits is for episode {}, after one for episode {}: the \
+                 episodes must not decrease",
+                i + 1,
+                edit.episode,
+                last.episode
+            )));
+        }
+        edits.push(edit);
+    }
+    Ok(edits)
+}
+
+/// `edits` as `edits.jsonl` lines, each ending in a newline.
+pub fn to_jsonl(edits: &[Edit]) -> Result<String> {
+    let mut text = String::new();
+    for e in edits {
+        text.push_str(&serde_json::to_string(e).map_err(Error::json("writing an edit"))?);
+        text.push('\n');
+    }
+    Ok(text)
+}
+
+/// The standing consequences of the edits so far, which the SGM keeps as it grows and
+/// rebuilds the graph.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Vetoes {
+    /// The states of removed nodes.
+    pub nodes: Vec<Vec<f32>>,
+    /// Removed edges, `(from, to)`.
+    pub edges: Vec<(Vec<f32>, Vec<f32>)>,
+    /// Added edges, `(from, to, weight)`.
+    pub added: Vec<(Vec<f32>, Vec<f32>, Option<f32>)>,
+}
+
+impl Vetoes {
+    /// The vetoes of `edits`, in order.
+    pub fn of<'e>(edits: impl IntoIterator<Item = &'e GraphEdit>) -> Self {
+        let mut v = Vetoes::default();
+        for e in edits {
+            v.record(e);
+        }
+        v
+    }
+
+    /// Adds the veto of `edit`. A later edit undoes an earlier opposite one of the same
+    /// states: adding an edge lifts its removal, and removing an edge drops its addition.
+    pub fn record(&mut self, edit: &GraphEdit) {
+        match edit {
+            GraphEdit::RemoveEdge { from, to, both } => {
+                let mut pairs = vec![(from.clone(), to.clone())];
+                if *both {
+                    pairs.push((to.clone(), from.clone()));
+                }
+                self.added
+                    .retain(|(f, t, _)| !pairs.iter().any(|(a, b)| a == f && b == t));
+                self.edges.extend(pairs);
+            }
+            GraphEdit::AddEdge { from, to, weight } => {
+                self.edges.retain(|(f, t)| !(f == from && t == to));
+                self.added.push((from.clone(), to.clone(), *weight));
+            }
+            GraphEdit::RemoveNode { state } => self.nodes.push(state.clone()),
+        }
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty() && self.edges.is_empty() && self.added.is_empty()
+    }
+
+    /// The states a candidate node is compared with: the removed nodes, then each removed
+    /// edge's `from` and `to`.
+    pub(crate) fn anchors(&self) -> Vec<&[f32]> {
+        let mut a: Vec<&[f32]> = self.nodes.iter().map(Vec::as_slice).collect();
+        for (from, to) in &self.edges {
+            a.push(from);
+            a.push(to);
+        }
+        a
+    }
+}
+
+/// Whether `a` and `b` are the same node: equal, or within `tau` both ways (`ab = d(a, b)`,
+/// `ba = d(b, a)`).
+pub(crate) fn same(a: &[f32], b: &[f32], ab: f32, ba: f32, tau: f32) -> bool {
+    a == b || (ab <= tau && ba <= tau)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_edit_is_one_json_line_and_reads_back() {
+        let edits = vec![
+            Edit {
+                episode: 3,
+                edit: GraphEdit::RemoveEdge {
+                    from: vec![1.5, 2.0],
+                    to: vec![0.1, 0.3],
+                    both: true,
+                },
+            },
+            Edit {
+                episode: 3,
+                edit: GraphEdit::AddEdge {
+                    from: vec![1.5, 2.0],
+                    to: vec![4.0, 4.25],
+                    weight: None,
+                },
+            },
+            Edit {
+                episode: 9,
+                edit: GraphEdit::RemoveNode {
+                    state: vec![0.1, 0.3],
+                },
+            },
+        ];
+        let text = to_jsonl(&edits).unwrap();
+        assert_eq!(
+            text.lines().next().unwrap(),
+            r#"{"episode":3,"op":"remove_edge","from":[1.5,2.0],"to":[0.1,0.3],"both":true}"#
+        );
+        assert_eq!(text.lines().count(), 3);
+        assert_eq!(parse_jsonl(&text).unwrap(), edits);
+    }
+
+    #[test]
+    fn bad_lines_are_refused_with_their_number() {
+        let good = r#"{"episode":2,"op":"remove_node","state":[1.0,1.0]}"#;
+        let cases = [
+            (
+                format!("{good}\n{{\"episode\":3,\"op\":\"explode\"}}"),
+                "line 2",
+            ),
+            (
+                format!("{good}\n{{\"episode\":1,\"op\":\"remove_node\",\"state\":[0.0,0.0]}}"),
+                "must not decrease",
+            ),
+            (format!("\n{good}\n{{\"episode\":3"), "line 3"),
+        ];
+        for (text, want) in cases {
+            let err = parse_jsonl(&text).unwrap_err().to_string();
+            assert!(err.contains(want), "{err}");
+        }
+    }
+
+    #[test]
+    fn validation_refuses_wrong_dimensions_non_finite_states_and_bad_weights() {
+        let add = |w| GraphEdit::AddEdge {
+            from: vec![0.0, 0.0],
+            to: vec![1.0, 1.0],
+            weight: w,
+        };
+        assert!(add(None).validate(2).is_ok());
+        assert!(add(Some(0.0)).validate(2).is_ok());
+        for bad in [Some(-1.0), Some(f32::NAN), Some(f32::INFINITY)] {
+            let err = add(bad).validate(2).unwrap_err().to_string();
+            assert!(err.contains("weight"), "{err}");
+        }
+        assert!(
+            add(None)
+                .validate(3)
+                .unwrap_err()
+                .to_string()
+                .contains("dimension 2")
+        );
+        let nan = GraphEdit::RemoveNode {
+            state: vec![f32::NAN, 0.0],
+        };
+        assert!(
+            nan.validate(2)
+                .unwrap_err()
+                .to_string()
+                .contains("not finite")
+        );
+    }
+
+    #[test]
+    fn vetoes_record_both_directions_of_a_two_way_removal() {
+        let v = Vetoes::of(&[
+            GraphEdit::RemoveEdge {
+                from: vec![0.0],
+                to: vec![1.0],
+                both: true,
+            },
+            GraphEdit::RemoveNode { state: vec![5.0] },
+        ]);
+        assert_eq!(
+            v.edges,
+            vec![(vec![0.0], vec![1.0]), (vec![1.0], vec![0.0])]
+        );
+        assert_eq!(
+            v.anchors(),
+            vec![&[5.0][..], &[0.0], &[1.0], &[1.0], &[0.0]]
+        );
+    }
+
+    #[test]
+    fn a_later_opposite_edit_lifts_an_earlier_one() {
+        let (a, b) = (vec![0.0], vec![1.0]);
+        let remove = GraphEdit::RemoveEdge {
+            from: a.clone(),
+            to: b.clone(),
+            both: true,
+        };
+        let add = GraphEdit::AddEdge {
+            from: a.clone(),
+            to: b.clone(),
+            weight: Some(2.0),
+        };
+        let v = Vetoes::of([&remove, &add]);
+        assert_eq!(v.edges, vec![(b.clone(), a.clone())]);
+        assert_eq!(v.added, vec![(a.clone(), b.clone(), Some(2.0))]);
+        let v = Vetoes::of([&add, &remove]);
+        assert!(v.added.is_empty());
+        assert_eq!(v.edges.len(), 2);
+    }
+}
