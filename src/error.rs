@@ -81,6 +81,14 @@ pub enum Error {
         #[source]
         source: hgb_core::Error,
     },
+    /// An address the page server may not or cannot listen on.
+    #[error("serving on {addr}: {reason}")]
+    Serve {
+        addr: String,
+        reason: String,
+        #[source]
+        source: Option<std::io::Error>,
+    },
     /// Drawing a picture failed.
     #[error("render: {0}")]
     Render(String),

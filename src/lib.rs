@@ -8,6 +8,8 @@
 //! - [`graph_cmd`]: `hgb graph`: statistics and hand edits of graph files;
 //! - [`eval`]: `hgb eval`: the trained agent, networks frozen, on a given graph;
 //! - [`render`]: `hgb render`: the four panels of the thesis's figure 23 as SVG or PNG;
+//! - [`live`] and [`server`]: the live view of a training run (`hgb train --serve`) and the
+//!   page server of `hgb serve`: pushed updates, edits and pause, guarded by a token;
 //! - [`view`]: `hgb view`: one self-contained HTML page to browse snapshots and edit the graph;
 //! - [`distance_quality`]: how well a distance orders random pairs of points against the
 //!   exact geodesic (Spearman's rank correlation);
@@ -26,10 +28,12 @@ pub mod env_picture;
 pub mod error;
 pub mod eval;
 pub mod graph_cmd;
+pub mod live;
 pub mod ood;
 pub mod render;
 pub mod run_agent;
 pub mod run_dir;
+pub mod server;
 pub mod snapshot;
 pub mod train;
 pub mod view;

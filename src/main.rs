@@ -48,6 +48,41 @@ struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    #[command(flatten)]
+    serve: ServeFlags,
+}
+
+/// `--serve`: the live view of the run in a browser.
+#[derive(Args)]
+struct ServeFlags {
+    /// Serve a live view of the run at this address (a loopback one, a free port, by
+    /// default) and print its URL: the env, the episode, the plan, the graph and the learning
+    /// curves, pushed as the run trains; edits of the graph and pause from the page.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = hgb::server::DEFAULT_ADDR)]
+    serve: Option<std::net::SocketAddr>,
+    /// Allow --serve on an address that is not a loopback one (the page is then reachable
+    /// from other machines, guarded by the URL's token alone).
+    #[arg(long)]
+    serve_allow_remote: bool,
+}
+
+/// `hgb serve`'s flags.
+#[derive(Args)]
+struct ServeArgs {
+    /// The run directory.
+    run_dir: std::path::PathBuf,
+    /// Show and edit this graph file as the last frame instead of the run's graph.json.
+    #[arg(long, value_name = "GRAPH.json")]
+    graph: Option<std::path::PathBuf>,
+    /// Offer the page's edits (delete edges, download the edited graph); read-only without.
+    #[arg(long)]
+    edit: bool,
+    /// The address to listen on.
+    #[arg(long, value_name = "ADDR", default_value = hgb::server::DEFAULT_ADDR)]
+    addr: std::net::SocketAddr,
+    /// Allow an address that is not a loopback one.
+    #[arg(long)]
+    serve_allow_remote: bool,
 }
 
 #[derive(Subcommand)]
@@ -145,6 +180,8 @@ enum Command {
     Distance(DistanceArgs),
     /// Write one self-contained HTML page to browse the snapshots and edit the graph.
     View(hgb::view::ViewOptions),
+    /// Serve the page of `hgb view` over a run's snapshots, until stopped (Ctrl-C).
+    Serve(ServeArgs),
     /// List the env variants.
     Envs,
     /// List the compiled backends with their versions and thread settings.
@@ -264,7 +301,60 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             println!("wrote {} ({frames} frames)", options.out.display());
             Ok(ExitCode::SUCCESS)
         }
+        Command::Serve(args) => serve_command(args),
     }
+}
+
+/// Prints a server's URL on its own line of stdout, at once (scripts read it).
+fn announce(what: &str, server: &hgb::server::Server) {
+    use std::io::Write;
+    println!("{what}: {}", server.url());
+    let _ = std::io::stdout().flush();
+}
+
+fn serve_command(args: ServeArgs) -> anyhow::Result<ExitCode> {
+    let options = hgb::view::ViewOptions {
+        run_dir: args.run_dir,
+        out: PathBuf::new(),
+        graph: args.graph,
+    };
+    let listen = hgb::server::Listen {
+        addr: args.addr,
+        allow_remote: args.serve_allow_remote,
+    };
+    let server = hgb::server::page(&listen, hgb::view::html(&options, args.edit)?)?;
+    announce("serving", &server);
+    let stop = stop_flag()?;
+    while stop.load(std::sync::atomic::Ordering::SeqCst) == 0 {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Starts the live view of a run of `config` into `out` when `--serve` asks for it.
+fn live_view(
+    flags: &ServeFlags,
+    config: &hgb::config::RunConfig,
+    out: &std::path::Path,
+) -> anyhow::Result<Option<(hgb::server::Server, Arc<hgb::live::Live>)>> {
+    let Some(addr) = flags.serve else {
+        return Ok(None);
+    };
+    let listen = hgb::server::Listen {
+        addr,
+        allow_remote: flags.serve_allow_remote,
+    };
+    listen.check()?;
+    config.validate()?;
+    let env = hgb_envs::PointEnv::new(config.run.env_config()?)?;
+    let live = hgb::live::Live::new(
+        config.algorithm.experiment.episodes,
+        hgb_core::env::GoalEnv::spec(&env).goal_dim,
+        config.algorithm.agent == hgb_core::agent::AgentKind::Hgb,
+    );
+    let server = hgb::server::live(&listen, out, &env, live.clone())?;
+    announce("live view", &server);
+    Ok(Some((server, live)))
 }
 
 fn env(name: &str) -> anyhow::Result<hgb_envs::PointEnv> {
@@ -371,15 +461,28 @@ fn train_command(args: TrainArgs) -> anyhow::Result<ExitCode> {
         stop: Some(stop_flag()?),
         ..TrainOptions::default()
     };
-    if let Some(dir) = &args.resume {
-        let outcome = hgb::train::resume(dir, &opts)?;
-        return Ok(report(outcome, dir));
-    }
-    let config = args.config.resolve()?;
-    opts.out = args.out.clone().unwrap_or_else(|| default_out(&config));
+    let (config, out) = match &args.resume {
+        Some(dir) => (hgb::run_dir::read_config(dir)?, dir.clone()),
+        None => {
+            let config = args.config.resolve()?;
+            let out = args.out.clone().unwrap_or_else(|| default_out(&config));
+            (config, out)
+        }
+    };
     if let Some(file) = &args.edits {
         opts.edits = hgb::run_dir::read_edits(file)?;
     }
-    let outcome = train(&config, &opts)?;
-    Ok(report(outcome, &opts.out))
+    let served = live_view(&args.serve, &config, &out)?;
+    opts.live = served.as_ref().map(|(_, live)| live.clone());
+    let outcome = match &args.resume {
+        Some(dir) => hgb::train::resume(dir, &opts),
+        None => {
+            opts.out = out.clone();
+            train(&config, &opts)
+        }
+    };
+    if let Some((_, live)) = &served {
+        live.end();
+    }
+    Ok(report(outcome?, &out))
 }

@@ -89,6 +89,17 @@ pub fn read_edits(path: &Path) -> Result<Vec<Edit>> {
     })
 }
 
+/// The rows of the run's `episodes.csv`; none when it has no such file.
+pub fn read_episodes(dir: &Path) -> Result<Vec<EpisodeRecord>> {
+    let path = dir.join("episodes.csv");
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    csv::Reader::from_path(&path)
+        .and_then(|mut r| r.deserialize().collect::<std::result::Result<Vec<_>, _>>())
+        .map_err(|e| csv_error(&path, e))
+}
+
 /// An open run directory.
 pub struct RunDir {
     path: PathBuf,
@@ -239,5 +250,28 @@ mod tests {
         assert_eq!(files.len(), 1, "a temporary file was left behind");
         write_atomic(&path, b"the next one").unwrap();
         assert_eq!(std::fs::read(&path).unwrap(), b"the next one");
+    }
+
+    #[test]
+    fn the_episode_rows_read_back_as_written_empty_losses_included() {
+        let tmp = tempfile::tempdir().unwrap();
+        assert!(read_episodes(tmp.path()).unwrap().is_empty());
+        let row = |episode, critic_loss| EpisodeRecord {
+            episode,
+            success: 1,
+            ret: -7.0,
+            steps: 7,
+            graph_nodes: 12,
+            graph_edges: 30,
+            wall_seconds: 0.125,
+            critic_loss,
+            actor_loss: critic_loss.map(|l| -l),
+        };
+        let rows = vec![row(0, None), row(1, Some(0.5))];
+        let mut dir = RunDir::create(tmp.path(), false).unwrap();
+        for r in &rows {
+            dir.append_episode(r).unwrap();
+        }
+        assert_eq!(read_episodes(tmp.path()).unwrap(), rows);
     }
 }

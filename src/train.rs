@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Duration;
 
 use hgb_core::agent::AgentKind;
 use hgb_core::edits::Edit;
@@ -18,6 +19,7 @@ use serde::Serialize;
 use crate::backends::{BackendJob, run_on};
 use crate::config::RunConfig;
 use crate::error::{Error, Result};
+use crate::live::Live;
 use crate::run_dir::{EDITS, RunDir};
 use crate::snapshot::{self, Snapshot};
 
@@ -38,7 +40,13 @@ pub struct TrainOptions {
     pub stop: Option<Arc<AtomicUsize>>,
     /// Hand edits to apply, each before its episode (`--edits`; a fresh run only).
     pub edits: Vec<Edit>,
+    /// The live view's shared state (`--serve`): each episode is published to it, and its
+    /// queued edits and pause are taken at each episode boundary.
+    pub live: Option<Arc<Live>>,
 }
+
+/// How long a paused run waits for the page before it looks at its stop flag again.
+const PAUSE_PATIENCE: Duration = Duration::from_millis(200);
 
 /// `summary.json`: what a run achieved and how long it took.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -217,13 +225,48 @@ impl BackendJob for TrainJob<'_> {
         let bar = progress_bar(opts, total as u64, "training");
         bar.set_position(runner.next_episode() as u64);
         let every = config.run.checkpoint_every;
-        while runner.next_episode() < total {
-            if let Some(signal) = opts
-                .stop
+        let live = opts.live.as_deref();
+        if let Some(live) = live {
+            live.begin(runner.next_episode(), runner.records());
+        }
+        let signalled = || {
+            opts.stop
                 .as_ref()
                 .map(|s| s.load(Ordering::SeqCst))
                 .filter(|&s| s != 0)
-            {
+        };
+        while runner.next_episode() < total {
+            let episode = runner.next_episode();
+            let stopped = |e: hgb_core::Error| Error::Stopped {
+                episode,
+                source: Box::new(e.into()),
+                checkpoint: dir.path().join(CHECKPOINT),
+            };
+            // the edits due now are on disk before the episode runs, so that a resume
+            // after a crash in it applies them again; a paused run takes the page's edits
+            // as they come, and shows each
+            runner.apply_due_edits(&env).map_err(stopped)?;
+            loop {
+                let asked = live.map(Live::take_edits).unwrap_or_default();
+                let any = !asked.is_empty();
+                for edit in asked {
+                    runner.edit(edit, &env).map_err(stopped)?;
+                }
+                dir.append_edits(&runner.edits()[edits_written..])?;
+                edits_written = runner.edits().len();
+                if let (true, Some(live), Some(memory)) = (any, live, runner.agent().memory()) {
+                    let agent = runner.agent();
+                    live.graph(GraphFile::from_graph(
+                        memory.sgm.graph(),
+                        config.run.env_name(),
+                        agent.distance_kind(),
+                    ));
+                }
+                if signalled().is_some() || !live.is_some_and(|l| l.hold(PAUSE_PATIENCE)) {
+                    break;
+                }
+            }
+            if let Some(signal) = signalled() {
                 bar.finish_and_clear();
                 save(&runner, &dir)?;
                 write_results(config, &runner, &dir)?;
@@ -232,20 +275,11 @@ impl BackendJob for TrainJob<'_> {
                     episodes: runner.next_episode(),
                 });
             }
-            let episode = runner.next_episode();
-            let stopped = |e: hgb_core::Error| Error::Stopped {
-                episode,
-                source: Box::new(e.into()),
-                checkpoint: dir.path().join(CHECKPOINT),
-            };
-            // the edits due now are on disk before the episode runs, so that a resume
-            // after a crash in it applies them again
-            runner.apply_due_edits(&env).map_err(stopped)?;
-            dir.append_edits(&runner.edits()[edits_written..])?;
-            edits_written = runner.edits().len();
             let (record, outcome) = runner.episode(&mut env, Phase::Train).map_err(stopped)?;
             dir.append_episode(&record)?;
-            if snapshot::is_due(episode, config.run.snapshot_every, total) {
+            let due = snapshot::is_due(episode, config.run.snapshot_every, total);
+            let watched = live.is_some_and(Live::watched);
+            let picture = (due || watched).then(|| {
                 let agent = runner.agent();
                 Snapshot::new(
                     episode,
@@ -256,7 +290,12 @@ impl BackendJob for TrainJob<'_> {
                         .map(|m| (m.sgm.graph(), agent.distance_kind())),
                     agent.replay(),
                 )
-                .write(dir.path())?;
+            });
+            if let (true, Some(picture)) = (due, &picture) {
+                picture.write(dir.path())?;
+            }
+            if let Some(live) = live {
+                live.episode(&record, runner.next_episode(), picture.filter(|_| watched));
             }
             if runner.next_episode() % every == 0 {
                 save(&runner, &dir)?;

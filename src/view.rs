@@ -12,6 +12,7 @@
 
 use std::path::{Path, PathBuf};
 
+use hgb_core::experiment::EpisodeRecord;
 use hgb_core::graph::Graph;
 use hgb_core::graph_file::GraphFile;
 use hgb_envs::PointEnv;
@@ -50,7 +51,7 @@ pub struct ViewOptions {
 }
 
 #[derive(Debug, Clone, Serialize)]
-struct Frame {
+pub struct Frame {
     /// What the slider shows.
     label: String,
     /// The file the frame comes from, relative to the run directory when inside it.
@@ -76,6 +77,58 @@ struct Page {
     run: String,
     env: EnvPicture,
     frames: Vec<Frame>,
+    /// The run's episodes so far, for the learning curves.
+    records: Vec<EpisodeRecord>,
+    /// Whether the page takes its frames from the server that serves it (`hgb train
+    /// --serve`) and sends it edits, pause and resume.
+    live: bool,
+    /// Whether the page offers edits (deletion and download, or, live, edits of the run).
+    editable: bool,
+}
+
+impl Frame {
+    /// The frame of a snapshot whose graph is `graph` (as [`Snapshot::read`] gives it).
+    pub fn of_snapshot(
+        snap: Snapshot,
+        graph: &Graph,
+        env: &PointEnv,
+        source: String,
+        download: String,
+    ) -> Result<Frame> {
+        Ok(Frame {
+            label: format!(
+                "episode {} ({})",
+                snap.episode,
+                if snap.success { "success" } else { "failure" }
+            ),
+            source,
+            download,
+            episode: Some(snap.episode),
+            success: Some(snap.success),
+            steps: Some(snap.steps),
+            crossing: crossing(graph, env)?,
+            // the file as validated, ids and edge order kept
+            graph: GraphFile::from_graph(graph, &snap.graph.env, snap.graph.distance),
+            trajectory: snap.trajectory,
+            goal: Some(snap.goal),
+            plan: snap.plan,
+            removed: snap.removed,
+            buffer: snap.buffer,
+            buffer_len: snap.buffer_len,
+        })
+    }
+
+    /// The frame of a live run's picture (`hgb train --serve`).
+    pub fn live(picture: &Snapshot, env: &PointEnv) -> Result<Frame> {
+        let graph = picture.graph.to_graph()?;
+        Frame::of_snapshot(
+            picture.clone(),
+            &graph,
+            env,
+            "the running training".into(),
+            format!("{}-episode-{:04}-graph.json", picture.env, picture.episode),
+        )
+    }
 }
 
 /// The indices of the edges of `graph` (in its file's order) that cross a wall of `env`.
@@ -101,26 +154,13 @@ fn page(opts: &ViewOptions) -> Result<Page> {
     let mut frames = Vec::new();
     for (episode, path) in snapshot::list(&opts.run_dir)? {
         let (snap, graph) = Snapshot::read(&path)?;
-        frames.push(Frame {
-            label: format!(
-                "episode {episode} ({})",
-                if snap.success { "success" } else { "failure" }
-            ),
-            source: relative(&path, &opts.run_dir),
-            download: format!("{env_name}-episode-{episode:04}-graph-edited.json"),
-            episode: Some(episode),
-            success: Some(snap.success),
-            steps: Some(snap.steps),
-            crossing: crossing(&graph, &env)?,
-            // the file as validated, ids and edge order kept
-            graph: GraphFile::from_graph(&graph, &snap.graph.env, snap.graph.distance),
-            trajectory: snap.trajectory,
-            goal: Some(snap.goal),
-            plan: snap.plan,
-            removed: snap.removed,
-            buffer: snap.buffer,
-            buffer_len: snap.buffer_len,
-        });
+        frames.push(Frame::of_snapshot(
+            snap,
+            &graph,
+            &env,
+            relative(&path, &opts.run_dir),
+            format!("{env_name}-episode-{episode:04}-graph-edited.json"),
+        )?);
     }
     let last = match &opts.graph {
         Some(path) => Some(path.clone()),
@@ -158,6 +198,9 @@ fn page(opts: &ViewOptions) -> Result<Page> {
         run: opts.run_dir.display().to_string(),
         env: EnvPicture::of(&env),
         frames,
+        records: crate::run_dir::read_episodes(&opts.run_dir)?,
+        live: false,
+        editable: true,
     })
 }
 
@@ -177,9 +220,25 @@ fn to_html(page: &Page) -> Result<String> {
     Ok(styled.replacen(PLACEHOLDER, &data, 1))
 }
 
-/// The HTML text of the page for `opts`.
-pub fn html(opts: &ViewOptions) -> Result<String> {
-    to_html(&page(opts)?)
+/// The HTML text of the page for `opts`; without the edit controls unless `editable`.
+pub fn html(opts: &ViewOptions, editable: bool) -> Result<String> {
+    to_html(&Page {
+        editable,
+        ..page(opts)?
+    })
+}
+
+/// The HTML text of the live page of a training run (`hgb train --serve`): no frames yet,
+/// they come from the server that serves it.
+pub fn live_html(run: &Path, env: &PointEnv) -> Result<String> {
+    to_html(&Page {
+        run: run.display().to_string(),
+        env: EnvPicture::of(env),
+        frames: Vec::new(),
+        records: Vec::new(),
+        live: true,
+        editable: true,
+    })
 }
 
 /// Writes the page to `opts.out`, atomically; returns the number of frames (snapshots and
@@ -200,15 +259,14 @@ mod tests {
         for (placeholder, _) in colours() {
             assert_eq!(TEMPLATE.matches(placeholder).count(), 1, "{placeholder}");
         }
-        for needle in [
-            "<link",
-            "src=\"http",
-            "src='http",
-            "@import",
-            "url(http",
-            "fetch(",
-        ] {
+        for needle in ["<link", "src=", "@import", "url("] {
             assert!(!TEMPLATE.contains(needle), "the page refers to {needle}");
         }
+        // one absolute address, the SVG namespace's name; the live page's requests go to the
+        // server that served it, by relative paths
+        assert_eq!(TEMPLATE.matches("http").count(), 1);
+        assert_eq!(TEMPLATE.matches("fetch(").count(), 1);
+        assert!(TEMPLATE.contains("fetch(path + query,"));
+        assert!(TEMPLATE.contains("new EventSource(\"events\" + query)"));
     }
 }

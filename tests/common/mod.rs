@@ -2,6 +2,9 @@
 //! file uses some of these, so the rest is dead code there.
 #![allow(dead_code)]
 
+pub mod browser;
+pub mod http;
+
 use std::path::Path;
 use std::process::{Command, Output};
 

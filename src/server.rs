@@ -1,0 +1,342 @@
+//! The page server of `hgb train --serve` (a running run: pushed updates, edits, pause) and
+//! of `hgb serve` (a finished run's snapshots): axum over a tokio runtime of its own, one
+//! worker thread beside the training.
+//!
+//! Nobody else gets in: the server listens on a loopback address unless told
+//! `--serve-allow-remote`, and every request must carry the random token of the printed
+//! URL (`?token=...`, or the `X-HGB-Token` header): without it, 403. Request bodies are
+//! limited to [`BODY_LIMIT`] bytes (413); an edit that does not parse is refused with 400, one
+//! naming what is not there with 404, one that cannot be made with 422, and one after the
+//! run ended with 409; the run goes on unaffected.
+
+use std::net::SocketAddr;
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use axum::Router;
+use axum::body::Bytes;
+use axum::extract::{Request, State};
+use axum::http::{StatusCode, header};
+use axum::middleware::{self, Next};
+use axum::response::sse::{Event, KeepAlive, Sse};
+use axum::response::{Html, IntoResponse, Response};
+use axum::routing::{get, post};
+use hgb_envs::PointEnv;
+use serde::Serialize;
+use tokio_stream::StreamExt;
+use tokio_stream::wrappers::WatchStream;
+
+use crate::error::{Error, Result};
+use crate::live::{EditRequest, Live, Refusal};
+use crate::view::Frame;
+
+/// The address `--serve` listens on when given none: loopback, a free port.
+pub const DEFAULT_ADDR: &str = "127.0.0.1:0";
+
+/// The largest request body taken, in bytes: an edit is a few dozen.
+pub const BODY_LIMIT: usize = 4096;
+
+/// Where to listen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Listen {
+    pub addr: SocketAddr,
+    /// Allow an address other than a loopback one.
+    pub allow_remote: bool,
+}
+
+impl Listen {
+    /// Refuses an address that is not a loopback one unless `allow_remote`.
+    pub fn check(&self) -> Result<()> {
+        if self.addr.ip().is_loopback() || self.allow_remote {
+            return Ok(());
+        }
+        Err(Error::Serve {
+            addr: self.addr.to_string(),
+            reason: "not a loopback address: anyone who can reach it could watch the run; \
+                     pass --serve-allow-remote to allow it (the token still guards every request)"
+                .into(),
+            source: None,
+        })
+    }
+}
+
+/// A running server; stops when dropped.
+pub struct Server {
+    url: String,
+    runtime: Option<tokio::runtime::Runtime>,
+}
+
+impl Server {
+    /// The page's address, with its token.
+    pub fn url(&self) -> &str {
+        &self.url
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        if let Some(rt) = self.runtime.take() {
+            rt.shutdown_timeout(Duration::from_secs(1));
+        }
+    }
+}
+
+/// A fresh token: 128 bits from the thread's cryptographic generator, seeded by the OS.
+fn new_token() -> String {
+    format!("{:032x}", rand::random::<u128>())
+}
+
+/// Whether `a` and `b` are equal, in a time that does not depend on where they differ.
+fn same_token(a: &str, b: &str) -> bool {
+    a.len() == b.len()
+        && a.bytes()
+            .zip(b.bytes())
+            .fold(0, |acc, (x, y)| acc | (x ^ y))
+            == 0
+}
+
+async fn guard(State(token): State<Arc<str>>, request: Request, next: Next) -> Response {
+    let query = request.uri().query().unwrap_or_default();
+    let given = query
+        .split('&')
+        .find_map(|kv| kv.strip_prefix("token="))
+        .or_else(|| {
+            request
+                .headers()
+                .get("x-hgb-token")
+                .and_then(|v| v.to_str().ok())
+        });
+    if given.is_some_and(|g| same_token(g, &token)) {
+        next.run(request).await
+    } else {
+        (
+            StatusCode::FORBIDDEN,
+            "403: this page needs the token of the URL the run printed\n",
+        )
+            .into_response()
+    }
+}
+
+/// Binds `listen` (after [`Listen::check`]) and serves `routes`, guarded by a fresh token.
+fn start(listen: &Listen, routes: Router) -> Result<Server> {
+    listen.check()?;
+    let fail = |reason: &str| {
+        let reason = reason.to_string();
+        move |source| Error::Serve {
+            addr: listen.addr.to_string(),
+            reason,
+            source: Some(source),
+        }
+    };
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .thread_name("hgb-serve")
+        .enable_all()
+        .build()
+        .map_err(fail("starting the server's runtime"))?;
+    let listener = runtime
+        .block_on(tokio::net::TcpListener::bind(listen.addr))
+        .map_err(fail("binding"))?;
+    let addr = listener
+        .local_addr()
+        .map_err(fail("reading the bound address"))?;
+    let token: Arc<str> = new_token().into();
+    let url = format!("http://{addr}/?token={token}");
+    let app = routes
+        .layer(axum::extract::DefaultBodyLimit::max(BODY_LIMIT))
+        .layer(middleware::from_fn_with_state(token, guard));
+    runtime.spawn(async move {
+        if let Err(e) = axum::serve(listener, app).await {
+            tracing::warn!(error = %e, "the page server stopped");
+        }
+    });
+    if !listen.addr.ip().is_loopback() {
+        tracing::warn!(%addr, "serving beyond this machine (--serve-allow-remote)");
+        eprintln!(
+            "warning: serving on {addr}, reachable from other machines; the token in the URL \
+             is all that guards the run"
+        );
+    }
+    Ok(Server {
+        url,
+        runtime: Some(runtime),
+    })
+}
+
+/// Serves one fixed page (`hgb serve`).
+pub fn page(listen: &Listen, html: String) -> Result<Server> {
+    let html: Arc<str> = html.into();
+    start(
+        listen,
+        Router::new().route("/", get(move || async move { Html(html.to_string()) })),
+    )
+}
+
+/// The live view's state behind the routes.
+struct LiveApp {
+    live: Arc<Live>,
+    env: PointEnv,
+    page: String,
+    /// The latest picture as JSON, made once for every page.
+    frame: Mutex<Option<(u64, Arc<str>)>>,
+}
+
+impl LiveApp {
+    fn frame_json(&self, version: u64, picture: &crate::snapshot::Snapshot) -> Option<Arc<str>> {
+        let mut cache = self.frame.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((v, json)) = cache.as_ref()
+            && *v == version
+        {
+            return Some(json.clone());
+        }
+        #[derive(Serialize)]
+        struct Versioned {
+            version: u64,
+            #[serde(flatten)]
+            frame: Frame,
+        }
+        let made = Frame::live(picture, &self.env).and_then(|frame| {
+            serde_json::to_string(&Versioned { version, frame })
+                .map_err(Error::json_write("a live frame"))
+        });
+        match made {
+            Ok(json) => {
+                let json: Arc<str> = json.into();
+                *cache = Some((version, json.clone()));
+                Some(json)
+            }
+            Err(e) => {
+                tracing::warn!(error = %e, "a live frame could not be drawn");
+                None
+            }
+        }
+    }
+}
+
+/// Serves the live view of a training run: the page, its pushed updates, edits and pause.
+pub fn live(listen: &Listen, run: &Path, env: &PointEnv, live: Arc<Live>) -> Result<Server> {
+    let app = Arc::new(LiveApp {
+        live,
+        env: env.clone(),
+        page: crate::view::live_html(run, env)?,
+        frame: Mutex::new(None),
+    });
+    let routes = Router::new()
+        .route(
+            "/",
+            get(|State(app): State<Arc<LiveApp>>| async move { Html(app.page.clone()) }),
+        )
+        .route("/events", get(events))
+        .route("/edit", post(edit))
+        .route("/pause", post(|s| set_paused(s, true)))
+        .route("/resume", post(|s| set_paused(s, false)))
+        .with_state(app);
+    start(listen, routes)
+}
+
+/// Server-sent events, one `update` per publication: `{"status", "records", "frame"}`, the
+/// records the page has not had yet and the latest picture when it is new to the page.
+async fn events(
+    State(app): State<Arc<LiveApp>>,
+) -> Sse<impl tokio_stream::Stream<Item = Result<Event, std::convert::Infallible>>> {
+    let viewer = app.live.viewer();
+    let mut seen = 0;
+    let mut shown = None;
+    let stream = WatchStream::new(app.live.subscribe()).map(move |_| {
+        let _watching = &viewer;
+        let u = app.live.update(seen);
+        seen += u.records.len();
+        let frame = match &u.frame {
+            Some((v, picture)) if shown != Some(*v) => {
+                shown = Some(*v);
+                app.frame_json(*v, picture)
+            }
+            _ => None,
+        };
+        let data = format!(
+            r#"{{"status":{},"records":{},"frame":{}}}"#,
+            serde_json::to_string(&u.status).unwrap_or_else(|_| "null".into()),
+            serde_json::to_string(&u.records).unwrap_or_else(|_| "[]".into()),
+            frame.as_deref().unwrap_or("null"),
+        );
+        Ok(Event::default().event("update").data(data))
+    });
+    Sse::new(stream).keep_alive(KeepAlive::new().interval(Duration::from_secs(15)))
+}
+
+fn json(status: StatusCode, body: serde_json::Value) -> Response {
+    (
+        status,
+        [(header::CONTENT_TYPE, "application/json")],
+        format!("{body}\n"),
+    )
+        .into_response()
+}
+
+fn refused(refusal: Refusal) -> Response {
+    let status = match refusal {
+        Refusal::NotFound(_) => StatusCode::NOT_FOUND,
+        Refusal::Invalid(_) => StatusCode::UNPROCESSABLE_ENTITY,
+        Refusal::Ended => StatusCode::CONFLICT,
+    };
+    json(status, serde_json::json!({ "error": refusal.to_string() }))
+}
+
+async fn edit(State(app): State<Arc<LiveApp>>, body: Bytes) -> Response {
+    let request: EditRequest = match serde_json::from_slice(&body) {
+        Ok(r) => r,
+        Err(e) => {
+            return json(
+                StatusCode::BAD_REQUEST,
+                serde_json::json!({ "error": format!("not an edit request: {e}") }),
+            );
+        }
+    };
+    match app.live.queue(&request) {
+        Ok(episode) => json(
+            StatusCode::ACCEPTED,
+            serde_json::json!({ "queued": true, "before_episode": episode }),
+        ),
+        Err(r) => refused(r),
+    }
+}
+
+async fn set_paused(State(app): State<Arc<LiveApp>>, paused: bool) -> Response {
+    match app.live.set_paused(paused) {
+        Ok(status) => json(
+            StatusCode::OK,
+            serde_json::to_value(status).unwrap_or_default(),
+        ),
+        Err(r) => refused(r),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_loopback_addresses_unless_allowed() {
+        let at = |a: &str, allow_remote| Listen {
+            addr: a.parse().unwrap(),
+            allow_remote,
+        };
+        assert!(at("127.0.0.1:0", false).check().is_ok());
+        assert!(at("[::1]:8080", false).check().is_ok());
+        let err = at("0.0.0.0:8080", false).check().unwrap_err().to_string();
+        assert!(err.contains("0.0.0.0:8080"), "{err}");
+        assert!(at("0.0.0.0:8080", true).check().is_ok());
+    }
+
+    #[test]
+    fn tokens_are_fresh_and_compared_whole() {
+        let (a, b) = (new_token(), new_token());
+        assert_eq!(a.len(), 32);
+        assert_ne!(a, b);
+        assert!(same_token(&a, &a.clone()));
+        assert!(!same_token(&a, &b));
+        assert!(!same_token(&a, &a[..31]));
+        assert!(!same_token(&a, ""));
+    }
+}

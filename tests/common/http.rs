@@ -1,0 +1,169 @@
+//! `hgb train --serve` run in the background, and a minimal HTTP/1.1 client to talk to it:
+//! whole responses for ordinary requests, the first update of the event stream.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::process::{Child, ChildStdout, Command, ExitStatus, Stdio};
+use std::time::Duration;
+
+use serde_json::Value;
+
+/// A run with a live view; killed when dropped, unless waited for.
+pub struct Served {
+    child: Option<Child>,
+    /// Kept open: the run prints its result line to it at the end.
+    stdout: BufReader<ChildStdout>,
+    /// `host:port`.
+    pub addr: String,
+    pub token: String,
+    /// The URL the run printed, token included.
+    pub url: String,
+}
+
+impl Served {
+    /// Starts `hgb ARGS` (which must include `--serve`) and reads the URL it prints.
+    pub fn start(args: &[&str]) -> Served {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_hgb"))
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("run hgb");
+        let mut stdout = BufReader::new(child.stdout.take().unwrap());
+        let mut line = String::new();
+        stdout.read_line(&mut line).expect("read the URL line");
+        let url = line
+            .strip_prefix("live view: ")
+            .unwrap_or_else(|| panic!("hgb {args:?} printed {line:?}, not the live view's URL"))
+            .trim()
+            .to_string();
+        let rest = url.strip_prefix("http://").unwrap();
+        let (addr, query) = rest.split_once("/?token=").unwrap();
+        Served {
+            child: Some(child),
+            stdout,
+            addr: addr.to_string(),
+            token: query.to_string(),
+            url,
+        }
+    }
+
+    /// `path` with the token added to its query.
+    pub fn with_token(&self, path: &str) -> String {
+        let sep = if path.contains('?') { '&' } else { '?' };
+        format!("{path}{sep}token={}", self.token)
+    }
+
+    /// `GET path` (as given: add the token with [`Served::with_token`]).
+    pub fn get(&self, path: &str) -> (u16, String) {
+        request(&self.addr, "GET", path, b"")
+    }
+
+    /// `POST path` with `body`.
+    pub fn post(&self, path: &str, body: &[u8]) -> (u16, String) {
+        request(&self.addr, "POST", path, body)
+    }
+
+    /// The first update the event stream sends (the state now).
+    pub fn update(&self) -> Value {
+        first_update(&self.addr, &self.with_token("/events"))
+    }
+
+    /// Waits for the run to end; its stdout's rest.
+    pub fn wait(mut self) -> (ExitStatus, String) {
+        let mut rest = String::new();
+        self.stdout.read_to_string(&mut rest).unwrap();
+        let status = self.child.take().unwrap().wait().unwrap();
+        (status, rest)
+    }
+
+    /// Kills the run at once (SIGKILL).
+    pub fn kill(mut self) {
+        let mut child = self.child.take().unwrap();
+        child.kill().unwrap();
+        child.wait().unwrap();
+    }
+}
+
+impl Drop for Served {
+    fn drop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+fn connect(addr: &str) -> TcpStream {
+    let stream = TcpStream::connect(addr).expect("connect to the live view");
+    stream
+        .set_read_timeout(Some(Duration::from_secs(120)))
+        .unwrap();
+    stream
+}
+
+/// One request, `Connection: close`; the status and the body (not chunked: the server sends
+/// short answers whole).
+pub fn request(addr: &str, method: &str, path: &str, body: &[u8]) -> (u16, String) {
+    let mut stream = connect(addr);
+    let head = format!(
+        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nContent-Type: application/json\r\n\
+         Content-Length: {}\r\nConnection: close\r\n\r\n",
+        body.len()
+    );
+    stream.write_all(head.as_bytes()).unwrap();
+    // a server may answer (413) before reading a body it refuses, and close
+    let _ = stream.write_all(body);
+    let mut answer = Vec::new();
+    let _ = stream.read_to_end(&mut answer);
+    let text = String::from_utf8_lossy(&answer).into_owned();
+    let status = text
+        .split(' ')
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("not an HTTP response: {text:?}"));
+    let body = text
+        .split_once("\r\n\r\n")
+        .map_or(String::new(), |(_, b)| b.to_string());
+    (status, body)
+}
+
+/// The status of `GET path` and, when 200, the JSON of the first `update` event of the
+/// stream (chunked transfer decoded).
+pub fn first_update(addr: &str, path: &str) -> Value {
+    let mut stream = connect(addr);
+    let head = format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\nAccept: text/event-stream\r\n\r\n");
+    stream.write_all(head.as_bytes()).unwrap();
+    let mut r = BufReader::new(stream);
+    let mut line = String::new();
+    r.read_line(&mut line).unwrap();
+    assert!(
+        line.starts_with("HTTP/1.1 200"),
+        "the event stream answered {line:?}"
+    );
+    loop {
+        line.clear();
+        r.read_line(&mut line).unwrap();
+        if line == "\r\n" {
+            break;
+        }
+    }
+    let mut events = Vec::new();
+    loop {
+        line.clear();
+        r.read_line(&mut line).unwrap();
+        let size = usize::from_str_radix(line.trim(), 16).expect("a chunk size");
+        let mut chunk = vec![0; size + 2];
+        r.read_exact(&mut chunk).unwrap();
+        events.extend_from_slice(&chunk[..size]);
+        let text = String::from_utf8_lossy(&events);
+        if let Some(end) = text.find("\n\n") {
+            let event = &text[..end];
+            if let Some(data) = event.lines().find_map(|l| l.strip_prefix("data: ")) {
+                return serde_json::from_str(data).expect("an update is JSON");
+            }
+            events.drain(..end + 2);
+        }
+    }
+}

@@ -1,0 +1,254 @@
+//! `hgb train --serve` without a browser: a loopback address by default, any other refused
+//! without `--serve-allow-remote` before anything is written; every request refused without
+//! the URL's token (403); malformed, oversized and impossible edits refused with a 4xx and a
+//! message while the run's files stay as they were; a page that never reads its stream does
+//! not stall the run; and the run with its live view gives the same episodes as without.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::net::TcpStream;
+use std::path::Path;
+use std::time::Duration;
+
+use common::browser::wait_for;
+use common::http::Served;
+use common::{episodes, ok, refused, rows};
+use serde_json::{Value, json};
+
+fn args(out: &str) -> Vec<&str> {
+    vec![
+        "train",
+        "--agent",
+        "hgb",
+        "--env",
+        "oneline-mid",
+        "--collect-episodes",
+        "100",
+        "--episodes",
+        "60",
+        "--iterations",
+        "30",
+        "--seed",
+        "6",
+        "--quiet",
+        "--out",
+        out,
+    ]
+}
+
+/// Every file of the run directory and its bytes.
+fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut all = BTreeMap::new();
+    for entry in walk(dir) {
+        let name = entry.strip_prefix(dir).unwrap().display().to_string();
+        all.insert(name, std::fs::read(&entry).unwrap());
+    }
+    all
+}
+
+fn walk(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// Waits until the run holds at an episode boundary: paused, and its rows stop growing at
+/// the episode the status names.
+fn held(run: &Served, dir: &Path) -> usize {
+    let mut at = usize::MAX;
+    wait_for("the run to hold", || {
+        let u = run.update();
+        let episode = u["status"]["episode"].as_u64().unwrap() as usize;
+        let before = rows(dir);
+        std::thread::sleep(Duration::from_millis(300));
+        at = episode;
+        u["status"]["paused"] == json!(true) && before == episode && rows(dir) == episode
+    });
+    at
+}
+
+#[test]
+fn a_remote_address_is_refused_before_anything_is_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let mut a = args(out.to_str().unwrap());
+    a.extend(["--serve", "0.0.0.0:0"]);
+    let err = refused(&a);
+    assert!(
+        err.contains("0.0.0.0:0") && err.contains("--serve-allow-remote"),
+        "{err}"
+    );
+    assert!(!out.exists(), "the refused run wrote {}", out.display());
+}
+
+#[test]
+fn bad_requests_are_refused_and_the_run_goes_on_unaffected() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("served");
+    let mut a = args(dir.to_str().unwrap());
+    a.push("--serve");
+    let run = Served::start(&a);
+    assert!(run.addr.starts_with("127.0.0.1:"), "{}", run.url);
+    assert_eq!(run.token.len(), 32);
+
+    // Held before its first episode, then watched by a page that never reads what it is sent.
+    let (code, _) = run.post(&run.with_token("/pause"), b"");
+    assert_eq!(code, 200);
+    let mut stalled = TcpStream::connect(&run.addr).unwrap();
+    write!(
+        stalled,
+        "GET {} HTTP/1.1\r\nHost: {}\r\n\r\n",
+        run.with_token("/events"),
+        run.addr
+    )
+    .unwrap();
+    assert_eq!(run.post(&run.with_token("/resume"), b"").0, 200);
+    wait_for("a picture", || !run.update()["frame"].is_null());
+    assert_eq!(run.post(&run.with_token("/pause"), b"").0, 200);
+    let at = held(&run, &dir);
+    let frame = run.update()["frame"].clone();
+    let version = frame["version"].as_u64().unwrap();
+    let graph = &frame["graph"];
+    let edge = &graph["edges"][0];
+    let (from, to) = (edge["from"].as_u64().unwrap(), edge["to"].as_u64().unwrap());
+    let missing = graph["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n["id"].as_u64().unwrap())
+        .max()
+        .unwrap()
+        + 1;
+    let no_edge_to = graph["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n["id"].as_u64().unwrap())
+        .find(|&n| {
+            n != from
+                && !graph["edges"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .any(|e| e["from"] == json!(from) && e["to"] == json!(n))
+        })
+        .expect("a node the edge's start has no edge to");
+    let before = files(&dir);
+
+    let edit = |e: Value| {
+        json!({ "frame": version, "edit": e })
+            .to_string()
+            .into_bytes()
+    };
+    let remove = edit(json!({ "op": "remove_edge", "from": from, "to": to }));
+    let t = |p: &str| run.with_token(p);
+    let cases: Vec<(&str, &str, String, Vec<u8>, u16)> = vec![
+        ("the page without a token", "GET", "/".into(), vec![], 403),
+        ("a wrong token", "GET", "/?token=0123".into(), vec![], 403),
+        ("the stream without a token", "GET", "/events".into(), vec![], 403),
+        ("an edit without a token", "POST", "/edit".into(), remove.clone(), 403),
+        (
+            "an edit with a wrong token",
+            "POST",
+            format!("/edit?token={}", "f".repeat(32)),
+            remove.clone(),
+            403,
+        ),
+        ("resume without a token", "POST", "/resume".into(), vec![], 403),
+        ("not JSON", "POST", t("/edit"), b"{remove".to_vec(), 400),
+        (
+            "a NaN weight",
+            "POST",
+            t("/edit"),
+            format!(
+                r#"{{"frame": {version}, "edit": {{"op": "add_edge", "from": {from}, "to": {no_edge_to}, "weight": NaN}}}}"#
+            )
+            .into_bytes(),
+            400,
+        ),
+        (
+            "an unknown key",
+            "POST",
+            t("/edit"),
+            edit(json!({ "op": "remove_node", "node": from, "weight": 1 })),
+            400,
+        ),
+        (
+            "an unknown op",
+            "POST",
+            t("/edit"),
+            edit(json!({ "op": "move_node", "node": from })),
+            400,
+        ),
+        ("too big a body", "POST", t("/edit"), vec![b' '; 5000], 413),
+        (
+            "an unknown node",
+            "POST",
+            t("/edit"),
+            edit(json!({ "op": "remove_node", "node": missing })),
+            404,
+        ),
+        (
+            "an edge that is not there",
+            "POST",
+            t("/edit"),
+            edit(json!({ "op": "remove_edge", "from": from, "to": no_edge_to })),
+            404,
+        ),
+        (
+            "an unknown picture",
+            "POST",
+            t("/edit"),
+            json!({ "frame": version + 1000, "edit": { "op": "remove_node", "node": from } })
+                .to_string()
+                .into_bytes(),
+            404,
+        ),
+        (
+            "a negative weight",
+            "POST",
+            t("/edit"),
+            edit(json!({ "op": "add_edge", "from": from, "to": no_edge_to, "weight": -0.5 })),
+            422,
+        ),
+        (
+            "an edge from a node to itself",
+            "POST",
+            t("/edit"),
+            edit(json!({ "op": "add_edge", "from": from, "to": from })),
+            422,
+        ),
+    ];
+    for (what, method, path, body, want) in &cases {
+        let (code, message) = common::http::request(&run.addr, method, path, body);
+        assert_eq!(code, *want, "{what}: {message}");
+        assert!(!message.trim().is_empty(), "{what}: no message");
+        assert_eq!(files(&dir), before, "{what} changed the run's files");
+    }
+    let u = run.update();
+    assert_eq!(
+        u["status"]["paused"],
+        json!(true),
+        "a refused resume resumed"
+    );
+    assert_eq!(u["status"]["episode"], json!(at));
+
+    // Resumed, the run ends as a run without a live view ends, with no edit made.
+    assert_eq!(run.post(&run.with_token("/resume"), b"").0, 200);
+    let (status, _) = run.wait();
+    assert!(status.success());
+    drop(stalled);
+    assert!(!dir.join("edits.jsonl").exists());
+    let plain = tmp.path().join("plain");
+    ok(&args(plain.to_str().unwrap()));
+    assert_eq!(episodes(&dir), episodes(&plain));
+}
