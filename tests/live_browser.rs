@@ -194,7 +194,7 @@ fn the_live_page_follows_the_run_pauses_it_and_its_edits_survive_a_kill() {
     // the same graph; its edges' order in the file may differ: a checkpoint keeps the edges,
     // not the free slots of a graph that was never rebuilt (a gap noted on the issue)
     let sorted = |mut g: GraphFile| {
-        g.edges.sort_by(|a, b| (a.from, a.to).cmp(&(b.from, b.to)));
+        g.edges.sort_by_key(|e| (e.from, e.to));
         g
     };
     assert_eq!(sorted(last), sorted(read(&replay)));

@@ -3,6 +3,8 @@
 //! the URL's token (403); malformed, oversized and impossible edits refused with a 4xx and a
 //! message while the run's files stay as they were; a page that never reads its stream does
 //! not stall the run; and the run with its live view gives the same episodes as without.
+//! `hgb serve RUN_DIR` serves the page of `hgb view` behind a token, read-only unless
+//! `--edit`.
 
 mod common;
 
@@ -17,7 +19,7 @@ use common::http::Served;
 use common::{episodes, ok, refused, rows};
 use serde_json::{Value, json};
 
-fn args(out: &str) -> Vec<&str> {
+fn args<'a>(out: &'a str, episodes: &'a str) -> Vec<&'a str> {
     vec![
         "train",
         "--agent",
@@ -27,7 +29,7 @@ fn args(out: &str) -> Vec<&str> {
         "--collect-episodes",
         "100",
         "--episodes",
-        "60",
+        episodes,
         "--iterations",
         "30",
         "--seed",
@@ -80,7 +82,7 @@ fn held(run: &Served, dir: &Path) -> usize {
 fn a_remote_address_is_refused_before_anything_is_written() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("run");
-    let mut a = args(out.to_str().unwrap());
+    let mut a = args(out.to_str().unwrap(), "60");
     a.extend(["--serve", "0.0.0.0:0"]);
     let err = refused(&a);
     assert!(
@@ -94,7 +96,7 @@ fn a_remote_address_is_refused_before_anything_is_written() {
 fn bad_requests_are_refused_and_the_run_goes_on_unaffected() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("served");
-    let mut a = args(dir.to_str().unwrap());
+    let mut a = args(dir.to_str().unwrap(), "60");
     a.push("--serve");
     let run = Served::start(&a);
     assert!(run.addr.starts_with("127.0.0.1:"), "{}", run.url);
@@ -249,6 +251,44 @@ fn bad_requests_are_refused_and_the_run_goes_on_unaffected() {
     drop(stalled);
     assert!(!dir.join("edits.jsonl").exists());
     let plain = tmp.path().join("plain");
-    ok(&args(plain.to_str().unwrap()));
+    ok(&args(plain.to_str().unwrap(), "60"));
     assert_eq!(episodes(&dir), episodes(&plain));
+}
+
+/// The JSON data a served page carries.
+fn page_data(html: &str) -> Value {
+    let start = html.find(r#"id="hgb-data">"#).unwrap() + r#"id="hgb-data">"#.len();
+    let end = start + html[start..].find("</script>").unwrap();
+    serde_json::from_str(&html[start..end]).unwrap()
+}
+
+#[test]
+fn hgb_serve_shows_a_finished_run_behind_its_token_and_edits_only_when_asked() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let d = dir.to_str().unwrap();
+    let mut a = args(d, "4");
+    a.extend(["--snapshot-every", "2"]);
+    ok(&a);
+    let snapshots = std::fs::read_dir(dir.join("snapshots")).unwrap().count();
+    for (flags, editable) in [(vec![], false), (vec!["--edit"], true)] {
+        let mut s = vec!["serve", d];
+        s.extend(flags);
+        let served = Served::start(&s);
+        assert!(served.addr.starts_with("127.0.0.1:"), "{}", served.url);
+        assert_eq!(served.get("/").0, 403);
+        assert_eq!(served.get("/?token=abc").0, 403);
+        let (code, html) = served.get(&served.with_token("/"));
+        assert_eq!(code, 200);
+        let data = page_data(&html);
+        assert_eq!(data["editable"], json!(editable));
+        assert_eq!(data["live"], json!(false));
+        // the snapshots, then graph.json; the curves from episodes.csv
+        assert_eq!(data["frames"].as_array().unwrap().len(), snapshots + 1);
+        assert_eq!(data["records"].as_array().unwrap().len(), 4);
+        // nothing to change on a finished run
+        assert_eq!(served.post(&served.with_token("/pause"), b"").0, 404);
+    }
+    let err = refused(&["serve", d, "--addr", "0.0.0.0:0"]);
+    assert!(err.contains("--serve-allow-remote"), "{err}");
 }

@@ -21,7 +21,8 @@ pub struct Served {
 }
 
 impl Served {
-    /// Starts `hgb ARGS` (which must include `--serve`) and reads the URL it prints.
+    /// Starts `hgb ARGS` (`train ... --serve` or `serve`) and reads the URL it prints first,
+    /// as `WHAT: URL`.
     pub fn start(args: &[&str]) -> Served {
         let mut child = Command::new(env!("CARGO_BIN_EXE_hgb"))
             .args(args)
@@ -34,10 +35,9 @@ impl Served {
         let mut line = String::new();
         stdout.read_line(&mut line).expect("read the URL line");
         let url = line
-            .strip_prefix("live view: ")
-            .unwrap_or_else(|| panic!("hgb {args:?} printed {line:?}, not the live view's URL"))
-            .trim()
-            .to_string();
+            .split_once(": http://")
+            .map(|(_, rest)| format!("http://{}", rest.trim()))
+            .unwrap_or_else(|| panic!("hgb {args:?} printed {line:?}, not its page's URL"));
         let rest = url.strip_prefix("http://").unwrap();
         let (addr, query) = rest.split_once("/?token=").unwrap();
         Served {
