@@ -89,8 +89,17 @@ pub fn train(config: &RunConfig, opts: &TrainOptions) -> Result<Outcome> {
             "--edits edits the graph, and only HGB-DDPG has one (--agent hgb)".into(),
         ));
     }
+    let episodes = config.algorithm.experiment.episodes;
     for e in &opts.edits {
         e.edit.validate(env.spec().goal_dim)?;
+        if e.episode >= episodes {
+            return Err(Error::Config(format!(
+                "--edits: an edit for episode {}, but the run's episodes are 0 to {}: it would \
+                 never be applied",
+                e.episode,
+                episodes - 1
+            )));
+        }
     }
     let dir = RunDir::create(&opts.out, opts.force)?;
     snapshot::clear(dir.path())?;

@@ -32,26 +32,9 @@ fn run() -> &'static Path {
     RUN.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("run");
-        ok(&[
-            "train",
-            "--agent",
-            "hgb",
-            "--env",
-            "oneline-mid",
-            "--collect-episodes",
-            "300",
-            "--episodes",
-            "12",
-            "--iterations",
-            "30",
-            "--seed",
-            "4",
-            "--snapshot-every",
-            "5",
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let mut a = common::hgb_run(out.to_str().unwrap(), "300", "12", "30", "4");
+        a.extend(["--snapshot-every", "5"]);
+        ok(&a);
         dir
     })
     .path()

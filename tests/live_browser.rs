@@ -12,7 +12,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use base64::Engine;
-use common::browser::{Browser, Cdp, num, wait_for};
+use common::browser::{Browser, Cdp, wait_for};
 use common::http::Served;
 use common::{episodes, ok, rows};
 use hgb_core::edits::{Edit, GraphEdit};
@@ -22,29 +22,15 @@ use serde_json::{Value, json};
 const EPISODES: usize = 150;
 
 fn args<'a>(out: &'a str, episodes: &'a str) -> Vec<&'a str> {
-    vec![
-        "train",
-        "--agent",
-        "hgb",
-        "--env",
-        "oneline-mid",
-        "--collect-episodes",
-        "100",
-        "--episodes",
-        episodes,
-        "--iterations",
-        "30",
-        "--seed",
-        "4",
+    let mut a = common::hgb_run(out, "100", episodes, "30", "4");
+    // no rebuild: the clicked edge's nodes stay in the graph to the end
+    a.extend([
         "--set",
         "run.checkpoint_every=3",
-        // no rebuild: the clicked edge's nodes stay in the graph to the end
         "--set",
         "experiment.graph_reconstruct_freq=1000",
-        "--quiet",
-        "--out",
-        out,
-    ]
+    ]);
+    a
 }
 
 fn counter(cdp: &mut Cdp, s: &str) -> usize {
@@ -102,15 +88,8 @@ fn the_live_page_follows_the_run_pauses_it_and_its_edits_survive_a_kill() {
     // Click an edge, press Delete: the next pushed graph lacks it.
     let graph = cdp.eval(s, "window.hgbView.graph()");
     let version = cdp.eval(s, "window.hgbView.version()");
-    let edge = cdp.clickable_edge(s);
-    assert!(edge.is_object(), "no edge can be clicked");
+    let edge = cdp.click_an_edge(s);
     let (from, to) = (edge["from"].as_u64().unwrap(), edge["to"].as_u64().unwrap());
-    cdp.click(s, num(&edge["x"]), num(&edge["y"]));
-    let selected = cdp.text(s, "selected");
-    assert!(
-        selected.starts_with(&format!("{from} -> {to} ")),
-        "clicked {from} -> {to}, selected {selected:?}"
-    );
     cdp.key(s, "Delete", 46);
     wait_for("a graph without the edge", || {
         cdp.eval(s, "window.hgbView.version()") != version

@@ -20,24 +20,7 @@ use common::{episodes, ok, refused, rows};
 use serde_json::{Value, json};
 
 fn args<'a>(out: &'a str, episodes: &'a str) -> Vec<&'a str> {
-    vec![
-        "train",
-        "--agent",
-        "hgb",
-        "--env",
-        "oneline-mid",
-        "--collect-episodes",
-        "100",
-        "--episodes",
-        episodes,
-        "--iterations",
-        "30",
-        "--seed",
-        "6",
-        "--quiet",
-        "--out",
-        out,
-    ]
+    common::hgb_run(out, "100", episodes, "30", "6")
 }
 
 /// Every file of the run directory and its bytes.

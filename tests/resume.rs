@@ -15,30 +15,16 @@ fn hgb() -> Command {
 }
 
 fn run_args<'a>(backend: &'a str, out: &'a str, episodes: &'a str) -> Vec<&'a str> {
-    vec![
-        "train",
-        "--agent",
-        "hgb",
-        "--env",
-        "oneline-mid",
+    let mut a = common::hgb_run(out, "200", episodes, "60", "11");
+    a.extend([
         "--backend",
         backend,
-        "--collect-episodes",
-        "200",
-        "--episodes",
-        episodes,
-        "--iterations",
-        "60",
-        "--seed",
-        "11",
         "--set",
         "run.checkpoint_every=3",
         "--set",
         "experiment.graph_reconstruct_freq=5",
-        "--quiet",
-        "--out",
-        out,
-    ]
+    ]);
+    a
 }
 
 fn finish(o: Output) {

@@ -13,28 +13,13 @@ use common::{episodes, ok, refused, rows};
 use hgb_core::graph_file::GraphFile;
 
 fn args<'a>(out: &'a str, episodes: &'a str, edits: &'a str) -> Vec<&'a str> {
-    let mut a = vec![
-        "train",
-        "--agent",
-        "hgb",
-        "--env",
-        "oneline-mid",
-        "--collect-episodes",
-        "100",
-        "--episodes",
-        episodes,
-        "--iterations",
-        "30",
-        "--seed",
-        "4",
+    let mut a = common::hgb_run(out, "100", episodes, "30", "4");
+    a.extend([
         "--set",
         "run.checkpoint_every=3",
         "--set",
         "experiment.graph_reconstruct_freq=5",
-        "--quiet",
-        "--out",
-        out,
-    ];
+    ]);
     if !edits.is_empty() {
         a.extend(["--edits", edits]);
     }
@@ -155,6 +140,10 @@ fn bad_edits_files_are_refused_and_nothing_is_written() {
             r#"{"episode":1,"op":"add_edge","from":[1.0,1.0],"to":[2.0,2.0],"weight":-1}"#
                 .to_string(),
             "weight",
+        ),
+        (
+            r#"{"episode":3,"op":"remove_node","state":[1.0,1.0]}"#.to_string(),
+            "episode 3",
         ),
     ];
     for (text, want) in cases {

@@ -8,7 +8,7 @@ mod common;
 
 use std::path::Path;
 
-use common::browser::{Browser, num, wait_for};
+use common::browser::{Browser, wait_for};
 use common::ok;
 use hgb_core::graph_file::GraphFile;
 use serde_json::{Value, json};
@@ -22,26 +22,9 @@ fn the_viewer_deletes_a_clicked_edge_and_downloads_the_graph_without_it() {
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("run");
     let run_s = run.to_str().unwrap();
-    ok(&[
-        "train",
-        "--agent",
-        "hgb",
-        "--env",
-        "oneline-mid",
-        "--collect-episodes",
-        "150",
-        "--episodes",
-        "5",
-        "--iterations",
-        "5",
-        "--seed",
-        "2",
-        "--snapshot-every",
-        "2",
-        "--quiet",
-        "--out",
-        run_s,
-    ]);
+    let mut a = common::hgb_run(run_s, "150", "5", "5", "2");
+    a.extend(["--snapshot-every", "2"]);
+    ok(&a);
     let page = tmp.path().join("view.html");
     ok(&["view", run_s, "--out", page.to_str().unwrap()]);
     let final_graph = graph_file(&run.join("graph.json"));
@@ -92,16 +75,9 @@ fn the_viewer_deletes_a_clicked_edge_and_downloads_the_graph_without_it() {
     cdp.key(s, "ArrowRight", 39);
     assert!(cdp.text(s, "frame-label").contains("graph.json"));
 
-    // An edge whose middle a click reaches (no other edge or button over it there).
-    let edge = cdp.clickable_edge(s);
-    assert!(edge.is_object(), "no edge can be clicked");
+    // A click on an edge selects it.
+    let edge = cdp.click_an_edge(s);
     let (from, to) = (edge["from"].as_u64().unwrap(), edge["to"].as_u64().unwrap());
-    cdp.click(s, num(&edge["x"]), num(&edge["y"]));
-    let selected = cdp.text(s, "selected");
-    assert!(
-        selected.starts_with(&format!("{from} -> {to} ")),
-        "clicked {from} -> {to}, selected {selected:?}"
-    );
     cdp.click_id(s, "delete");
     assert_eq!(
         cdp.text(s, "edge-count"),

@@ -418,9 +418,9 @@ impl Sgm {
         let first = self.vetoes.nodes.len();
         // (node i, is it s's out-edge, the state node i must not be the same node as)
         let mut checks: Vec<(usize, bool, &[f32])> = Vec::new();
+        let max = self.config.max_distance;
         for (j, (from, to)) in self.vetoes.edges.iter().enumerate() {
             let (near_from, near_to) = (near[first + 2 * j], near[first + 2 * j + 1]);
-            let max = self.config.max_distance;
             for i in 0..n {
                 if near_from && from_s[i] < max {
                     checks.push((i, true, to.as_slice()));

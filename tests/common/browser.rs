@@ -200,10 +200,10 @@ impl Cdp {
         s
     }
 
-    /// The page coordinates of the middle of an edge of the drawn graph that a click there
-    /// reaches (no other element over it): `{i, from, to, x, y}`, or null.
-    pub fn clickable_edge(&mut self, session: &str) -> Value {
-        self.eval(
+    /// Clicks the middle of an edge of the drawn graph that a click there reaches (no other
+    /// element over it) and checks that the page selected it; returns `{i, from, to}`.
+    pub fn click_an_edge(&mut self, session: &str) -> Value {
+        let edge = self.eval(
             session,
             "(() => { const svg = document.getElementById('canvas'); const m = svg.getScreenCTM(); \
                for (const h of document.querySelectorAll('#hits line.hit')) { \
@@ -214,7 +214,16 @@ impl Cdp {
                  if (document.elementFromPoint(q.x, q.y) === h) \
                    return { i: +h.dataset.i, from: +h.dataset.from, to: +h.dataset.to, x: q.x, y: q.y }; \
                } return null; })()",
-        )
+        );
+        assert!(edge.is_object(), "no edge can be clicked");
+        self.click(session, num(&edge["x"]), num(&edge["y"]));
+        let selected = self.text(session, "selected");
+        let (from, to) = (&edge["from"], &edge["to"]);
+        assert!(
+            selected.starts_with(&format!("{from} -> {to} ")),
+            "clicked {from} -> {to}, selected {selected:?}"
+        );
+        edge
     }
 
     pub fn text(&mut self, session: &str, id: &str) -> String {

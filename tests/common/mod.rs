@@ -8,6 +8,35 @@ pub mod http;
 use std::path::Path;
 use std::process::{Command, Output};
 
+/// The flags of a small HGB-DDPG run on oneline-mid into `out`, quiet: `collect` collection
+/// and `episodes` training episodes of `iterations` updates each, seed `seed`. Add more after.
+pub fn hgb_run<'a>(
+    out: &'a str,
+    collect: &'a str,
+    episodes: &'a str,
+    iterations: &'a str,
+    seed: &'a str,
+) -> Vec<&'a str> {
+    vec![
+        "train",
+        "--agent",
+        "hgb",
+        "--env",
+        "oneline-mid",
+        "--collect-episodes",
+        collect,
+        "--episodes",
+        episodes,
+        "--iterations",
+        iterations,
+        "--seed",
+        seed,
+        "--quiet",
+        "--out",
+        out,
+    ]
+}
+
 /// `hgb ARGS`, run to the end.
 pub fn hgb(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_hgb"))
