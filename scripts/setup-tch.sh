@@ -1,21 +1,27 @@
 #!/usr/bin/env bash
 # Readies a shell for building hgb with the tch (libtorch) backend:
 #
-#     eval "$(scripts/setup-tch.sh)"
+#     eval "$(scripts/setup-tch.sh)"          # libtorch for tch: 1.4 GB
+#     eval "$(scripts/setup-tch.sh --full)"   # and PyTorch for Python: 4.7 GB
 #
 # tch 0.26 needs libtorch 2.13.0, which cannot be downloaded on its own here; it is taken from
 # PyTorch 2.13.0's wheel on PyPI (on Linux only the CUDA build exists; it runs on the CPU),
-# installed with its dependencies into a virtualenv at
-# ${HGB_TORCH_VENV:-$HOME/.cache/hgb/torch-venv}, so that the venv's Python can `import torch`
-# as well (the bench suite's PyTorch reference needs that). A first install downloads about
-# 4.7 GB and takes a minute or two.
+# installed into a virtualenv at ${HGB_TORCH_VENV:-$HOME/.cache/hgb/torch-venv}.
 #
-# Idempotent: when the venv's Python imports torch 2.13.0 nothing is installed (a few seconds,
-# the time of `import torch`). Progress goes to stderr; stdout carries only the `export` lines,
+# - By default (slim): the wheel without its dependencies, plus the two CUDA libraries that
+#   libtorch_cpu.so loads at start (nvidia-cuda-runtime, nvidia-cuda-cupti). That is all the
+#   tch backend builds and runs with. Python cannot `import torch` from it: torch's Python
+#   module loads the CUDA build's other libraries (cuDNN, cuBLAS, NCCL, ...).
+# - --full: the wheel with every dependency, so that the venv's Python imports torch (the
+#   bench suite's PyTorch reference, the Python package's PyTorch test, Stable-Baselines3).
+#   A slim venv is completed in place.
+#
+# Idempotent: nothing is installed when the venv already has what was asked for (a full venv
+# serves the slim case too). Progress goes to stderr; stdout carries only the `export` lines,
 # for `eval`:
 #
 #   LIBTORCH          the libtorch inside the wheel, for tch's build (torch-sys)
-#   HGB_TORCH_PYTHON  the venv's interpreter, which imports torch
+#   HGB_TORCH_PYTHON  the venv's interpreter, which imports torch (--full only)
 #
 # No LD_LIBRARY_PATH: hgb's build scripts give the binaries an rpath to libtorch's lib
 # directory, and libtorch's libraries find their CUDA neighbours through their own RUNPATH.
@@ -28,21 +34,29 @@
 #   HGB_PYTHON      the interpreter that creates it (default: python3)
 set -euo pipefail
 
-if [[ $# -gt 0 ]]; then
-    # shellcheck disable=SC2016 # the $(...) is for the user to type
-    printf 'usage: eval "$(%s)"\n' "$0" >&2
-    case "$1" in
-        -h | --help) exit 0 ;;
-        *) exit 2 ;;
-    esac
-fi
+full=0
+case "${1:-}" in
+    "") ;;
+    --full) full=1 ;;
+    *)
+        # shellcheck disable=SC2016 # the $(...) is for the user to type
+        printf 'usage: eval "$(%s [--full])"\n' "$0" >&2
+        case "$1" in
+            -h | --help) exit 0 ;;
+            *) exit 2 ;;
+        esac
+        ;;
+esac
 
 venv="${HGB_TORCH_VENV:-$HOME/.cache/hgb/torch-venv}"
 python="${HGB_PYTHON:-python3}"
 torch_version=2.13.0
 # numpy: torch warns at import when it is missing, and the bench suite's reference uses it
 # (any version pip finds for the interpreter; it does not touch libtorch).
-packages=("torch==$torch_version" numpy)
+full_packages=("torch==$torch_version" numpy)
+# The slim set, measured: libtorch_cpu.so needs libcudart and libcupti (the versions torch
+# 2.13.0's own requirements pin) and nothing else of CUDA's to load and compute on the CPU.
+slim_packages=("torch==$torch_version" nvidia-cuda-runtime==13.0.96 nvidia-cuda-cupti==13.0.85)
 
 log() {
     printf 'setup-tch: %s\n' "$*" >&2
@@ -55,7 +69,7 @@ die() {
 
 # Imports torch with the venv's Python, checks its version and that it computes on the CPU,
 # and prints the directory of the torch package (the libtorch).
-torch_dir() {
+torch_import_dir() {
     "$venv/bin/python" - "$torch_version" 2>/dev/null <<'PY'
 import os
 import sys
@@ -70,6 +84,39 @@ print(os.path.dirname(torch.__file__))
 PY
 }
 
+# The directory of the installed torch package, found without importing it, when its version
+# is the one tch needs.
+torch_files_dir() {
+    "$venv/bin/python" - "$torch_version" 2>/dev/null <<'PY'
+import importlib.metadata as m
+import os
+import sys
+
+dist = m.distribution("torch")
+if dist.version.split("+")[0] != sys.argv[1]:
+    sys.exit(f"torch {dist.version}, not {sys.argv[1]}")
+print(os.path.join(str(dist.locate_file("")), "torch"))
+PY
+}
+
+# libtorch's directory when the venv has what was asked for: an importable torch (--full), or
+# a torch whose libtorch_cpu.so and libc10.so load (slim).
+torch_dir() {
+    if [[ $full == 1 ]]; then
+        torch_import_dir
+        return
+    fi
+    local dir lib
+    dir="$(torch_files_dir)" || return 1
+    for lib in libtorch_cpu.so libc10.so; do
+        [[ -f "$dir/lib/$lib" ]] || return 1
+        if env -u LD_LIBRARY_PATH ldd "$dir/lib/$lib" | grep -q 'not found'; then
+            return 1
+        fi
+    done
+    printf '%s\n' "$dir"
+}
+
 if [[ ! -x "$venv/bin/python" ]]; then
     command -v "$python" >/dev/null 2>&1 || die "no Python interpreter '$python' (set HGB_PYTHON)"
     "$python" -c 'import venv, ensurepip' 2>/dev/null ||
@@ -79,15 +126,24 @@ if [[ ! -x "$venv/bin/python" ]]; then
     "$python" -m venv "$venv" >&2 || die "could not create the virtualenv $venv"
 fi
 
+pip_install() {
+    "$venv/bin/python" -m pip install --no-input --disable-pip-version-check "$@" >&2 ||
+        die "pip install failed (see above)"
+}
+
 if libtorch="$(torch_dir)"; then
     log "torch $torch_version already installed in $venv"
 else
-    log "installing ${packages[*]} into $venv (about 4.7 GB on a first install)"
     start=$SECONDS
-    "$venv/bin/python" -m pip install --no-input --disable-pip-version-check \
-        "${packages[@]}" >&2 || die "pip install failed (see above)"
+    if [[ $full == 1 ]]; then
+        log "installing ${full_packages[*]} with every dependency into $venv (4.7 GB on a first install)"
+        pip_install "${full_packages[@]}"
+    else
+        log "installing ${slim_packages[*]} into $venv without further dependencies (1.4 GB on a first install)"
+        pip_install --no-deps "${slim_packages[@]}"
+    fi
     libtorch="$(torch_dir)" ||
-        die "torch was installed but does not import or compute: try $venv/bin/python -c 'import torch'"
+        die "torch was installed but does not work: try $venv/bin/python -c 'import torch'"
     log "installed in $((SECONDS - start)) s"
 fi
 
@@ -102,4 +158,6 @@ for lib in libtorch_cpu.so libc10.so; do
 done
 
 printf 'export LIBTORCH=%q\n' "$libtorch"
-printf 'export HGB_TORCH_PYTHON=%q\n' "$venv/bin/python"
+if [[ $full == 1 ]]; then
+    printf 'export HGB_TORCH_PYTHON=%q\n' "$venv/bin/python"
+fi

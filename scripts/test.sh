@@ -1,8 +1,13 @@
 #!/usr/bin/env bash
-# Every test, on every backend: readies libtorch for the tch backend (scripts/setup-tch.sh:
-# a PyTorch 2.13.0 virtualenv, 4.7 GB on first use), then runs the workspace's tests with all
-# backends compiled in. Without tch, `cargo test --release` tests the default build.
+# Every test, on every backend: readies libtorch for the tch backend and PyTorch for Python
+# (scripts/setup-tch.sh --full: a PyTorch 2.13.0 virtualenv, 4.7 GB on first use), runs the
+# workspace's tests with all backends compiled in, then the Python package's tests
+# (scripts/test-python.sh). Arguments filter the Rust tests (`scripts/test.sh conformance`) and
+# skip the Python ones. Without tch, `cargo test --release` tests the default build.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-eval "$(scripts/setup-tch.sh)"
-exec cargo test --release --workspace --features all-backends "$@"
+eval "$(scripts/setup-tch.sh --full)"
+cargo test --release --workspace --features all-backends "$@"
+if [[ $# -eq 0 ]]; then
+    scripts/test-python.sh
+fi

@@ -7,7 +7,8 @@ use std::path::PathBuf;
 pub enum Error {
     #[error(transparent)]
     Core(#[from] hgb_core::Error),
-    #[error("env: {0}")]
+    /// An env config the env refuses; its message names what was wrong.
+    #[error(transparent)]
     Env(#[from] hgb_envs::ConfigError),
     #[error("unknown backend `{name}`; compiled in: {compiled}")]
     UnknownBackend { name: String, compiled: String },
@@ -63,6 +64,9 @@ pub enum Error {
         #[source]
         source: hgb_core::Error,
     },
+    /// A TensorBoard event file that cannot be read back; `reason` says where it is damaged.
+    #[error("event file {}: {reason}", path.display())]
+    EventFile { path: PathBuf, reason: String },
     /// A snapshot file that cannot be read or does not fit its graph.
     #[error("snapshot {}: {reason}", path.display())]
     Snapshot {

@@ -4,6 +4,7 @@
 //! - [`backends`]: the backends compiled into this build, chosen by name;
 //! - [`train`]: a whole run (collection, training) written to a run directory;
 //! - [`run_dir`]: the files of a run, written atomically and read back;
+//! - [`tensorboard`]: the run's TensorBoard event file, a scalar event per episode;
 //! - [`snapshot`]: what an episode looked like every few episodes (graph, trajectory, plan);
 //! - [`graph_cmd`]: `hgb graph`: statistics and hand edits of graph files;
 //! - [`eval`]: `hgb eval`: the trained agent, networks frozen, on a given graph;
@@ -35,6 +36,7 @@ pub mod run_agent;
 pub mod run_dir;
 pub mod server;
 pub mod snapshot;
+pub mod tensorboard;
 pub mod train;
 pub mod view;
 

@@ -1,8 +1,9 @@
 //! The files a run writes: `config.toml`, `episodes.csv`, `graph.json`,
-//! `actor.safetensors`, `critic.safetensors`, `summary.json` and, with hand edits,
-//! `edits.jsonl`. Whole files are written
-//! atomically (a temporary file in the same directory, synced, then renamed), so a reader
-//! never sees half a file; `episodes.csv` grows a row, flushed, per episode.
+//! `actor.safetensors`, `critic.safetensors`, `summary.json`, TensorBoard's
+//! `events.out.tfevents.*` ([`crate::tensorboard`]) and, with hand edits, `edits.jsonl`.
+//! Whole files are written atomically (a temporary file in the same directory, synced, then
+//! renamed), so a reader never sees half a file; `episodes.csv` and the event file grow a
+//! row, flushed, per episode.
 //!
 //! The commands that look at a finished run (`hgb eval`, `hgb render`, `hgb view`) read its
 //! files back with [`read_file`], [`read_config`] and [`read_env`].
@@ -18,6 +19,7 @@ use serde::Serialize;
 
 use crate::config::RunConfig;
 use crate::error::{Error, Result};
+use crate::tensorboard::EventFile;
 
 /// The bytes of the file `name` of the run directory `dir`; a missing or unreadable one is
 /// an I/O error naming its path, with the OS's reason as its source.
@@ -104,6 +106,7 @@ pub fn read_episodes(dir: &Path) -> Result<Vec<EpisodeRecord>> {
 pub struct RunDir {
     path: PathBuf,
     episodes: csv::Writer<File>,
+    events: EventFile,
 }
 
 impl RunDir {
@@ -120,28 +123,16 @@ impl RunDir {
         Ok(RunDir {
             path: path.to_path_buf(),
             episodes: rows_writer(file, &csv_path)?,
+            events: EventFile::create(path)?,
         })
     }
 
-    /// Opens an existing run directory to continue it; `episodes.csv` is appended to.
-    pub fn open(path: &Path) -> Result<Self> {
+    /// Opens an existing run directory to continue it after `records`, the episodes of the
+    /// checkpoint it resumes from: `episodes.csv` and the event file are replaced
+    /// (atomically) with those episodes, dropping any written after the checkpoint, then
+    /// appended to.
+    pub fn resume(path: &Path, records: &[EpisodeRecord]) -> Result<Self> {
         let csv_path = path.join("episodes.csv");
-        let file = std::fs::OpenOptions::new()
-            .append(true)
-            .open(&csv_path)
-            .map_err(Error::io(&csv_path))?;
-        Ok(RunDir {
-            path: path.to_path_buf(),
-            episodes: csv::WriterBuilder::new()
-                .has_headers(false)
-                .from_writer(file),
-        })
-    }
-
-    /// Replaces `episodes.csv` (atomically) with the header and `records`, then appends
-    /// after them: rows written after the checkpoint a run resumes from are dropped.
-    pub fn rewrite_episodes(&mut self, records: &[EpisodeRecord]) -> Result<()> {
-        let csv_path = self.path.join("episodes.csv");
         let mut text = rows_writer(Vec::new(), &csv_path)?;
         for r in records {
             text.serialize(r).map_err(|e| csv_error(&csv_path, e))?;
@@ -151,8 +142,17 @@ impl RunDir {
             source: e.into_error(),
         })?;
         write_atomic(&csv_path, &bytes)?;
-        *self = RunDir::open(&self.path)?;
-        Ok(())
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&csv_path)
+            .map_err(Error::io(&csv_path))?;
+        Ok(RunDir {
+            path: path.to_path_buf(),
+            episodes: csv::WriterBuilder::new()
+                .has_headers(false)
+                .from_writer(file),
+            events: EventFile::resume(path, records)?,
+        })
     }
 
     /// The directory.
@@ -187,13 +187,14 @@ impl RunDir {
             .map_err(Error::io(path))
     }
 
-    /// Appends one row to `episodes.csv` and flushes it.
+    /// Appends one row to `episodes.csv` and one event to the event file, each flushed.
     pub fn append_episode(&mut self, record: &EpisodeRecord) -> Result<()> {
         let path = self.path.join("episodes.csv");
         self.episodes
             .serialize(record)
             .map_err(|e| csv_error(&path, e))?;
-        self.episodes.flush().map_err(Error::io(path))
+        self.episodes.flush().map_err(Error::io(path))?;
+        self.events.append(record)
     }
 }
 

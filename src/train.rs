@@ -105,7 +105,7 @@ pub fn train(config: &RunConfig, opts: &TrainOptions) -> Result<Outcome> {
     snapshot::clear(dir.path())?;
     remove_if_present(&dir.path().join(EDITS))?;
     dir.write("config.toml", config.to_toml()?.as_bytes())?;
-    start(config, opts, env, dir, None)
+    start(config, opts, env, StartFrom::Scratch(Box::new(dir)))
 }
 
 fn remove_if_present(path: &Path) -> Result<()> {
@@ -131,20 +131,28 @@ pub fn resume(dir: &Path, opts: &TrainOptions) -> Result<Outcome> {
     let env = PointEnv::new(config.run.env_config()?)?;
     let path = dir.join(CHECKPOINT);
     let checkpoint = std::fs::read(&path).map_err(Error::io(&path))?;
-    let run_dir = RunDir::open(dir)?;
     let opts = TrainOptions {
         out: dir.to_path_buf(),
         ..opts.clone()
     };
-    start(&config, &opts, env, run_dir, Some(checkpoint))
+    let from = StartFrom::Checkpoint {
+        dir: dir.to_path_buf(),
+        bytes: checkpoint,
+    };
+    start(&config, &opts, env, from)
+}
+
+/// Where a run starts: a fresh run directory, or the checkpoint of the run in `dir`.
+enum StartFrom {
+    Scratch(Box<RunDir>),
+    Checkpoint { dir: PathBuf, bytes: Vec<u8> },
 }
 
 fn start(
     config: &RunConfig,
     opts: &TrainOptions,
     env: PointEnv,
-    dir: RunDir,
-    checkpoint: Option<Vec<u8>>,
+    from: StartFrom,
 ) -> Result<Outcome> {
     hgb_core::fpu::set_flush_denormals(config.run.flush_denormals);
     run_on(
@@ -153,8 +161,7 @@ fn start(
             config,
             opts,
             env,
-            dir,
-            checkpoint,
+            from,
         },
     )?
 }
@@ -163,8 +170,7 @@ struct TrainJob<'a> {
     config: &'a RunConfig,
     opts: &'a TrainOptions,
     env: PointEnv,
-    dir: RunDir,
-    checkpoint: Option<Vec<u8>>,
+    from: StartFrom,
 }
 
 fn progress_bar(opts: &TrainOptions, len: u64, what: &str) -> ProgressBar {
@@ -189,13 +195,13 @@ impl BackendJob for TrainJob<'_> {
             config,
             opts,
             mut env,
-            mut dir,
-            checkpoint,
+            from,
         } = self;
         let a = &config.algorithm;
-        let mut runner = match &checkpoint {
-            Some(bytes) => {
-                let mut runner = Runner::resume(backend, a.clone(), env.spec(), bytes)?;
+        let (mut runner, mut dir) = match from {
+            StartFrom::Checkpoint { dir, bytes } => {
+                let mut runner = Runner::resume(backend, a.clone(), env.spec(), &bytes)?;
+                let dir = RunDir::resume(&dir, runner.records())?;
                 let edits = dir.path().join(EDITS);
                 let written = edits.exists();
                 if written {
@@ -204,14 +210,13 @@ impl BackendJob for TrainJob<'_> {
                 if written || !runner.edits().is_empty() {
                     dir.write(EDITS, hgb_core::edits::to_jsonl(runner.edits())?.as_bytes())?;
                 }
-                dir.rewrite_episodes(runner.records())?;
                 tracing::info!(episode = runner.next_episode(), "resuming");
-                runner
+                (runner, dir)
             }
-            None => {
+            StartFrom::Scratch(dir) => {
                 let mut runner = Runner::new(backend, a.clone(), env.spec())?;
                 runner.schedule(opts.edits.clone())?;
-                runner
+                (runner, *dir)
             }
         };
         let mut edits_written = runner.edits().len();

@@ -1,6 +1,7 @@
 //! Runs that survive: a run killed with SIGKILL mid-episode, or stopped by SIGINT or SIGTERM,
 //! and then resumed, ends bit for bit where an uninterrupted run with the same seed ends
-//! (`episodes.csv` but wall time, and the final weights), on every compiled backend.
+//! (`episodes.csv` and TensorBoard's event file but wall time, and the final weights), on
+//! every compiled backend.
 
 mod common;
 
@@ -83,11 +84,27 @@ fn assert_same_run(reference: &Path, resumed: &Path, what: &str) {
         episodes(resumed),
         "{what}: episodes.csv differs"
     );
+    assert_eq!(
+        scalars(reference),
+        scalars(resumed),
+        "{what}: the TensorBoard scalars differ"
+    );
     for file in ["actor.safetensors", "critic.safetensors", "graph.json"] {
         let a = std::fs::read(reference.join(file)).unwrap();
         let b = std::fs::read(resumed.join(file)).unwrap();
         assert!(a == b, "{what}: {file} differs");
     }
+}
+
+/// The (step, tag, value) of every scalar in the run's one event file.
+fn scalars(dir: &Path) -> Vec<(i64, String, f32)> {
+    let files = hgb::tensorboard::find(dir).unwrap();
+    assert_eq!(files.len(), 1, "{}: {files:?}", dir.display());
+    let scalars = hgb::tensorboard::read(&files[0]).unwrap();
+    scalars
+        .into_iter()
+        .map(|s| (s.step, s.tag, s.value))
+        .collect()
 }
 
 #[test]

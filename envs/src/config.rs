@@ -71,10 +71,10 @@ pub enum ConfigError {
         allowed: String,
     },
     /// The TOML could not be read into a config (syntax, types, unknown keys).
-    #[error("cannot read PointEnv config TOML: {0}")]
+    #[error("cannot read PointEnv config TOML")]
     Parse(#[from] toml::de::Error),
     /// The config could not be written as TOML.
-    #[error("cannot write PointEnv config as TOML: {0}")]
+    #[error("cannot write PointEnv config as TOML")]
     Serialize(#[from] toml::ser::Error),
 }
 

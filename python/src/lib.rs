@@ -1,0 +1,559 @@
+//! `hgb._hgb`: the Rust half of the Python package `hgb`. It binds what the package needs
+//! and nothing more: the PointEnv ([`Env`]), a whole run ([`train`], the library's
+//! `hgb::train::train`) and a finished run's agent ([`load`], rebuilt on the native backend).
+//! The Gymnasium env, the keyword arguments and the result types are Python, in
+//! `python/hgb/__init__.py`.
+//!
+//! Arrays cross as contiguous `float32` numpy arrays, which the Python half makes; a wrong
+//! shape or a non-finite value is a `ValueError` naming the argument. Every error of the
+//! library reaches Python with its whole chain of causes in the message: refusals of the
+//! input (a config, an env name, an action) as `ValueError`, files as `OSError`, the rest as
+//! `RuntimeError`.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Duration;
+
+use hgb::config::{ConfigArgs, RunConfig, RunFlags};
+use hgb::run_agent::Weights;
+use hgb::train::{Outcome, TrainOptions};
+use hgb_core::agent::AgentKind;
+use hgb_core::distance::Distance;
+use hgb_core::env::GoalEnv;
+use hgb_core::graph::Graph;
+use hgb_core::graph_file::GraphFile;
+use hgb_core::native::NativeBackend;
+use hgb_core::planner::Plan;
+use hgb_core::{Rng, rng_for};
+use hgb_envs::PointEnv;
+use numpy::{
+    PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+/// The Python exception of a library error, its causes in the message.
+fn py_err(e: hgb::Error) -> PyErr {
+    use hgb::Error as E;
+    let refused = matches!(
+        e,
+        E::Config(_)
+            | E::ConfigToml { .. }
+            | E::Env(_)
+            | E::UnknownBackend { .. }
+            | E::BackendNotCompiled { .. }
+            | E::Edit(_)
+            | E::OutputExists(_)
+            | E::Core(hgb_core::Error::Config { .. })
+            | E::Core(hgb_core::Error::Env(_))
+    );
+    let io = matches!(e, E::Io { .. });
+    let message = format!("{:#}", anyhow::Error::new(e));
+    if refused {
+        PyValueError::new_err(message)
+    } else if io {
+        PyOSError::new_err(message)
+    } else {
+        PyRuntimeError::new_err(message)
+    }
+}
+
+fn core_err(e: hgb_core::Error) -> PyErr {
+    py_err(e.into())
+}
+
+/// The rows of a `[n, dim]` array as one slice, refusing another width or a non-finite value.
+fn rows<'a>(what: &str, a: &'a PyReadonlyArray2<'_, f32>, dim: usize) -> PyResult<&'a [f32]> {
+    let [n, d] = a.shape() else {
+        unreachable!("a 2-d array")
+    };
+    if *d != dim {
+        return Err(PyValueError::new_err(format!(
+            "{what}: rows of {dim} numbers expected, got shape ({n}, {d})"
+        )));
+    }
+    let values = a
+        .as_slice()
+        .map_err(|e| PyValueError::new_err(format!("{what}: {e}")))?;
+    if let Some(bad) = values.iter().find(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "{what}: {bad} is not finite"
+        )));
+    }
+    Ok(values)
+}
+
+/// The pairs of row `i` of `a` and row `i` of `b`, which must have as many rows.
+fn pairs<'a>(a: &'a [f32], b: &'a [f32], dim: usize) -> PyResult<Vec<(&'a [f32], &'a [f32])>> {
+    if a.len() != b.len() {
+        return Err(PyValueError::new_err(format!(
+            "{} rows and {} rows: both arguments need as many",
+            a.len() / dim,
+            b.len() / dim
+        )));
+    }
+    Ok(a.chunks(dim).zip(b.chunks(dim)).collect())
+}
+
+fn matrix<'py>(
+    py: Python<'py>,
+    values: Vec<f32>,
+    cols: usize,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let rows = values.len() / cols.max(1);
+    PyArray1::from_vec(py, values).reshape([rows, cols])
+}
+
+/// A PointEnv variant or map, stepped one episode at a time; the Gymnasium env
+/// `hgb.PointEnv` wraps it.
+#[pyclass(module = "hgb._hgb")]
+struct Env {
+    env: PointEnv,
+    rng: Rng,
+}
+
+/// An observation as `(observation, achieved_goal, desired_goal)`.
+type ObsArrays<'py> = (
+    Bound<'py, PyArray1<f32>>,
+    Bound<'py, PyArray1<f32>>,
+    Bound<'py, PyArray1<f32>>,
+);
+
+fn obs_arrays<'py>(py: Python<'py>, obs: &hgb_core::env::Obs) -> ObsArrays<'py> {
+    (
+        PyArray1::from_slice(py, &obs.observation),
+        PyArray1::from_slice(py, &obs.achieved_goal),
+        PyArray1::from_slice(py, &obs.desired_goal),
+    )
+}
+
+#[pymethods]
+impl Env {
+    /// The variant `name` (`hgb envs` lists them) or the map file `name` (`.toml`); its
+    /// starts and goals are drawn from a generator seeded with `seed`.
+    #[new]
+    fn new(name: &str, seed: u64) -> PyResult<Self> {
+        let config = hgb::config::env_config(name).map_err(py_err)?;
+        let env = PointEnv::new(config).map_err(|e| py_err(e.into()))?;
+        Ok(Env {
+            env,
+            rng: rng_for(seed, 0),
+        })
+    }
+
+    /// Starts the draws of starts and goals again from `seed`.
+    fn seed(&mut self, seed: u64) {
+        self.rng = rng_for(seed, 0);
+    }
+
+    #[getter]
+    fn name(&self) -> String {
+        self.env.name().to_owned()
+    }
+
+    /// `(obs_dim, goal_dim, action_dim, action_bound, max_episode_steps)`.
+    #[getter]
+    fn spec(&self) -> (usize, usize, usize, f32, usize) {
+        let s = self.env.spec();
+        (
+            s.obs_dim,
+            s.goal_dim,
+            s.action_dim,
+            s.action_bound,
+            s.max_episode_steps,
+        )
+    }
+
+    /// The arena's `(width, height)`: every position lies in `[0, width] x [0, height]`.
+    #[getter]
+    fn arena(&self) -> (f64, f64) {
+        let a = self.env.arena();
+        (a.width, a.height)
+    }
+
+    /// The distance within which a goal counts as reached.
+    #[getter]
+    fn success_radius(&self) -> f64 {
+        self.env.config().success_radius
+    }
+
+    /// Starts an episode with the next start and goal of the generator.
+    fn reset<'py>(&mut self, py: Python<'py>) -> ObsArrays<'py> {
+        obs_arrays(py, &self.env.reset(&mut self.rng))
+    }
+
+    /// One step: `(observation, achieved_goal, desired_goal, reward, terminated, truncated)`.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: PyReadonlyArray1<'_, f32>,
+    ) -> PyResult<(
+        Bound<'py, PyArray1<f32>>,
+        Bound<'py, PyArray1<f32>>,
+        Bound<'py, PyArray1<f32>>,
+        f32,
+        bool,
+        bool,
+    )> {
+        let action = action
+            .as_slice()
+            .map_err(|e| PyValueError::new_err(format!("action: {e}")))?;
+        let step = self
+            .env
+            .step(action)
+            .map_err(|e| core_err(hgb_core::Error::Env(e)))?;
+        let (o, a, d) = obs_arrays(py, &step.obs);
+        Ok((o, a, d, step.reward, step.terminated, step.truncated))
+    }
+
+    /// The reward of each row pair (`[n, goal_dim]` each).
+    fn compute_reward<'py>(
+        &self,
+        py: Python<'py>,
+        achieved: PyReadonlyArray2<'_, f32>,
+        desired: PyReadonlyArray2<'_, f32>,
+    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let dim = self.env.spec().goal_dim;
+        let (a, d) = (
+            rows("achieved_goal", &achieved, dim)?,
+            rows("desired_goal", &desired, dim)?,
+        );
+        let rewards = pairs(a, d, dim)?
+            .into_iter()
+            .map(|(a, d)| self.env.compute_reward(a, d))
+            .collect();
+        Ok(PyArray1::from_vec(py, rewards))
+    }
+
+    /// Whether each row pair ends an episode in success.
+    fn compute_terminated<'py>(
+        &self,
+        py: Python<'py>,
+        achieved: PyReadonlyArray2<'_, f32>,
+        desired: PyReadonlyArray2<'_, f32>,
+    ) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        let dim = self.env.spec().goal_dim;
+        let (a, d) = (
+            rows("achieved_goal", &achieved, dim)?,
+            rows("desired_goal", &desired, dim)?,
+        );
+        let done = pairs(a, d, dim)?
+            .into_iter()
+            .map(|(a, d)| self.env.compute_terminated(a, d))
+            .collect();
+        Ok(PyArray1::from_vec(py, done))
+    }
+}
+
+/// The PointEnv variants, in the order `hgb envs` lists them.
+#[pyfunction]
+fn variants() -> Vec<&'static str> {
+    hgb_envs::variant_names().to_vec()
+}
+
+/// The backends compiled into this build of the package.
+#[pyfunction]
+fn backends() -> Vec<&'static str> {
+    hgb::backends::compiled()
+}
+
+/// How often the waiting Python thread looks for a signal (Ctrl-C) during a run.
+const SIGNAL_POLL: Duration = Duration::from_millis(50);
+
+/// Trains a run, as `hgb train` does, into `out` (`runs/AGENT-ENV-seedN` when `None`);
+/// returns the run directory and its `summary.json` as text. The run goes on in a thread of
+/// its own while this one waits for it, so that Ctrl-C stops it as SIGINT stops `hgb
+/// train`: after the current episode, with a checkpoint (`hgb train --resume` continues
+/// it), then `KeyboardInterrupt`.
+#[pyfunction]
+#[pyo3(signature = (*, agent, env, backend, out, episodes, collect_episodes, iterations, seed, config, set, progress, force))]
+#[allow(clippy::too_many_arguments)]
+fn train(
+    py: Python<'_>,
+    agent: &str,
+    env: String,
+    backend: String,
+    out: Option<PathBuf>,
+    episodes: Option<usize>,
+    collect_episodes: Option<usize>,
+    iterations: Option<usize>,
+    seed: Option<u64>,
+    config: Option<PathBuf>,
+    set: Vec<String>,
+    progress: bool,
+    force: bool,
+) -> PyResult<(String, String)> {
+    let agent = AgentKind::from_name(agent).ok_or_else(|| {
+        PyValueError::new_err(format!("unknown agent `{agent}`; known agents: hddpg, hgb"))
+    })?;
+    let args = ConfigArgs {
+        config,
+        set,
+        flags: RunFlags {
+            agent: Some(agent),
+            env: Some(env),
+            backend: Some(backend),
+            episodes,
+            collect_episodes,
+            iterations,
+            seed,
+            snapshot_every: None,
+        },
+    };
+    let config = args.resolve().map_err(py_err)?;
+    let out = out.unwrap_or_else(|| hgb::train::default_out(&config));
+    let stop = Arc::new(AtomicUsize::new(0));
+    let opts = TrainOptions {
+        out: out.clone(),
+        force,
+        progress,
+        stop: Some(stop.clone()),
+        ..TrainOptions::default()
+    };
+    let run = std::thread::spawn(move || hgb::train::train(&config, &opts));
+    let mut interrupted = None;
+    while !run.is_finished() {
+        py.detach(|| std::thread::sleep(SIGNAL_POLL));
+        if interrupted.is_none()
+            && let Err(e) = py.check_signals()
+        {
+            stop.store(libc::SIGINT as usize, Ordering::SeqCst);
+            interrupted = Some(e);
+        }
+    }
+    let outcome = run
+        .join()
+        .map_err(|_| PyRuntimeError::new_err("the training thread panicked"))?
+        .map_err(py_err)?;
+    match (outcome, interrupted) {
+        (Outcome::Finished(summary), None) => {
+            let summary = serde_json::to_string(&summary)
+                .map_err(|e| PyRuntimeError::new_err(format!("summary: {e}")))?;
+            Ok((out.display().to_string(), summary))
+        }
+        (Outcome::Interrupted { episodes, .. }, e) => Err(e.unwrap_or_else(|| {
+            PyKeyboardInterrupt::new_err(format!(
+                "stopped after {episodes} episodes; continue with `hgb train --resume {}`",
+                out.display()
+            ))
+        })),
+        (Outcome::Finished(_), Some(e)) => Err(e),
+    }
+}
+
+/// A finished run's agent, its networks on the native backend, and its graph. Native's
+/// tensors are not `Send`: the object stays on the Python thread that loaded it.
+#[pyclass(module = "hgb._hgb", unsendable)]
+struct Agent {
+    run_dir: PathBuf,
+    config: RunConfig,
+    env: PointEnv,
+    agent: hgb_core::agent::Agent<NativeBackend>,
+    graph: Option<Graph>,
+}
+
+/// The agent of the run in `run_dir`: its `config.toml`, weights and, for an HGB-DDPG run,
+/// `graph.json` (an H-DDPG run writes an empty one).
+#[pyfunction]
+fn load(run_dir: PathBuf) -> PyResult<Agent> {
+    let (config, env) = hgb::run_dir::read_env(&run_dir).map_err(py_err)?;
+    let weights = Weights::read(&run_dir).map_err(py_err)?;
+    let seed = config.algorithm.experiment.seed;
+    let agent = weights
+        .agent(NativeBackend, &config, env.spec(), None, seed)
+        .map_err(py_err)?;
+    let graph = match config.algorithm.agent {
+        AgentKind::Hgb => Some(read_graph(&run_dir.join("graph.json"))?),
+        AgentKind::Hddpg => None,
+    };
+    Ok(Agent {
+        run_dir,
+        config,
+        env,
+        agent,
+        graph,
+    })
+}
+
+fn read_graph(path: &Path) -> PyResult<Graph> {
+    let text = std::fs::read_to_string(path).map_err(|e| py_err(hgb::Error::io(path)(e)))?;
+    let (_, graph) = GraphFile::read(&text).map_err(|source| {
+        py_err(hgb::Error::GraphFile {
+            path: path.to_path_buf(),
+            source,
+        })
+    })?;
+    Ok(graph)
+}
+
+impl Agent {
+    fn graph(&self) -> PyResult<&Graph> {
+        self.graph.as_ref().ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "the run {} is an H-DDPG run: it has no graph and plans nothing",
+                self.run_dir.display()
+            ))
+        })
+    }
+}
+
+#[pymethods]
+impl Agent {
+    #[getter]
+    fn run_dir(&self) -> String {
+        self.run_dir.display().to_string()
+    }
+
+    /// `hddpg` or `hgb`.
+    #[getter]
+    fn kind(&self) -> &'static str {
+        self.config.algorithm.agent.name()
+    }
+
+    /// The env the run trained on (its variant or map name).
+    #[getter]
+    fn env(&self) -> String {
+        self.config.run.env_name().to_owned()
+    }
+
+    /// The distance the graph was built and the planner plans with (`true`, `critic`, ...).
+    #[getter]
+    fn distance_kind(&self) -> String {
+        self.agent.distance_kind().to_string()
+    }
+
+    /// `(obs_dim, goal_dim, action_dim)`.
+    #[getter]
+    fn dims(&self) -> (usize, usize, usize) {
+        let s = self.env.spec();
+        (s.obs_dim, s.goal_dim, s.action_dim)
+    }
+
+    /// The actor's actions (no noise) for `[n, obs_dim]` observations and `[n, goal_dim]`
+    /// goals: `[n, action_dim]`.
+    fn act<'py>(
+        &self,
+        py: Python<'py>,
+        observations: PyReadonlyArray2<'_, f32>,
+        goals: PyReadonlyArray2<'_, f32>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let s = self.env.spec();
+        let obs = rows("observations", &observations, s.obs_dim)?;
+        let goals = rows("goals", &goals, s.goal_dim)?;
+        if obs.len() / s.obs_dim != goals.len() / s.goal_dim {
+            return Err(PyValueError::new_err(format!(
+                "{} observations and {} goals: act needs one goal per observation",
+                obs.len() / s.obs_dim,
+                goals.len() / s.goal_dim
+            )));
+        }
+        let input: Vec<f32> = obs
+            .chunks(s.obs_dim)
+            .zip(goals.chunks(s.goal_dim))
+            .flat_map(|(o, g)| o.iter().chain(g).copied())
+            .collect();
+        let actions = self.agent.ddpg().act_batch(&input).map_err(core_err)?;
+        matrix(py, actions, s.action_dim)
+    }
+
+    /// The distance of each row pair (`[n, goal_dim]` each), the graph's kind: `[n]`.
+    fn distance<'py>(
+        &self,
+        py: Python<'py>,
+        from: PyReadonlyArray2<'_, f32>,
+        to: PyReadonlyArray2<'_, f32>,
+    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let dim = self.env.spec().goal_dim;
+        let (a, b) = (rows("from", &from, dim)?, rows("to", &to, dim)?);
+        let pairs = pairs(a, b, dim)?;
+        let d = self
+            .agent
+            .distance(&self.env)
+            .batch(&pairs)
+            .map_err(core_err)?;
+        Ok(PyArray1::from_vec(py, d))
+    }
+
+    /// The planner's waypoints from `start` to `goal` on the run's graph, as the states of
+    /// their nodes (`[k, goal_dim]`, the node nearest the start first); `None` when no node
+    /// is within reach of either or no path joins them.
+    fn plan<'py>(
+        &self,
+        py: Python<'py>,
+        start: PyReadonlyArray1<'_, f32>,
+        goal: PyReadonlyArray1<'_, f32>,
+    ) -> PyResult<Option<Bound<'py, PyArray2<f32>>>> {
+        let graph = self.graph()?;
+        let dim = self.env.spec().goal_dim;
+        let one = |what: &str, a: &PyReadonlyArray1<'_, f32>| -> PyResult<Vec<f32>> {
+            let v = a
+                .as_slice()
+                .map_err(|e| PyValueError::new_err(format!("{what}: {e}")))?;
+            if v.len() != dim || v.iter().any(|x| !x.is_finite()) {
+                return Err(PyValueError::new_err(format!(
+                    "{what}: {dim} finite numbers expected, got {v:?}"
+                )));
+            }
+            Ok(v.to_vec())
+        };
+        let (start, goal) = (one("start", &start)?, one("goal", &goal)?);
+        let close_enough = self.config.algorithm.planner.close_enough;
+        let distance = self.agent.distance(&self.env);
+        let plan = Plan::new(graph, &start, &goal, &distance, close_enough).map_err(core_err)?;
+        plan.map(|plan| {
+            let states = plan
+                .waypoints()
+                .iter()
+                .flat_map(|&n| graph.state(n).expect("a waypoint is a node").to_vec())
+                .collect();
+            matrix(py, states, dim)
+        })
+        .transpose()
+    }
+
+    /// The run's graph as `(nodes [n, goal_dim], edges [e, 2] (row indices into nodes,
+    /// from then to), weights [e])`.
+    #[allow(clippy::type_complexity)]
+    fn graph_arrays<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f32>>,
+        Bound<'py, PyArray2<i64>>,
+        Bound<'py, PyArray1<f32>>,
+    )> {
+        let graph = self.graph()?;
+        let dim = self.env.spec().goal_dim;
+        let mut row = std::collections::HashMap::new();
+        let mut states = Vec::with_capacity(graph.node_count() * dim);
+        for (i, (n, s)) in graph.nodes().enumerate() {
+            row.insert(n, i as i64);
+            states.extend_from_slice(s);
+        }
+        let mut edges = Vec::with_capacity(2 * graph.edge_count());
+        let mut weights = Vec::with_capacity(graph.edge_count());
+        for (a, b, w) in graph.edges() {
+            edges.extend([row[&a], row[&b]]);
+            weights.push(w);
+        }
+        let edges = PyArray1::from_vec(py, edges).reshape([weights.len(), 2])?;
+        Ok((
+            matrix(py, states, dim)?,
+            edges,
+            PyArray1::from_vec(py, weights),
+        ))
+    }
+}
+
+#[pymodule]
+fn _hgb(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Env>()?;
+    m.add_class::<Agent>()?;
+    m.add_function(wrap_pyfunction!(variants, m)?)?;
+    m.add_function(wrap_pyfunction!(backends, m)?)?;
+    m.add_function(wrap_pyfunction!(train, m)?)?;
+    m.add_function(wrap_pyfunction!(load, m)?)?;
+    Ok(())
+}

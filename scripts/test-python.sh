@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# The Python package's tests (python/tests, pytest). Builds the package from this checkout and
+# installs it, with its test extras, into the PyTorch virtualenv of `scripts/setup-tch.sh
+# --full` (PyTorch checks the exported weights there), builds the hgb binary that a test
+# compares runs with (HGB_BIN), then runs pytest; arguments go to pytest.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+eval "$(scripts/setup-tch.sh --full)"
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
+"$HGB_TORCH_PYTHON" -m pip install --no-input --disable-pip-version-check --quiet "./python[test]"
+cargo build --release --bin hgb
+export HGB_BIN="$CARGO_TARGET_DIR/release/hgb"
+exec "$HGB_TORCH_PYTHON" -m pytest -q python/tests "$@"
