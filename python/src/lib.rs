@@ -215,15 +215,7 @@ impl Env {
         achieved: PyReadonlyArray2<'_, f32>,
         desired: PyReadonlyArray2<'_, f32>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        let dim = self.env.spec().goal_dim;
-        let (a, d) = (
-            rows("achieved_goal", &achieved, dim)?,
-            rows("desired_goal", &desired, dim)?,
-        );
-        let rewards = pairs(a, d, dim)?
-            .into_iter()
-            .map(|(a, d)| self.env.compute_reward(a, d))
-            .collect();
+        let rewards = self.each_pair(&achieved, &desired, |e, a, d| e.compute_reward(a, d))?;
         Ok(PyArray1::from_vec(py, rewards))
     }
 
@@ -234,16 +226,28 @@ impl Env {
         achieved: PyReadonlyArray2<'_, f32>,
         desired: PyReadonlyArray2<'_, f32>,
     ) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        let done = self.each_pair(&achieved, &desired, |e, a, d| e.compute_terminated(a, d))?;
+        Ok(PyArray1::from_vec(py, done))
+    }
+}
+
+impl Env {
+    /// `f` of the env and each row pair of `achieved` and `desired` (`[n, goal_dim]` each).
+    fn each_pair<T>(
+        &self,
+        achieved: &PyReadonlyArray2<'_, f32>,
+        desired: &PyReadonlyArray2<'_, f32>,
+        f: impl Fn(&PointEnv, &[f32], &[f32]) -> T,
+    ) -> PyResult<Vec<T>> {
         let dim = self.env.spec().goal_dim;
         let (a, d) = (
-            rows("achieved_goal", &achieved, dim)?,
-            rows("desired_goal", &desired, dim)?,
+            rows("achieved_goal", achieved, dim)?,
+            rows("desired_goal", desired, dim)?,
         );
-        let done = pairs(a, d, dim)?
+        Ok(pairs(a, d, dim)?
             .into_iter()
-            .map(|(a, d)| self.env.compute_terminated(a, d))
-            .collect();
-        Ok(PyArray1::from_vec(py, done))
+            .map(|(a, d)| f(&self.env, a, d))
+            .collect())
     }
 }
 
