@@ -71,10 +71,10 @@ pub enum ConfigError {
         allowed: String,
     },
     /// The TOML could not be read into a config (syntax, types, unknown keys).
-    #[error("cannot read PointEnv config TOML")]
+    #[error("cannot read PointEnv config TOML: {0}")]
     Parse(#[from] toml::de::Error),
     /// The config could not be written as TOML.
-    #[error("cannot write PointEnv config as TOML")]
+    #[error("cannot write PointEnv config as TOML: {0}")]
     Serialize(#[from] toml::ser::Error),
 }
 
