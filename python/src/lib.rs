@@ -486,26 +486,20 @@ impl Agent {
     fn plan<'py>(
         &self,
         py: Python<'py>,
-        start: PyReadonlyArray1<'_, f32>,
-        goal: PyReadonlyArray1<'_, f32>,
+        start: PyReadonlyArray2<'_, f32>,
+        goal: PyReadonlyArray2<'_, f32>,
     ) -> PyResult<Option<Bound<'py, PyArray2<f32>>>> {
         let graph = self.graph()?;
         let dim = self.env.spec().goal_dim;
-        let one = |what: &str, a: &PyReadonlyArray1<'_, f32>| -> PyResult<Vec<f32>> {
-            let v = a
-                .as_slice()
-                .map_err(|e| PyValueError::new_err(format!("{what}: {e}")))?;
-            if v.len() != dim || v.iter().any(|x| !x.is_finite()) {
-                return Err(PyValueError::new_err(format!(
-                    "{what}: {dim} finite numbers expected, got {v:?}"
-                )));
-            }
-            Ok(v.to_vec())
-        };
-        let (start, goal) = (one("start", &start)?, one("goal", &goal)?);
+        let (start, goal) = (rows("start", &start, dim)?, rows("goal", &goal, dim)?);
+        if start.len() != dim || goal.len() != dim {
+            return Err(PyValueError::new_err(
+                "plan takes one start and one goal".to_string(),
+            ));
+        }
         let close_enough = self.config.algorithm.planner.close_enough;
         let distance = self.agent.distance(&self.env);
-        let plan = Plan::new(graph, &start, &goal, &distance, close_enough).map_err(core_err)?;
+        let plan = Plan::new(graph, start, goal, &distance, close_enough).map_err(core_err)?;
         plan.map(|plan| {
             let states = plan
                 .waypoints()

@@ -258,7 +258,9 @@ class Agent:
     def plan(self, start, goal) -> Optional[np.ndarray]:
         """The waypoints from ``start`` to ``goal`` on the run's graph (``[k, goal_dim]``, the
         node nearest the start first), or ``None`` when the graph has no way there."""
-        return self._agent.plan(_f32(start, "start"), _f32(goal, "goal"))
+        s, _ = _rows(start, self._goal_dim, "start")
+        g, _ = _rows(goal, self._goal_dim, "goal")
+        return self._agent.plan(s, g)
 
     @property
     def graph(self) -> Graph:
