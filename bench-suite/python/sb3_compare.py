@@ -19,7 +19,8 @@ hgb's native backend is single-threaded):
 The score is the success rate over the 300 training episodes (with exploration noise, as
 hgb's), and the wall time the whole run's (collection or warm-up included). Each run's result
 is a JSON file under ``--out``; a run whose file exists is not run again, so the sweep can be
-stopped and continued. At the end, and with ``--table`` alone, ``table.md`` is written: mean
+stopped and continued, and several processes may share one ``--out`` (start one per core:
+each takes a (variant, seed) at a time). At the end, and with ``--table`` alone, ``table.md`` is written: mean
 +- standard error over the seeds, and the mean wall time.
 """
 
@@ -28,6 +29,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import pathlib
 import time
 from dataclasses import asdict, dataclass
@@ -168,6 +170,28 @@ def table(out: pathlib.Path, variants: list[str], seeds: list[int]) -> str:
     return "\n".join(rows) + "\n"
 
 
+def claim(job: pathlib.Path) -> bool:
+    """Takes a (variant, seed) job for this process, so that several processes (one per core)
+    can share one sweep: False while another live process holds it. A holder that died (a
+    stopped sweep) leaves its pid behind; that job is taken over."""
+    lock = job / "worker.pid"
+    while True:
+        try:
+            with open(lock, "x") as f:
+                f.write(str(os.getpid()))
+            return True
+        except FileExistsError:
+            try:
+                pid = lock.read_text()
+                if pid:  # empty: its holder is between creating and writing it
+                    os.kill(int(pid), 0)
+                return False
+            except (ProcessLookupError, ValueError):
+                lock.unlink(missing_ok=True)
+            except FileNotFoundError:
+                pass
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", type=pathlib.Path, required=True)
@@ -185,6 +209,8 @@ def main() -> None:
             for v in args.variants:
                 job = args.out / v / f"seed{s}"
                 job.mkdir(parents=True, exist_ok=True)
+                if not claim(job):
+                    continue
                 for impl in ["hddpg", "hgb", "sb3"]:
                     result = job / f"{impl}.json"
                     if result.exists():
@@ -199,6 +225,7 @@ def main() -> None:
                     tmp.rename(result)
                     print(f"{v} seed {s} {impl}: success {r['success_rate']:.3f}, "
                           f"{r['wall_seconds']:.0f} s, {r['updates']} updates", flush=True)
+                (job / "worker.pid").unlink()
     text = table(args.out, args.variants, args.seeds)
     (args.out / "table.md").write_text(text)
     print(text)
