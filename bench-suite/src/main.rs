@@ -10,6 +10,7 @@
 //! Each writes `report.md`, `report.json` and SVG plots ([`report`], [`plots`]); the thesis's
 //! numbers are in [`thesis`].
 
+mod floor;
 mod jobs;
 mod merge;
 mod plots;
@@ -17,6 +18,8 @@ mod report;
 mod speed;
 mod stats;
 mod thesis;
+mod torch;
+mod updates;
 
 use std::path::PathBuf;
 use std::time::Instant;

@@ -50,7 +50,8 @@ pub fn write_speed(r: &SpeedReport, out: &Path) -> Result<()> {
     let _ = writeln!(
         md,
         "Measured in one process on {} CPU(s) ({}/{}), release build, flush-to-zero {}, {} \
-         repeats after a warm-up; medians with the range (min – max) over repeats. Suite wall \
+         repeats after a warm-up, the repeats of every implementation's updates interleaved \
+         (one of each per round); medians with the range (min – max) over repeats. Suite wall \
          time {:.0} s.\n",
         r.machine.cpus,
         r.machine.os,
@@ -68,12 +69,17 @@ pub fn write_speed(r: &SpeedReport, out: &Path) -> Result<()> {
     }
     match (&r.torch, &r.torch_missing) {
         (Some(t), _) => {
-            let _ = writeln!(
-                md,
-                "- `pytorch` torch {} on CPU, 1 thread (`python/ddpg_update.py`, {})",
-                t.torch_version,
-                t.python.display()
-            );
+            for setting in &t.settings {
+                let _ = writeln!(
+                    md,
+                    "- `pytorch-{}` torch {} on CPU, 1 thread (`python/ddpg_update.py --mode {}`, \
+                     {})",
+                    setting.mode,
+                    t.torch_version,
+                    setting.mode,
+                    t.python.display()
+                );
+            }
         }
         (None, Some(why)) => {
             let _ = writeln!(md, "- PyTorch not measured: {why}");
@@ -84,14 +90,19 @@ pub fn write_speed(r: &SpeedReport, out: &Path) -> Result<()> {
         md,
         "\n## Per backend\n\nA DDPG update is the full update (critic step, actor step, both \
          soft updates, batch sampling included), 256 x 256 networks, as `benches/ddpg_update.rs`. \
-         The protocol run: `{}`.\n",
+         `pytorch-plain` is the loop as most code writes it; `pytorch-best` uses fused AdamW and \
+         foreach soft updates, and \"speed / PyTorch best\" is against the faster of the two. \
+         The floor is the update's ten 256-wide matrix products alone, through faer on one \
+         thread (`bench-suite/src/floor.rs`), and \"time / floor\" an update's time over \
+         theirs. The protocol run: `{}`.\n",
         r.protocol.join(" ")
     );
     let _ = writeln!(
         md,
-        "| measure | implementation | median | range | unit | speed / PyTorch | speed / fastest |"
+        "| measure | implementation | median | range | unit | speed / PyTorch best | time / floor \
+         | speed / fastest |"
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
     let ratio = |measure: &str, imp: &str| {
         r.ratios
             .iter()
@@ -99,14 +110,15 @@ pub fn write_speed(r: &SpeedReport, out: &Path) -> Result<()> {
     };
     let mut row = |measure: &str, imp: &str, cells: (String, String), unit: &str| {
         let x = ratio(measure, imp);
+        let cell = |v: Option<f64>| v.map_or("—".into(), |v| format!("{v:.2}"));
         let _ = writeln!(
             md,
-            "| {measure} | {imp} | {} | {} | {unit} | {} | {} |",
+            "| {measure} | {imp} | {} | {} | {unit} | {} | {} | {} |",
             cells.0,
             cells.1,
-            x.and_then(|x| x.vs_torch)
-                .map_or("—".into(), |v| format!("{v:.2}")),
-            x.map_or("—".into(), |v| format!("{:.2}", v.vs_fastest)),
+            cell(x.and_then(|x| x.vs_torch_best)),
+            cell(x.and_then(|x| x.time_over_floor)),
+            cell(x.map(|x| x.vs_fastest)),
         );
     };
     for (k, batch) in crate::speed::BATCHES.iter().enumerate() {
@@ -119,14 +131,20 @@ pub fn write_speed(r: &SpeedReport, out: &Path) -> Result<()> {
                 "updates/s",
             );
         }
-        if let Some(t) = &r.torch {
+        for setting in r.torch.iter().flat_map(|t| &t.settings) {
             row(
                 &m,
-                "pytorch",
-                spread_cell(&t.updates_per_second[k].spread),
+                &format!("pytorch-{}", setting.mode),
+                spread_cell(&setting.updates_per_second[k].spread),
                 "updates/s",
             );
         }
+        row(
+            &m,
+            "floor",
+            spread_cell(&r.floor_updates_per_second[k].spread),
+            "updates/s",
+        );
     }
     for b in &r.backends {
         row(
@@ -230,10 +248,12 @@ fn speed_panels(r: &SpeedReport, torch: Option<&TorchSpeed>) -> Vec<BarPanel> {
                     (b.backend.clone(), s.median, s.min, s.max)
                 })
                 .collect();
-            if let Some(t) = torch {
-                let s = &t.updates_per_second[k].spread;
-                bars.push(("pytorch".into(), s.median, s.min, s.max));
+            for setting in torch.iter().flat_map(|t| &t.settings) {
+                let s = &setting.updates_per_second[k].spread;
+                bars.push((format!("pytorch-{}", setting.mode), s.median, s.min, s.max));
             }
+            let s = &r.floor_updates_per_second[k].spread;
+            bars.push(("floor".into(), s.median, s.min, s.max));
             BarPanel {
                 title: format!("batch {batch}"),
                 unit: "updates/s".into(),

@@ -1,28 +1,28 @@
-//! The `speed` suite: per compiled backend, in one process, the same seeds, a warm-up, then
-//! the median and spread over repeats of: DDPG updates per second at batch 64, 256 and 1024
+//! The `speed` suite: in one process, the same seeds on every backend, a warm-up, then the
+//! median and spread over repeats of: DDPG updates per second at batch 64, 256 and 1024
 //! (the full update: critic step, actor step, both soft updates, with the batch sampled, as
-//! `benches/ddpg_update.rs`); the actor's latency at batch 1; the wall time of one
-//! full-protocol run (SPEC §5). Backend-independent, measured once: SGM insertion time per
-//! candidate and Dijkstra time per plan at 100, 1,000 and 10,000 nodes (true distances);
-//! env steps per second. PyTorch: `python/ddpg_update.py`, the identical update on the CPU
-//! with one thread, when its virtualenv exists.
+//! `benches/ddpg_update.rs`) for every backend, PyTorch in each setting of
+//! [`crate::torch::MODES`] (`python/ddpg_update.py`, one thread, when its virtualenv exists)
+//! and the update's arithmetic floor ([`crate::floor`]), their repeats interleaved
+//! ([`crate::updates`]); the actor's latency at batch 1; the wall time of one full-protocol
+//! run (SPEC §5). Backend-independent, measured once: SGM insertion time per candidate and
+//! Dijkstra time per plan at 100, 1,000 and 10,000 nodes (true distances); env steps per
+//! second.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use hgb::backends::{BackendJob, run_on};
-use hgb_conformance::synthetic_replay;
 use hgb_core::ddpg::{Ddpg, DdpgConfig};
 use hgb_core::distance::Distance;
 use hgb_core::env::GoalEnv;
 use hgb_core::sgm::{Sgm, SgmConfig};
-use hgb_core::tensor::Backend;
 use hgb_envs::PointEnv;
 use rand::RngExt;
 use serde::Serialize;
 
 use crate::stats::Spread;
+use crate::updates::{FloorUpdates, Measured, Timed};
 
 /// The batch sizes of the update measurements.
 pub const BATCHES: [usize; 3] = [64, 256, 1024];
@@ -69,7 +69,7 @@ impl Plan {
         }
     }
 
-    fn updates(&self, batch: usize) -> usize {
+    pub fn updates(&self, batch: usize) -> usize {
         (self.updates_at_64 * 64 / batch).max(5)
     }
 
@@ -140,79 +140,40 @@ pub struct LearnedProtocol {
     pub ratio: f64,
 }
 
-/// PyTorch's update, by batch size.
+/// PyTorch's update in each setting it was measured in.
 #[derive(Debug, Clone, Serialize)]
 pub struct TorchSpeed {
     pub python: PathBuf,
     pub torch_version: String,
+    pub settings: Vec<TorchSetting>,
+}
+
+/// PyTorch's update in one setting (`--mode` of `python/ddpg_update.py`), by batch size.
+#[derive(Debug, Clone, Serialize)]
+pub struct TorchSetting {
+    pub mode: String,
     pub updates_per_second: Vec<AtSize>,
+    /// Seconds of the warm-up at each batch size, untimed in the rates (with `torch.compile`,
+    /// its compilation).
+    pub warmup_seconds: Vec<(usize, f64)>,
 }
 
-struct UpdateJob {
-    plan: Plan,
-}
-
-impl BackendJob for UpdateJob {
-    type Output = Result<(Vec<AtSize>, Spread)>;
-
-    fn run<B: Backend>(self, backend: B) -> Self::Output {
-        let plan = self.plan;
-        let spec = PointEnv::variant("hooks-far")?.spec();
-        let replay = synthetic_replay(10_000, 0);
-        let mut updates = Vec::new();
-        let mut last = None;
-        for batch in BATCHES {
-            // the same seeds on every backend: the same initial weights and batches
-            let mut rng = hgb_core::rng_for(0, 4);
-            let mut ddpg = Ddpg::new(
-                backend.clone(),
-                DdpgConfig {
-                    batch_size: batch,
-                    ..DdpgConfig::default()
-                },
-                spec,
-                hgb_core::distance::Critics::Scalar { count: 1 },
-                &mut hgb_core::rng_for(0, 0),
-            )?;
-            let mut step = |ddpg: &mut Ddpg<B>| -> Result<()> {
-                let b = replay.sample(batch, &mut rng, None).context("batch")?;
-                ddpg.update(&b)?;
-                Ok(())
-            };
-            // past the first steps, where Adam's moments are still all zero
-            for _ in 0..plan.warmup_updates {
-                step(&mut ddpg)?;
-            }
-            let n = plan.updates(batch);
-            let mut rates = Vec::new();
-            for _ in 0..plan.repeats {
-                let start = Instant::now();
-                for _ in 0..n {
-                    step(&mut ddpg)?;
-                }
-                rates.push(n as f64 / start.elapsed().as_secs_f64());
-            }
-            updates.push(AtSize {
-                size: batch,
-                spread: Spread::of(&rates),
-            });
-            last = Some(ddpg);
-        }
-        let ddpg = last.context("no batch size")?;
-        for _ in 0..plan.actor_calls / 10 {
-            ddpg.act(&[1.0, 2.0], &[8.0, 9.0])?;
-        }
-        let mut latencies = Vec::new();
-        for _ in 0..plan.repeats {
-            let start = Instant::now();
-            for i in 0..plan.actor_calls {
-                let x = (i % 10) as f32;
-                std::hint::black_box(ddpg.act(&[x, 2.0], &[8.0, 9.0 - x])?);
-            }
-            latencies.push(start.elapsed().as_secs_f64() * 1e6 / plan.actor_calls as f64);
-        }
-        Ok((updates, Spread::of(&latencies)))
+impl TorchSpeed {
+    /// The fastest setting's median at batch index `k`.
+    fn best(&self, k: usize) -> f64 {
+        self.settings
+            .iter()
+            .map(|s| s.updates_per_second[k].spread.median)
+            .fold(0.0, f64::max)
     }
+}
+
+fn at_sizes(spreads: Vec<Spread>) -> Vec<AtSize> {
+    BATCHES
+        .iter()
+        .zip(spreads)
+        .map(|(&size, spread)| AtSize { size, spread })
+        .collect()
 }
 
 /// An SGM over the points of a square grid of spacing 0.5 (> tau = 0.4, so every point is
@@ -350,75 +311,6 @@ fn core_speed(plan: &Plan) -> Result<CoreSpeed> {
     })
 }
 
-/// The python of the PyTorch virtualenv: `$HGB_TORCH_PYTHON`, else
-/// `${HGB_TORCH_VENV:-$HOME/.cache/hgb/torch-venv}/bin/python`, if it exists.
-pub fn torch_python() -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os("HGB_TORCH_PYTHON") {
-        return Some(PathBuf::from(p)).filter(|p| p.is_file());
-    }
-    let venv = std::env::var_os("HGB_TORCH_VENV")
-        .map(PathBuf::from)
-        .or_else(|| {
-            std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/hgb/torch-venv"))
-        })?;
-    Some(venv.join("bin/python")).filter(|p| p.is_file())
-}
-
-/// The PyTorch script, embedded so that the binary runs it from anywhere.
-const TORCH_SCRIPT: &str = include_str!("../python/ddpg_update.py");
-
-fn torch_speed(plan: &Plan, python: &Path, out: &Path) -> Result<TorchSpeed> {
-    let script = out.join("ddpg_update.py");
-    std::fs::write(&script, TORCH_SCRIPT)?;
-    let mut updates = Vec::new();
-    let mut version = String::new();
-    for batch in BATCHES {
-        let output = std::process::Command::new(python)
-            .arg(&script)
-            .args(["--batch", &batch.to_string()])
-            .args(["--updates", &plan.updates(batch).to_string()])
-            .args(["--repeats", &plan.repeats.to_string()])
-            .args(["--warmup", &plan.warmup_updates.to_string()])
-            .env("OMP_NUM_THREADS", "1")
-            .env("MKL_NUM_THREADS", "1")
-            .output()
-            .with_context(|| format!("running {}", python.display()))?;
-        if !output.status.success() {
-            anyhow::bail!(
-                "{} {}: {}\n{}",
-                python.display(),
-                script.display(),
-                output.status,
-                String::from_utf8_lossy(&output.stderr)
-            );
-        }
-        let stdout = String::from_utf8_lossy(&output.stdout);
-        let line = stdout
-            .lines()
-            .last()
-            .context("no output from the PyTorch script")?;
-        let v: serde_json::Value = serde_json::from_str(line)
-            .with_context(|| format!("the PyTorch script printed {line:?}"))?;
-        let rates: Vec<f64> = v["updates_per_second"]
-            .as_array()
-            .context("no updates_per_second")?
-            .iter()
-            .filter_map(|x| x.as_f64())
-            .collect();
-        version = v["torch"].as_str().unwrap_or("").to_string();
-        updates.push(AtSize {
-            size: batch,
-            spread: Spread::of(&rates),
-        });
-    }
-    std::fs::remove_file(&script).ok();
-    Ok(TorchSpeed {
-        python: python.to_path_buf(),
-        torch_version: version,
-        updates_per_second: updates,
-    })
-}
-
 /// The speed report: every number measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct SpeedReport {
@@ -436,6 +328,9 @@ pub struct SpeedReport {
     pub torch: Option<TorchSpeed>,
     /// Why PyTorch was not measured, when it was not.
     pub torch_missing: Option<String>,
+    /// The arithmetic floor ([`crate::floor`]): one update's matrix products per second, by
+    /// batch size, measured interleaved with the updates.
+    pub floor_updates_per_second: Vec<AtSize>,
     pub ratios: Vec<Ratio>,
     pub wall_seconds: f64,
 }
@@ -454,10 +349,13 @@ pub struct Machine {
 pub struct Ratio {
     pub measure: String,
     pub implementation: String,
-    /// This implementation's speed / PyTorch's, where PyTorch measured it.
-    pub vs_torch: Option<f64>,
+    /// This implementation's speed / PyTorch's in its fastest setting, where PyTorch
+    /// measured it.
+    pub vs_torch_best: Option<f64>,
     /// This implementation's speed / the fastest implementation's (<= 1).
     pub vs_fastest: f64,
+    /// This implementation's update time / the floor's (>= 1 but for noise), for updates.
+    pub time_over_floor: Option<f64>,
 }
 
 /// The learned distances the suite times a protocol run with: the `critic` kind as it
@@ -520,10 +418,54 @@ pub fn run(quick: bool, backends: &[String], out: &Path) -> Result<SpeedReport> 
     let started = Instant::now();
     let plan = Plan::new(quick);
     std::fs::create_dir_all(out)?;
+    let (python, mut torch, torch_missing) = match crate::torch::python() {
+        Some(python) => match crate::torch::start(&python, out, plan.warmup_updates) {
+            Ok(t) => (Some(python), t, None),
+            Err(e) => (None, Vec::new(), Some(format!("{e:#}"))),
+        },
+        None => (
+            None,
+            Vec::new(),
+            Some(
+                "no PyTorch virtualenv (HGB_TORCH_PYTHON, HGB_TORCH_VENV, ~/.cache/hgb/torch-venv)"
+                    .into(),
+            ),
+        ),
+    };
+    eprintln!(
+        "DDPG updates and actor latency, interleaved: {}{}, the floor",
+        backends.join(", "),
+        torch
+            .iter()
+            .map(|t| format!(", pytorch-{}", t.mode))
+            .collect::<String>()
+    );
+    let mut floor = FloorUpdates::default();
+    let mut others: Vec<&mut dyn Timed> = torch.iter_mut().map(|t| t as &mut dyn Timed).collect();
+    others.push(&mut floor);
+    let mut results = crate::updates::measure(plan, backends, others)?.into_iter();
+    let torch_results: Vec<Measured> = results.by_ref().take(torch.len()).collect();
+    let floor_updates_per_second = at_sizes(
+        results
+            .next()
+            .context("no floor measured")?
+            .updates_per_second,
+    );
+    let torch = python.map(|python| TorchSpeed {
+        python,
+        torch_version: torch.first().map_or(String::new(), |t| t.version.clone()),
+        settings: torch
+            .iter()
+            .zip(torch_results)
+            .map(|(t, m)| TorchSetting {
+                mode: t.mode.to_string(),
+                updates_per_second: at_sizes(m.updates_per_second),
+                warmup_seconds: t.warmup_seconds.clone(),
+            })
+            .collect(),
+    });
     let mut measured = Vec::new();
-    for name in backends {
-        eprintln!("{name}: DDPG updates and actor latency");
-        let (updates, actor) = run_on(name, UpdateJob { plan })??;
+    for (name, m) in backends.iter().zip(results) {
         eprintln!("{name}: one protocol run");
         let mut o = plan.protocol_overrides();
         o.push(format!("run.backend={name}"));
@@ -532,8 +474,8 @@ pub fn run(quick: bool, backends: &[String], out: &Path) -> Result<SpeedReport> 
         let summary = crate::jobs::train_run(&dir, &o, false)?;
         measured.push(BackendSpeed {
             backend: name.clone(),
-            updates_per_second: updates,
-            actor_latency_us: actor,
+            updates_per_second: at_sizes(m.updates_per_second),
+            actor_latency_us: m.actor_latency_us.context("a backend without an actor")?,
             protocol_run_seconds: start.elapsed().as_secs_f64(),
             protocol_success_rate: summary.success_rate,
         });
@@ -548,23 +490,7 @@ pub fn run(quick: bool, backends: &[String], out: &Path) -> Result<SpeedReport> 
     };
     eprintln!("core: SGM insertion, Dijkstra, env steps");
     let core = core_speed(&plan)?;
-    let (torch, torch_missing) = match torch_python() {
-        Some(python) => {
-            eprintln!("PyTorch: {}", python.display());
-            match torch_speed(&plan, &python, out) {
-                Ok(t) => (Some(t), None),
-                Err(e) => (None, Some(format!("{e:#}"))),
-            }
-        }
-        None => (
-            None,
-            Some(
-                "no PyTorch virtualenv (HGB_TORCH_PYTHON, HGB_TORCH_VENV, ~/.cache/hgb/torch-venv)"
-                    .into(),
-            ),
-        ),
-    };
-    let ratios = ratios(&measured, torch.as_ref());
+    let ratios = ratios(&measured, torch.as_ref(), &floor_updates_per_second);
     let report = SpeedReport {
         suite: "speed",
         plan,
@@ -581,6 +507,7 @@ pub fn run(quick: bool, backends: &[String], out: &Path) -> Result<SpeedReport> 
         learned_protocol,
         torch,
         torch_missing,
+        floor_updates_per_second,
         ratios,
         wall_seconds: started.elapsed().as_secs_f64(),
     };
@@ -588,22 +515,31 @@ pub fn run(quick: bool, backends: &[String], out: &Path) -> Result<SpeedReport> 
     Ok(report)
 }
 
-/// Speed ratios of every measure every backend made (and PyTorch's updates).
-fn ratios(backends: &[BackendSpeed], torch: Option<&TorchSpeed>) -> Vec<Ratio> {
+/// Speed ratios of every measure every backend made, and of PyTorch's updates in each
+/// setting (as `pytorch-MODE`).
+fn ratios(backends: &[BackendSpeed], torch: Option<&TorchSpeed>, floor: &[AtSize]) -> Vec<Ratio> {
     let mut out = Vec::new();
-    // (measure, [(implementation, speed)], PyTorch's speed) with speed = a rate, or 1 / a time
-    type Measure = (String, Vec<(String, f64)>, Option<f64>);
+    // (measure, [(implementation, speed)], PyTorch's best speed, the floor's speed), with
+    // speed = a rate, or 1 / a time
+    type Measure = (String, Vec<(String, f64)>, Option<f64>, Option<f64>);
     let mut measures: Vec<Measure> = Vec::new();
     for (k, batch) in BATCHES.iter().enumerate() {
-        let t = torch.map(|t| t.updates_per_second[k].spread.median);
         let mut impls: Vec<(String, f64)> = backends
             .iter()
             .map(|b| (b.backend.clone(), b.updates_per_second[k].spread.median))
             .collect();
-        if let Some(t) = t {
-            impls.push(("pytorch".into(), t));
+        for s in torch.iter().flat_map(|t| &t.settings) {
+            impls.push((
+                format!("pytorch-{}", s.mode),
+                s.updates_per_second[k].spread.median,
+            ));
         }
-        measures.push((format!("updates/s, batch {batch}"), impls, t));
+        measures.push((
+            format!("updates/s, batch {batch}"),
+            impls,
+            torch.map(|t| t.best(k)),
+            floor.get(k).map(|f| f.spread.median),
+        ));
     }
     measures.push((
         "actor latency, batch 1".into(),
@@ -611,6 +547,7 @@ fn ratios(backends: &[BackendSpeed], torch: Option<&TorchSpeed>) -> Vec<Ratio> {
             .iter()
             .map(|b| (b.backend.clone(), 1.0 / b.actor_latency_us.median))
             .collect(),
+        None,
         None,
     ));
     measures.push((
@@ -620,14 +557,16 @@ fn ratios(backends: &[BackendSpeed], torch: Option<&TorchSpeed>) -> Vec<Ratio> {
             .map(|b| (b.backend.clone(), 1.0 / b.protocol_run_seconds))
             .collect(),
         None,
+        None,
     ));
-    for (measure, impls, torch) in measures {
+    for (measure, impls, torch, floor) in measures {
         let fastest = impls.iter().map(|i| i.1).fold(0.0f64, f64::max);
         for (name, speed) in impls {
             out.push(Ratio {
                 measure: measure.clone(),
-                vs_torch: torch.map(|t| speed / t),
+                vs_torch_best: torch.map(|t| speed / t),
                 vs_fastest: speed / fastest,
+                time_over_floor: floor.map(|f| f / speed),
                 implementation: name,
             });
         }

@@ -132,11 +132,35 @@ fn quick_suites_write_complete_reports() {
     spread(&r["core"]["env_steps_per_second"], "env steps");
     let torch = !r["torch"].is_null();
     assert_eq!(torch, r["torch_missing"].is_null());
+    if torch {
+        let modes: Vec<&str> = r["torch"]["settings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["mode"].as_str().unwrap())
+            .collect();
+        assert_eq!(modes, ["plain", "best"]);
+    }
+    let floor: Vec<u64> = r["floor_updates_per_second"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| {
+            spread(a, "floor");
+            a["size"].as_u64().unwrap()
+        })
+        .collect();
+    assert_eq!(floor, [64, 256, 1024]);
     for x in r["ratios"].as_array().unwrap() {
         let f = num(&x["vs_fastest"], "vs_fastest");
         assert!(f > 0.0 && f <= 1.0 + 1e-12, "{x}");
-        if torch && x["measure"].as_str().unwrap().starts_with("updates/s") {
-            assert!(num(&x["vs_torch"], "vs_torch") > 0.0);
+        if x["measure"].as_str().unwrap().starts_with("updates/s") {
+            assert!(num(&x["time_over_floor"], "time_over_floor") > 0.0);
+            if torch {
+                assert!(num(&x["vs_torch_best"], "vs_torch_best") > 0.0);
+            }
+        } else {
+            assert!(x["time_over_floor"].is_null() && x["vs_torch_best"].is_null());
         }
     }
     let md = std::fs::read_to_string(speed.join("report.md")).unwrap();
@@ -146,7 +170,9 @@ fn quick_suites_write_complete_reports() {
         "SGM insertion",
         "Dijkstra",
         "env steps",
-        "speed / PyTorch",
+        "speed / PyTorch best",
+        "time / floor",
+        "| floor |",
         "| `distance.kind=critic` |",
     ] {
         assert!(md.contains(needle), "speed report.md lacks {needle}");
