@@ -221,6 +221,7 @@ pub trait Backend: Clone + Debug {
 /// The provided [`Backend::adamw_step`] as one in-place pass over raw values, for backends
 /// that can reach their tensors' memory: the same `f32` operations in the same order
 /// (including `affine`'s `+ 0.0`), so the results are bit for bit the provided ones.
+#[multiversion::multiversion(targets = "simd")]
 pub fn adamw_in_place(p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32], s: &AdamStep) {
     let (b1, c1) = (s.beta1, 1.0 - s.beta1);
     let (b2, c2) = (s.beta2, 1.0 - s.beta2);
@@ -240,6 +241,7 @@ pub fn adamw_in_place(p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32], s:
 }
 
 /// The provided [`Backend::soft_update`] as one in-place pass over raw values, bit for bit.
+#[multiversion::multiversion(targets = "simd")]
 pub fn soft_update_in_place(target: &mut [f32], source: &[f32], tau: f32) {
     let keep = 1.0 - tau;
     for (t, &s) in target.iter_mut().zip(source) {

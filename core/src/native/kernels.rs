@@ -6,9 +6,9 @@ use faer::{Accum, MatMut, MatRef, Par};
 /// `dst (+)= a · b` by faer, single-threaded, leaving the vector registers clean.
 ///
 /// faer's x86 micro-kernels (hand-written assembly) return with the upper halves of the
-/// AVX-512 registers dirty, and then every SSE instruction that follows (this file's loops
-/// are compiled for baseline x86-64, and so is libm's `logf`) pays a transition penalty until
-/// a `vzeroupper`. Measured on this machine: `distance::steps_from_q` took 439 ns a call
+/// AVX-512 registers dirty, and then every SSE instruction that follows (the loops here that
+/// are not multiversioned are compiled for baseline x86-64, and so is libm's `logf`) pays a
+/// transition penalty until a `vzeroupper`. Measured on this machine: `distance::steps_from_q` took 439 ns a call
 /// right after a product, 14.5 ns alone.
 fn product(dst: MatMut<'_, f32>, accum: Accum, a: MatRef<'_, f32>, b: MatRef<'_, f32>) {
     faer_matmul(dst, accum, a, b, 1.0, Par::Seq);
@@ -37,6 +37,7 @@ const NARROW: usize = 8;
 
 /// The dot product of two equal-length slices, with 16 independent partial sums so that it
 /// vectorises.
+#[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut acc = [0.0f32; 16];
     let (ca, cb) = (a.chunks_exact(16), b.chunks_exact(16));
@@ -55,6 +56,7 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
 }
 
 /// `x · wᵀ` into `out` (which holds the starting values) for a narrow `w: [m, k]`.
+#[multiversion::multiversion(targets = "simd")]
 fn narrow_matmul_t_add(out: &mut [f32], x: &[f32], k: usize, w: &[f32], m: usize) {
     for (row, o) in x.chunks_exact(k).zip(out.chunks_exact_mut(m)) {
         for (j, o) in o.iter_mut().enumerate() {
@@ -115,13 +117,7 @@ pub(super) fn matmul(g: &[f32], n: usize, m: usize, w: &[f32], k: usize) -> Vec<
 pub(super) fn matmul_tn(g: &[f32], n: usize, m: usize, x: &[f32], k: usize) -> Vec<f32> {
     let mut out = vec![0.0; m * k];
     if m <= NARROW {
-        // out[j, :] = sum over rows r of g[r, j] * x[r, :]
-        for (gr, xr) in g.chunks_exact(m).zip(x.chunks_exact(k)) {
-            for (j, o) in out.chunks_exact_mut(k).enumerate() {
-                let gj = gr[j];
-                o.iter_mut().zip(xr).for_each(|(o, x)| *o += gj * x);
-            }
-        }
+        narrow_matmul_tn_add(&mut out, g, m, x, k);
         return out;
     }
     product(
@@ -133,7 +129,20 @@ pub(super) fn matmul_tn(g: &[f32], n: usize, m: usize, x: &[f32], k: usize) -> V
     out
 }
 
+/// `gᵀ · x` added into `out: [m, k]` for a narrow `g: [n, m]`: `out[j, :]` is the sum over
+/// rows `r` of `g[r, j] * x[r, :]`.
+#[multiversion::multiversion(targets = "simd")]
+fn narrow_matmul_tn_add(out: &mut [f32], g: &[f32], m: usize, x: &[f32], k: usize) {
+    for (gr, xr) in g.chunks_exact(m).zip(x.chunks_exact(k)) {
+        for (j, o) in out.chunks_exact_mut(k).enumerate() {
+            let gj = gr[j];
+            o.iter_mut().zip(xr).for_each(|(o, x)| *o += gj * x);
+        }
+    }
+}
+
 /// Adds the row `b` to every row of the row-major `x`.
+#[multiversion::multiversion(targets = "simd")]
 pub(super) fn add_row_in_place(x: &mut [f32], b: &[f32]) {
     for row in x.chunks_exact_mut(b.len()) {
         row.iter_mut().zip(b).for_each(|(v, b)| *v += b);
@@ -141,6 +150,7 @@ pub(super) fn add_row_in_place(x: &mut [f32], b: &[f32]) {
 }
 
 /// The sums of each column of the row-major `g` with `cols` columns, as one row.
+#[multiversion::multiversion(targets = "simd")]
 pub(super) fn column_sums(g: &[f32], cols: usize) -> Vec<f32> {
     let mut out = vec![0.0; cols];
     for row in g.chunks_exact(cols) {
