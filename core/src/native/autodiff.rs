@@ -38,6 +38,23 @@ pub(super) enum Op {
     Mean(Tensor),
 }
 
+impl Drop for Op {
+    /// Leaves the output values it kept to the kernels' pool of output buffers, when it was
+    /// the last to hold them (as a [`Tensor`] does).
+    fn drop(&mut self) {
+        if let Op::LinearRelu(.., out)
+        | Op::Relu(_, out)
+        | Op::Tanh(_, out)
+        | Op::Exp(_, out)
+        | Op::LogSoftmax(_, out) = self
+        {
+            if let Some(values) = Rc::get_mut(out) {
+                kernels::recycle(std::mem::take(values));
+            }
+        }
+    }
+}
+
 /// One recorded operation. Ids grow with creation, so every node's inputs have smaller ids
 /// than the node itself, which makes descending id order a topological order.
 pub(super) struct Node {
@@ -110,6 +127,7 @@ pub(super) fn backward(loss: &Tensor) -> HashMap<u64, Vec<f32>> {
             continue;
         }
         propagate(&node.op, &g, &mut grads);
+        kernels::recycle(g);
     }
     leaves
 }
@@ -118,7 +136,10 @@ pub(super) fn backward(loss: &Tensor) -> HashMap<u64, Vec<f32>> {
 fn accumulate(grads: &mut HashMap<u64, Vec<f32>>, t: &Tensor, g: Vec<f32>) {
     let Some(node) = &t.node else { return };
     match grads.get_mut(&node.id) {
-        Some(acc) => acc.iter_mut().zip(g).for_each(|(a, b)| *a += b),
+        Some(acc) => {
+            acc.iter_mut().zip(&g).for_each(|(a, b)| *a += b);
+            kernels::recycle(g);
+        }
         None => {
             grads.insert(node.id, g);
         }
@@ -161,6 +182,7 @@ fn propagate(op: &Op, g: &[f32], grads: &mut HashMap<u64, Vec<f32>>) {
                 .collect();
             matmul_t_backward(x, w, &g, grads);
             bias_backward(b, &g, grads);
+            kernels::recycle(g);
         }
         Op::AddRow(x, b) => {
             bias_backward(b, g, grads);

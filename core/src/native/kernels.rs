@@ -1,5 +1,7 @@
 //! Dense kernels of the native backend over row-major slices; matrix products by faer.
 
+use std::cell::RefCell;
+
 use faer::linalg::matmul::matmul as faer_matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 
@@ -29,6 +31,47 @@ fn clear_upper_registers() {
 
 #[cfg(not(target_arch = "x86_64"))]
 fn clear_upper_registers() {}
+
+thread_local! {
+    /// Output buffers that dropped tensors left, for [`scratch`].
+    static POOL: RefCell<Vec<Vec<f32>>> = const { RefCell::new(Vec::new()) };
+}
+
+/// How many buffers [`POOL`] keeps (an update makes a few dozen of the sizes it keeps; at
+/// batch 1024 they are up to 1 MB each, so a thread keeps at most 64 MB), and the smallest
+/// it keeps (below it, a fresh allocation costs little).
+const POOL_BUFFERS: usize = 64;
+const POOLED_LEN: usize = 1024;
+
+/// A buffer of `len` values for an output that is written in full before it is read: one
+/// of that length that a dropped tensor left (its values stale) when there is one, else a
+/// fresh one. An update then neither allocates nor zeroes its products' outputs.
+fn scratch(len: usize) -> Vec<f32> {
+    let pooled = (len >= POOLED_LEN)
+        .then(|| {
+            POOL.with_borrow_mut(|pool| {
+                let i = pool.iter().position(|v| v.len() == len)?;
+                Some(pool.swap_remove(i))
+            })
+        })
+        .flatten();
+    pooled.unwrap_or_else(|| vec![0.0; len])
+}
+
+/// Keeps the values of a tensor being dropped for [`scratch`], in place of the oldest kept
+/// buffer when the pool is full (so that the sizes in use stay).
+pub(super) fn recycle(values: Vec<f32>) {
+    if values.len() >= POOLED_LEN {
+        // during thread teardown the pool may be gone: the buffer is then freed
+        let _ = POOL.try_with(|pool| {
+            let mut pool = pool.borrow_mut();
+            if pool.len() == POOL_BUFFERS {
+                pool.remove(0);
+            }
+            pool.push(values);
+        });
+    }
+}
 
 /// Products with an output side this narrow (the networks' last layers, of 1 or 2 units, and
 /// the actor at batch 1) run as plain dot products and axpys: faer's micro-kernels pad such
@@ -67,11 +110,12 @@ fn narrow_matmul_t_add(out: &mut [f32], x: &[f32], k: usize, w: &[f32], m: usize
 
 /// `x · wᵀ` for `x: [n, k]` and `w: [m, k]`, giving `[n, m]`.
 pub(super) fn matmul_t(x: &[f32], n: usize, k: usize, w: &[f32], m: usize) -> Vec<f32> {
-    let mut out = vec![0.0; n * m];
     if m <= NARROW || n <= NARROW {
+        let mut out = vec![0.0; n * m];
         narrow_matmul_t_add(&mut out, x, k, w, m);
         return out;
     }
+    let mut out = scratch(n * m);
     product(
         MatMut::from_row_major_slice_mut(&mut out, n, m),
         Accum::Replace,
@@ -81,29 +125,29 @@ pub(super) fn matmul_t(x: &[f32], n: usize, k: usize, w: &[f32], m: usize) -> Ve
     out
 }
 
-/// `x · wᵀ + b` for `x: [n, k]`, `w: [m, k]` and the row `b: [1, m]`: the bias fills the
-/// output and the product accumulates onto it, saving a pass.
-pub(super) fn linear(x: &[f32], n: usize, k: usize, w: &[f32], m: usize, b: &[f32]) -> Vec<f32> {
-    let mut out = Vec::with_capacity(n * m);
-    for _ in 0..n {
-        out.extend_from_slice(b);
+/// `x · wᵀ + b` for `x: [n, k]`, `w: [m, k]` and the row `b: [1, m]`; with `relu`, then
+/// `max(·, 0)`, in the same pass as the bias, while the product is still in cache.
+pub(super) fn linear(
+    x: &[f32],
+    n: usize,
+    k: usize,
+    w: &[f32],
+    m: usize,
+    b: &[f32],
+    relu: bool,
+) -> Vec<f32> {
+    let mut out = matmul_t(x, n, k, w, m);
+    if relu {
+        add_row_relu_in_place(&mut out, b);
+    } else {
+        add_row_in_place(&mut out, b);
     }
-    if m <= NARROW || n <= NARROW {
-        narrow_matmul_t_add(&mut out, x, k, w, m);
-        return out;
-    }
-    product(
-        MatMut::from_row_major_slice_mut(&mut out, n, m),
-        Accum::Add,
-        MatRef::from_row_major_slice(x, n, k),
-        MatRef::from_row_major_slice(w, m, k).transpose(),
-    );
     out
 }
 
 /// `g · w` for `g: [n, m]` and `w: [m, k]`, giving `[n, k]`.
 pub(super) fn matmul(g: &[f32], n: usize, m: usize, w: &[f32], k: usize) -> Vec<f32> {
-    let mut out = vec![0.0; n * k];
+    let mut out = scratch(n * k);
     product(
         MatMut::from_row_major_slice_mut(&mut out, n, k),
         Accum::Replace,
@@ -115,11 +159,12 @@ pub(super) fn matmul(g: &[f32], n: usize, m: usize, w: &[f32], k: usize) -> Vec<
 
 /// `gᵀ · x` for `g: [n, m]` and `x: [n, k]`, giving `[m, k]`.
 pub(super) fn matmul_tn(g: &[f32], n: usize, m: usize, x: &[f32], k: usize) -> Vec<f32> {
-    let mut out = vec![0.0; m * k];
     if m <= NARROW {
+        let mut out = vec![0.0; m * k];
         narrow_matmul_tn_add(&mut out, g, m, x, k);
         return out;
     }
+    let mut out = scratch(m * k);
     product(
         MatMut::from_row_major_slice_mut(&mut out, m, k),
         Accum::Replace,
@@ -146,6 +191,16 @@ fn narrow_matmul_tn_add(out: &mut [f32], g: &[f32], m: usize, x: &[f32], k: usiz
 pub(super) fn add_row_in_place(x: &mut [f32], b: &[f32]) {
     for row in x.chunks_exact_mut(b.len()) {
         row.iter_mut().zip(b).for_each(|(v, b)| *v += b);
+    }
+}
+
+/// Adds the row `b` to every row of the row-major `x`, then `max(·, 0)`.
+#[multiversion::multiversion(targets = "simd")]
+fn add_row_relu_in_place(x: &mut [f32], b: &[f32]) {
+    for row in x.chunks_exact_mut(b.len()) {
+        row.iter_mut()
+            .zip(b)
+            .for_each(|(v, b)| *v = (*v + b).max(0.0));
     }
 }
 
@@ -181,4 +236,64 @@ pub(super) fn log_softmax_backward(g: &[f32], y: &[f32], cols: usize) -> Vec<f32
         out.extend(gr.iter().zip(yr).map(|(&g, &y)| g - y.exp() * sum));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `a · b` for row-major `a: [n, k]`, `b: [k, m]`, summed in f64.
+    fn naive(a: &[f32], b: &[f32], n: usize, k: usize, m: usize) -> Vec<f32> {
+        let mut out = vec![0.0; n * m];
+        for i in 0..n {
+            for j in 0..m {
+                let s: f64 = (0..k)
+                    .map(|l| a[i * k + l] as f64 * b[l * m + j] as f64)
+                    .sum();
+                out[i * m + j] = s as f32;
+            }
+        }
+        out
+    }
+
+    fn transpose(a: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+        (0..cols * rows)
+            .map(|i| a[(i % rows) * cols + i / rows])
+            .collect()
+    }
+
+    fn close(got: &[f32], want: &[f32]) {
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() <= 1e-4 * (1.0 + w.abs()), "{g} vs {w}");
+        }
+    }
+
+    /// Every product whose output comes from the pool overwrites it in full: with the pool
+    /// holding buffers of NaN of every output size, the results are the naive products'.
+    #[test]
+    fn pooled_outputs_hold_no_stale_values() {
+        let (n, k, m) = (40, 33, 48);
+        let value = |i: usize| ((i * 7919) % 101) as f32 / 50.0 - 1.0;
+        let x: Vec<f32> = (0..n * k).map(value).collect();
+        let w: Vec<f32> = (0..m * k).map(|i| value(i + 5)).collect();
+        let g: Vec<f32> = (0..n * m).map(|i| value(i + 11)).collect();
+        let b: Vec<f32> = (0..m).map(|i| value(i + 3)).collect();
+        for len in [n * m, n * k, m * k] {
+            for _ in 0..4 {
+                recycle(vec![f32::NAN; len]);
+            }
+        }
+        let xwt = naive(&x, &transpose(&w, m, k), n, k, m);
+        close(&matmul_t(&x, n, k, &w, m), &xwt);
+        let with_bias: Vec<f32> = xwt.iter().enumerate().map(|(i, v)| v + b[i % m]).collect();
+        close(&linear(&x, n, k, &w, m, &b, false), &with_bias);
+        let relu: Vec<f32> = with_bias.iter().map(|v| v.max(0.0)).collect();
+        close(&linear(&x, n, k, &w, m, &b, true), &relu);
+        close(&matmul(&g, n, m, &w, k), &naive(&g, &w, n, m, k));
+        close(
+            &matmul_tn(&g, n, m, &x, k),
+            &naive(&transpose(&g, n, m), &x, m, n, k),
+        );
+    }
 }

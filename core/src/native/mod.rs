@@ -58,12 +58,32 @@ impl Tensor {
         &self.data
     }
 
+    /// The same values with another gradient record.
+    fn with_node(&self, node: Option<Rc<Node>>) -> Tensor {
+        Tensor {
+            rows: self.rows,
+            cols: self.cols,
+            data: self.data.clone(),
+            node,
+        }
+    }
+
     fn tracked(&self) -> bool {
         self.node.is_some()
     }
 
     fn dims(&self) -> Dims {
         (self.rows, self.cols)
+    }
+}
+
+impl Drop for Tensor {
+    /// Leaves its values to the kernels' pool of output buffers when no other tensor (or
+    /// gradient record) shares them.
+    fn drop(&mut self) {
+        if let Some(values) = Rc::get_mut(&mut self.data) {
+            kernels::recycle(std::mem::take(values));
+        }
     }
 }
 
@@ -266,17 +286,11 @@ impl Backend for NativeBackend {
     }
 
     fn detach(&self, t: &Tensor) -> Tensor {
-        Tensor {
-            node: None,
-            ..t.clone()
-        }
+        t.with_node(None)
     }
 
     fn require_grad(&self, t: &Tensor) -> BackendResult<Tensor> {
-        Ok(Tensor {
-            node: Some(Node::new(Op::Leaf)),
-            ..t.clone()
-        })
+        Ok(t.with_node(Some(Node::new(Op::Leaf))))
     }
 
     fn grads(&self, loss: &Tensor, wrt: &[&Tensor]) -> BackendResult<Vec<Tensor>> {
@@ -295,21 +309,20 @@ impl Backend for NativeBackend {
             .collect())
     }
 
-    /// Fused: the bias is the product's starting value.
+    /// Fused: the bias is added in one pass over the product.
     fn linear(&self, x: &Tensor, w: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
         check::linear(x.dims(), w.dims(), b.dims())?;
-        let out = kernels::linear(&x.data, x.rows, x.cols, &w.data, w.rows, &b.data);
+        let out = kernels::linear(&x.data, x.rows, x.cols, &w.data, w.rows, &b.data, false);
         let tracked = x.tracked() || w.tracked() || b.tracked();
         Ok(result(x.rows, w.rows, out, tracked, || {
             Op::Linear(x.clone(), w.clone(), b.clone())
         }))
     }
 
-    /// Fused: the ReLU runs in place on the product, while it is still in cache.
+    /// Fused: the bias and the ReLU in one pass over the product, while it is still in cache.
     fn linear_relu(&self, x: &Tensor, w: &Tensor, b: &Tensor) -> BackendResult<Tensor> {
         check::linear(x.dims(), w.dims(), b.dims())?;
-        let mut out = kernels::linear(&x.data, x.rows, x.cols, &w.data, w.rows, &b.data);
-        out.iter_mut().for_each(|v| *v = v.max(0.0));
+        let out = kernels::linear(&x.data, x.rows, x.cols, &w.data, w.rows, &b.data, true);
         let data = Rc::new(out);
         let node = (x.tracked() || w.tracked() || b.tracked()).then(|| {
             Node::new(Op::LinearRelu(
