@@ -20,8 +20,9 @@ The score is the success rate over the 300 training episodes (with exploration n
 hgb's), and the wall time the whole run's (collection or warm-up included). Each run's result
 is a JSON file under ``--out``; a run whose file exists is not run again, so the sweep can be
 stopped and continued, and several processes may share one ``--out`` (start one per core:
-each takes a (variant, seed) at a time). At the end, and with ``--table`` alone, ``table.md`` is written: mean
-+- standard error over the seeds, and the mean wall time.
+each takes a (variant, seed) at a time). At the end, and with ``--table`` alone, ``table.md``
+is written: over the seeds all three implementations have finished, mean +- standard error
+of the success rate, and the mean wall time.
 """
 
 from __future__ import annotations
@@ -145,28 +146,32 @@ def mean_se(xs: list[float]) -> str:
     if not xs:
         return "—"
     m = float(np.mean(xs))
-    se = float(np.std(xs, ddof=1) / math.sqrt(len(xs))) if len(xs) > 1 else float("nan")
-    return f"{m:.3f} ± {se:.3f}"
+    if len(xs) < 2:
+        return f"{m:.3f}"
+    return f"{m:.3f} ± {float(np.std(xs, ddof=1) / math.sqrt(len(xs))):.3f}"
 
 
 def table(out: pathlib.Path, variants: list[str], seeds: list[int]) -> str:
+    """Per variant, over the seeds all three implementations have finished (so that every
+    column is over the same seeds): success rate (mean ± SE) and mean wall time."""
     rows = [
         "| variant | " + " | ".join(f"{i}: success | {i}: wall s" for i in IMPLS) + " | seeds |",
         "|---|" + "---|---|" * len(IMPLS) + "---|",
     ]
     for v in variants:
-        cells, done = [], None
+        done = [
+            s for s in seeds
+            if all((out / v / f"seed{s}" / f"{i}.json").exists() for i in IMPLS)
+        ]
+        cells = []
         for impl in IMPLS:
             results = [
-                json.loads(p.read_text())
-                for s in seeds
-                if (p := out / v / f"seed{s}" / f"{impl}.json").exists()
+                json.loads((out / v / f"seed{s}" / f"{impl}.json").read_text()) for s in done
             ]
-            done = len(results) if done is None else min(done, len(results))
             cells.append(mean_se([r["success_rate"] for r in results]))
             walls = [r["wall_seconds"] for r in results]
             cells.append(f"{np.mean(walls):.0f}" if walls else "—")
-        rows.append(f"| {v} | " + " | ".join(cells) + f" | {done} of {len(seeds)} |")
+        rows.append(f"| {v} | " + " | ".join(cells) + f" | {len(done)} of {len(seeds)} |")
     return "\n".join(rows) + "\n"
 
 
