@@ -47,15 +47,16 @@ const POOLED_LEN: usize = 1024;
 /// of that length that a dropped tensor left (its values stale) when there is one, else a
 /// fresh one. An update then neither allocates nor zeroes its products' outputs.
 fn scratch(len: usize) -> Vec<f32> {
-    let pooled = (len >= POOLED_LEN)
-        .then(|| {
-            POOL.with_borrow_mut(|pool| {
-                let i = pool.iter().position(|v| v.len() == len)?;
-                Some(pool.swap_remove(i))
-            })
-        })
-        .flatten();
-    pooled.unwrap_or_else(|| vec![0.0; len])
+    if len >= POOLED_LEN {
+        let pooled = POOL.with_borrow_mut(|pool| {
+            let i = pool.iter().position(|v| v.len() == len)?;
+            Some(pool.swap_remove(i))
+        });
+        if let Some(values) = pooled {
+            return values;
+        }
+    }
+    vec![0.0; len]
 }
 
 /// Keeps the values of a tensor being dropped for [`scratch`], in place of the oldest kept
