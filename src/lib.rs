@@ -22,6 +22,7 @@
 
 pub mod backends;
 pub mod config;
+pub mod diagnose;
 pub mod distance_cmd;
 pub mod distance_map;
 pub mod distance_quality;

@@ -355,6 +355,8 @@ mod tests {
             trajectory: vec![vec![0.0, 0.0]],
             plan: vec![],
             removed: vec![],
+            ends: None,
+            waypoints_reached: 0,
             buffer_len: 0,
             buffer: vec![],
             graph: GraphFile {

@@ -164,6 +164,16 @@ struct DistanceArgs {
     json: bool,
 }
 
+/// `hgb diagnose`'s flags.
+#[derive(Args)]
+struct DiagnoseArgs {
+    #[command(flatten)]
+    options: hgb::diagnose::DiagnoseOptions,
+    /// Print the windows as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Collect with the random policy, then train; writes a run directory.
@@ -178,6 +188,9 @@ enum Command {
     /// How good a run's learned distance is: rank correlation with the exact geodesic, and a
     /// heat map of d(s, goal).
     Distance(DistanceArgs),
+    /// Where a run's episodes fail, from its snapshots (train with --snapshot-every 1):
+    /// graph and buffer coverage, plans found, wall edges, waypoints reached, per episode.
+    Diagnose(DiagnoseArgs),
     /// Write one self-contained HTML page to browse the snapshots and edit the graph.
     View(hgb::view::ViewOptions),
     /// Serve the page of `hgb view` over a run's snapshots, until stopped (Ctrl-C).
@@ -280,6 +293,15 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Graph(command) => graph_command(command),
         Command::Distance(args) => {
             let report = hgb::distance_cmd::distance(&args.options)?;
+            if args.json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{report}");
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Diagnose(args) => {
+            let report = hgb::diagnose::diagnose(&args.options)?;
             if args.json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {

@@ -582,6 +582,8 @@ mod tests {
             trajectory: vec![vec![1.0, 4.5], vec![1.0, 4.75], vec![1.0, 4.75]],
             goal: vec![1.0, 5.5],
             first_plan: Some(vec![0, 1]),
+            first_ends: None,
+            waypoints_reached: 0,
             removed: vec![],
         };
         let snap = Snapshot::new(

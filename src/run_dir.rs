@@ -220,7 +220,8 @@ fn rows_writer<W: Write>(w: W, path: &Path) -> Result<csv::Writer<W>> {
     Ok(writer)
 }
 
-fn csv_error(path: &Path, e: csv::Error) -> Error {
+/// A CSV error on `path`, as an I/O error naming it.
+pub(crate) fn csv_error(path: &Path, e: csv::Error) -> Error {
     Error::Io {
         path: path.to_path_buf(),
         source: std::io::Error::other(e),

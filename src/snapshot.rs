@@ -45,6 +45,15 @@ pub struct Snapshot {
     /// The edges cleanup removed in this episode, `[from, to]` (their nodes are in `graph`,
     /// the edges no longer are).
     pub removed: Vec<[usize; 2]>,
+    /// The start and goal nodes the episode's first planning attempt localised, as node ids
+    /// of `graph` (the episode only adds nodes to the graph it began with; `null` where no
+    /// node was within `close_enough`); absent when the episode did not plan, and in
+    /// snapshots older than this field.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ends: Option<[Option<usize>; 2]>,
+    /// Waypoints the episode reached, over all its plans.
+    #[serde(default)]
+    pub waypoints_reached: usize,
     /// Transitions in the replay buffer after the episode.
     pub buffer_len: usize,
     /// Up to [`MAX_BUFFER_STATES`] of their states (an even stride).
@@ -86,6 +95,10 @@ impl Snapshot {
             trajectory: outcome.trajectory.clone(),
             plan: outcome.first_plan.clone().unwrap_or_default(),
             removed: outcome.removed.iter().map(|&(a, b)| [a, b]).collect(),
+            ends: outcome
+                .first_ends
+                .map(|e| [e.start.map(|n| n.index()), e.goal.map(|n| n.index())]),
+            waypoints_reached: outcome.waypoints_reached,
             buffer_len,
             buffer: replay
                 .iter()
@@ -111,7 +124,8 @@ impl Snapshot {
     }
 
     /// Reads and checks a snapshot file: its graph must be a valid graph
-    /// ([`GraphFile::to_graph`]) and its plan and removed edges must name nodes of it.
+    /// ([`GraphFile::to_graph`]) and its plan, its plan's ends and removed edges must name
+    /// nodes of it.
     pub fn read(path: &Path) -> Result<(Snapshot, Graph)> {
         let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
         let bad = |reason: &str, source: Option<Box<dyn std::error::Error + Send + Sync>>| {
@@ -131,6 +145,12 @@ impl Snapshot {
         if let Some(id) = snap.plan.iter().find(|&&id| !known(id)) {
             return Err(bad(
                 &format!("the plan names node {id}, which is not in its graph"),
+                None,
+            ));
+        }
+        if let Some(id) = snap.ends.iter().flatten().flatten().find(|&&id| !known(id)) {
+            return Err(bad(
+                &format!("the first plan's ends name node {id}, which is not in its graph"),
                 None,
             ));
         }
@@ -182,6 +202,7 @@ pub fn clear(run_dir: &Path) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hgb_core::planner::Ends;
     use hgb_core::replay::Transition;
 
     #[test]
@@ -217,6 +238,8 @@ mod tests {
             trajectory: vec![vec![0.0, 0.0]; 4],
             goal: vec![1.0, 1.0],
             first_plan: None,
+            first_ends: None,
+            waypoints_reached: 0,
             removed: Vec::new(),
         };
         let snap = Snapshot::new(7, "empty-mid", &outcome, None, &replay);
@@ -245,6 +268,11 @@ mod tests {
             trajectory: vec![vec![1.0, 1.0], vec![1.5, 1.0]],
             goal: vec![1.5, 1.0],
             first_plan: Some(vec![0, 1]),
+            first_ends: Some(Ends {
+                start: Some(a),
+                goal: Some(b),
+            }),
+            waypoints_reached: 2,
             removed: Vec::new(),
         };
         let replay = ReplayBuffer::new(100);
@@ -270,6 +298,19 @@ mod tests {
             err.contains("node 5") && err.contains("episode-0003"),
             "{err}"
         );
+        let mut bad = snap.clone();
+        bad.ends = Some([Some(0), Some(9)]);
+        std::fs::write(&path, serde_json::to_vec(&bad).unwrap()).unwrap();
+        let err = Snapshot::read(&path).unwrap_err().to_string();
+        assert!(err.contains("node 9"), "{err}");
+        // a snapshot written before `ends` and `waypoints_reached` reads with neither
+        let mut old = serde_json::to_value(&snap).unwrap();
+        let fields = old.as_object_mut().unwrap();
+        fields.remove("ends").unwrap();
+        fields.remove("waypoints_reached").unwrap();
+        std::fs::write(&path, serde_json::to_vec(&old).unwrap()).unwrap();
+        let (back, _) = Snapshot::read(&path).unwrap();
+        assert_eq!((back.ends, back.waypoints_reached), (None, 0));
         clear(tmp.path()).unwrap();
         assert!(list(tmp.path()).unwrap().is_empty());
     }

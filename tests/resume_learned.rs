@@ -1,6 +1,7 @@
 //! A run checkpointed and resumed ends bit for bit where the uninterrupted run ends, with HER
 //! and with each learned distance (whose graph keeps node-to-node distances the critic has
-//! moved on from, so the checkpoint must keep them).
+//! moved on from, so the checkpoint must keep them), and with the graph memory's options
+//! (a reservoir of visited states, cleanup's removals kept for good).
 
 use hgb_core::agent::AgentKind;
 use hgb_core::distance::DistanceKind;
@@ -8,6 +9,7 @@ use hgb_core::experiment::{Config, Phase, Runner};
 use hgb_core::graph_file::GraphFile;
 use hgb_core::native::NativeBackend;
 use hgb_core::replay::{HerConfig, HerStrategy};
+use hgb_core::sgm::RebuildFrom;
 use hgb_envs::PointEnv;
 
 fn config(kind: DistanceKind, her: bool) -> Config {
@@ -101,4 +103,42 @@ fn resume_is_bit_identical_with_her_and_each_learned_distance() {
             "{what}: the graph is empty, the test shows nothing"
         );
     }
+}
+
+#[test]
+fn resume_is_bit_identical_with_a_reservoir_and_kept_removals() {
+    let mut c = config(DistanceKind::True, false);
+    // enough collection for a graph that plans, and so for cleanups
+    c.experiment.collect_episodes = 400;
+    c.sgm.rebuild_from = RebuildFrom::Reservoir;
+    // fewer than the run visits: the reservoir evicts
+    c.sgm.reservoir_capacity = 1000;
+    c.planner.keep_removed = true;
+    let reference = run(&c, 8, None);
+    let resumed = run(&c, 8, Some(4));
+    let (a, b) = (outcome(&reference), outcome(&resumed));
+    assert_eq!(a.0, b.0, "episode records differ");
+    assert!(a.1 == b.1 && a.2 == b.2, "networks differ");
+    assert_eq!(a.3, b.3, "graph differs");
+    let memory = |r: &Runner<NativeBackend>| {
+        let agent = r.agent();
+        (
+            agent.memory().unwrap().sgm.vetoes().clone(),
+            agent.visited().unwrap().clone(),
+        )
+    };
+    let (vetoes, visited) = memory(&reference);
+    assert_eq!(
+        (&vetoes, &visited),
+        (&memory(&resumed).0, &memory(&resumed).1)
+    );
+    assert!(
+        !vetoes.edges.is_empty(),
+        "no cleanup happened: the test shows nothing"
+    );
+    assert!(
+        visited.seen() > 1000 && visited.len() == 1000,
+        "{}",
+        visited.seen()
+    );
 }

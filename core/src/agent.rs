@@ -7,15 +7,16 @@ use serde::{Deserialize, Serialize};
 use crate::Rng;
 use crate::ddpg::{Ddpg, DdpgConfig, Losses, OptimiserSteps};
 use crate::distance::{Distance, DistanceConfig, DistanceKind};
-use crate::edits::GraphEdit;
+use crate::edits::{GraphEdit, Vetoes};
 use crate::env::{EnvSpec, GoalEnv};
 use crate::error::{Error, Result};
 use crate::graph::Graph;
 use crate::graph_file::GraphFile;
 use crate::noise::{NoiseConfig, OuNoise};
-use crate::planner::{Plan, PlannerConfig};
+use crate::planner::{Ends, Plan, PlannerConfig};
 use crate::replay::{Relabel, ReplayBuffer, Transition};
-use crate::sgm::{DistanceTable, Sgm, SgmConfig};
+use crate::reservoir::Reservoir;
+use crate::sgm::{DistanceTable, RebuildFrom, Sgm, SgmConfig};
 use crate::tensor::Backend;
 use crate::tensor_file::TensorFile;
 
@@ -126,6 +127,11 @@ pub struct EpisodeOutcome {
     pub goal: Vec<f32>,
     /// The first plan's waypoints as node ids, start node first (`None`: no plan was made).
     pub first_plan: Option<Vec<usize>>,
+    /// The start and goal nodes the first planning attempt localised, at the episode's start
+    /// (`None`: the episode did not plan).
+    pub first_ends: Option<Ends>,
+    /// Waypoints reached, over all the episode's plans.
+    pub waypoints_reached: usize,
     /// The edges cleanup removed, as `(from, to)` node ids, in the order it removed them
     /// (`removed_edges` of them).
     pub removed: Vec<(usize, usize)>,
@@ -143,6 +149,13 @@ pub struct AgentState {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub graph_table: Option<Vec<usize>>,
     pub optimiser_steps: OptimiserSteps,
+    /// The SGM's vetoes: the hand edits' and the cleanups kept for good (absent when there
+    /// are none, and in checkpoints older than the field, whose vetoes come from the edits).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vetoes: Option<Vetoes>,
+    /// The reservoir of visited states (with `sgm.rebuild_from = "reservoir"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub visited: Option<Reservoir>,
 }
 
 /// The checkpoint tensor of the graph's node-to-node distances, `[N, N]`.
@@ -164,8 +177,23 @@ pub struct Agent<B: Backend> {
     noise: OuNoise,
     replay: ReplayBuffer,
     memory: Option<Memory>,
+    /// Every state stored, sampled, for rebuilds (`sgm.rebuild_from = "reservoir"`).
+    visited: Option<Reservoir>,
     spec: EnvSpec,
     distance: DistanceKind,
+}
+
+/// Every state a stored transition starts or ends in, oldest first (what a rebuild from the
+/// buffer offers).
+fn buffer_states(replay: &ReplayBuffer) -> impl Iterator<Item = &[f32]> {
+    replay
+        .iter()
+        .flat_map(|t| [t.achieved_goal.as_slice(), t.next_achieved_goal.as_slice()])
+}
+
+/// The reservoir an agent with `sgm` keeps: `None` unless it rebuilds from one.
+fn reservoir_for(sgm: &SgmConfig) -> Option<Reservoir> {
+    (sgm.rebuild_from == RebuildFrom::Reservoir).then(|| Reservoir::new(sgm.reservoir_capacity))
 }
 
 /// The distance the graph and the planner measure with: the env's true distance, or the
@@ -223,6 +251,7 @@ impl<B: Backend> Agent<B> {
         }
         let replay = ReplayBuffer::new(ddpg.buffer_capacity);
         Ok(Agent {
+            visited: memory.and_then(|(sgm, _)| reservoir_for(&sgm)),
             ddpg: Ddpg::new(backend, ddpg, spec, distance.critics(), init)?,
             noise: OuNoise::new(noise, spec.action_dim),
             distance: distance.kind,
@@ -256,6 +285,12 @@ impl<B: Backend> Agent<B> {
                 .as_ref()
                 .map(|m| GraphFile::from_graph(m.sgm.graph(), "checkpoint", self.distance)),
             graph_table: table.map(|t| t.ids.clone()),
+            vetoes: self
+                .memory
+                .as_ref()
+                .map(|m| m.sgm.vetoes().clone())
+                .filter(|v| !v.is_empty()),
+            visited: self.visited.clone(),
         })
     }
 
@@ -276,9 +311,23 @@ impl<B: Backend> Agent<B> {
         state
             .noise
             .validate(&self.noise.config(), self.spec.action_dim)?;
+        match (&self.visited, &state.visited) {
+            (Some(mine), Some(theirs)) => theirs.validate(mine.capacity(), self.spec.goal_dim)?,
+            (None, None) => {}
+            _ => {
+                return Err(Error::Checkpoint(
+                    "the checkpoint's reservoir of visited states (kept or not) differs from \
+                     the config's sgm.rebuild_from"
+                        .into(),
+                ));
+            }
+        }
         let mut sgm = self.memory.as_ref().map(|m| m.sgm.clone());
         if let (Some(sgm), Some(graph)) = (&mut sgm, graph) {
             *sgm.graph_mut() = graph;
+            if let Some(vetoes) = state.vetoes {
+                sgm.set_vetoes(vetoes);
+            }
             if let Some(ids) = state.graph_table {
                 let n = ids.len();
                 let d = if n == 0 {
@@ -295,6 +344,7 @@ impl<B: Backend> Agent<B> {
         self.ddpg.load_from(file, state.optimiser_steps)?;
         self.noise = state.noise;
         self.replay = state.replay;
+        self.visited = state.visited;
         if let (Some(memory), Some(sgm)) = (&mut self.memory, sgm) {
             memory.sgm = sgm;
         }
@@ -308,12 +358,21 @@ impl<B: Backend> Agent<B> {
     pub fn set_memory(&mut self, memory: Option<(SgmConfig, PlannerConfig)>) {
         match (memory, self.memory.is_some()) {
             (Some((sgm, planner)), false) => {
+                self.visited = reservoir_for(&sgm).map(|mut r| {
+                    for s in buffer_states(&self.replay) {
+                        r.push(s);
+                    }
+                    r
+                });
                 self.memory = Some(Memory {
                     sgm: Sgm::new(sgm),
                     planner,
                 })
             }
-            (None, true) => self.memory = None,
+            (None, true) => {
+                self.memory = None;
+                self.visited = None;
+            }
             _ => {}
         }
     }
@@ -397,18 +456,23 @@ impl<B: Backend> Agent<B> {
         memory.sgm.edit(edit, &d)
     }
 
-    /// Rebuilds the graph from every state a stored transition starts or ends in, oldest
-    /// first, with the agent's distance for `env`. Does nothing for H-DDPG.
+    /// Rebuilds the graph, with the agent's distance for `env`, from every state a stored
+    /// transition starts or ends in, oldest first, or from the reservoir's states in the
+    /// order they were visited (`sgm.rebuild_from`). Does nothing for H-DDPG.
     pub fn rebuild_graph<E: GoalEnv + ?Sized>(&mut self, env: &E) -> Result<()> {
         if let Some(memory) = &mut self.memory {
-            let states = self
-                .replay
-                .iter()
-                .flat_map(|t| [t.achieved_goal.as_slice(), t.next_achieved_goal.as_slice()]);
             let d = GraphDistance::new(self.distance, &self.ddpg, env);
-            memory.sgm.rebuild(states, &d)?;
+            match &self.visited {
+                Some(r) => memory.sgm.rebuild(r.states(), &d)?,
+                None => memory.sgm.rebuild(buffer_states(&self.replay), &d)?,
+            }
         }
         Ok(())
+    }
+
+    /// The reservoir of visited states, when the graph is rebuilt from one.
+    pub fn visited(&self) -> Option<&Reservoir> {
+        self.visited.as_ref()
     }
 
     /// Up to `iterations` DDPG updates on batches from the replay buffer (none while it holds
@@ -491,6 +555,8 @@ impl<B: Backend> Agent<B> {
             trajectory: vec![obs.achieved_goal.clone()],
             goal: obs.desired_goal.clone(),
             first_plan: None,
+            first_ends: None,
+            waypoints_reached: 0,
             removed: Vec::new(),
         };
         let mut plan: Option<Plan> = None;
@@ -501,20 +567,19 @@ impl<B: Backend> Agent<B> {
                 let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
                 let ce = memory.planner.close_enough;
                 if plan.is_none() {
-                    plan = Plan::new(
-                        memory.sgm.graph(),
-                        &obs.achieved_goal,
-                        &obs.desired_goal,
-                        &d,
-                        ce,
-                    )?;
+                    let graph = memory.sgm.graph();
+                    let ends =
+                        Plan::localise(graph, &obs.achieved_goal, &obs.desired_goal, &d, ce)?;
+                    out.first_ends.get_or_insert(ends);
+                    plan = Plan::between(graph, ends);
                     out.plans += plan.is_some() as usize;
                     if let (None, Some(p)) = (&out.first_plan, &plan) {
                         out.first_plan = Some(p.waypoints().iter().map(|n| n.index()).collect());
                     }
                 }
                 if let Some(p) = &mut plan {
-                    p.skip_reached(memory.sgm.graph(), &obs.achieved_goal, &d, ce)?;
+                    out.waypoints_reached +=
+                        p.skip_reached(memory.sgm.graph(), &obs.achieved_goal, &d, ce)?;
                 }
             }
             let waypoint = plan.as_ref().and_then(|p| p.current()).and_then(|w| {
@@ -544,6 +609,12 @@ impl<B: Backend> Agent<B> {
                 }
                 _ => None,
             };
+            if let (true, Some(r)) = (opts.store, &mut self.visited) {
+                if out.steps == 1 {
+                    r.push(&obs.achieved_goal);
+                }
+                r.push(&step.obs.achieved_goal);
+            }
             if opts.store {
                 let (reward, terminated) = match (reached, &self.memory) {
                     (Some(true), Some(memory)) => (
@@ -571,7 +642,12 @@ impl<B: Backend> Agent<B> {
                 if p.count_try() > memory.planner.max_tries && opts.cleanup {
                     if let (Some(from), Some(to)) = (p.previous(), p.current()) {
                         for (a, b) in [(from, to), (to, from)] {
-                            if memory.sgm.remove_edge(a, b) {
+                            let removed = if memory.planner.keep_removed {
+                                memory.sgm.remove_edge_for_good(a, b)
+                            } else {
+                                memory.sgm.remove_edge(a, b)
+                            };
+                            if removed {
                                 out.removed_edges += 1;
                                 out.removed.push((a.index(), b.index()));
                             }

@@ -125,7 +125,7 @@ pub fn to_jsonl(edits: &[Edit]) -> Result<String> {
 
 /// The standing consequences of the edits so far, which the SGM keeps as it grows and
 /// rebuilds the graph.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Vetoes {
     /// The states of removed nodes.
     pub nodes: Vec<Vec<f32>>,
@@ -163,6 +163,13 @@ impl Vetoes {
                 self.added.push((from.clone(), to.clone(), *weight));
             }
             GraphEdit::RemoveNode { state } => self.nodes.push(state.clone()),
+        }
+    }
+
+    /// Forbids the edge `from -> to` (a cleanup's removal kept for good), once.
+    pub fn forbid_edge(&mut self, from: &[f32], to: &[f32]) {
+        if !self.edges.iter().any(|(f, t)| f == from && t == to) {
+            self.edges.push((from.to_vec(), to.to_vec()));
         }
     }
 

@@ -346,6 +346,7 @@ impl<B: Backend> Runner<B> {
             )));
         }
         let mut runner = Runner::new(backend, config, spec)?;
+        let vetoes_stored = state.agent.vetoes.is_some();
         runner
             .agent
             .restore(state.agent, &file)
@@ -354,10 +355,13 @@ impl<B: Backend> Runner<B> {
             let memory = runner.agent.memory_mut().ok_or_else(|| {
                 Error::Checkpoint("hand edits of the graph in a run without one".into())
             })?;
-            // the restored graph has them applied; growth and rebuilds keep their vetoes
-            memory
-                .sgm
-                .set_vetoes(Vetoes::of(state.edits.iter().map(|e| &e.edit)));
+            // the restored graph has them applied; growth and rebuilds keep their vetoes,
+            // which a checkpoint older than its `vetoes` field does not store
+            if !vetoes_stored {
+                memory
+                    .sgm
+                    .set_vetoes(Vetoes::of(state.edits.iter().map(|e| &e.edit)));
+            }
         }
         runner.edits = state.edits;
         runner.pending = state.pending;

@@ -23,6 +23,7 @@ pub mod nn;
 pub mod noise;
 pub mod planner;
 pub mod replay;
+pub mod reservoir;
 pub mod sgm;
 pub mod sgm_bound;
 pub mod tensor;

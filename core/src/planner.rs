@@ -22,6 +22,10 @@ pub struct PlannerConfig {
     /// that reach their goal are. Off (SPEC §4, the reference code): `terminated` stays the
     /// env's, so the critic bootstraps from a state at its goal, where it is never trained.
     pub waypoint_terminal: bool,
+    /// Keep the edges cleanup removes removed through later growth and rebuilds, as a hand
+    /// edit's removal is kept. Off (SPEC §3): a rebuild makes every edge again, the ones
+    /// through walls included.
+    pub keep_removed: bool,
 }
 
 impl Default for PlannerConfig {
@@ -31,6 +35,7 @@ impl Default for PlannerConfig {
             max_tries: 5,
             waypoint_reward: 0.0,
             waypoint_terminal: false,
+            keep_removed: false,
         }
     }
 }
@@ -67,11 +72,17 @@ pub struct Plan {
     tries: usize,
 }
 
+/// Where a plan would start and end: the node nearest to the state and the node nearest to
+/// the goal, each `None` when no node is within `close_enough` ([`Plan::localise`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Ends {
+    pub start: Option<NodeIndex>,
+    pub goal: Option<NodeIndex>,
+}
+
 impl Plan {
-    /// Plans from `state` to `goal`: the start node is the node nearest to `state`
-    /// (`d(state, n)`), the goal node the one nearest to `goal` (`d(n, goal)`), each within
-    /// `close_enough`; then the shortest path between them. `None` when either node or the
-    /// path is missing. Both localisations are one batch of distances.
+    /// Plans from `state` to `goal`: [`Plan::localise`], then [`Plan::between`] the two
+    /// nodes. `None` when either node or the path is missing.
     pub fn new(
         graph: &Graph,
         state: &[f32],
@@ -79,6 +90,21 @@ impl Plan {
         d: &dyn Distance,
         close_enough: f32,
     ) -> Result<Option<Plan>> {
+        Ok(Plan::between(
+            graph,
+            Plan::localise(graph, state, goal, d, close_enough)?,
+        ))
+    }
+
+    /// The start node, nearest to `state` (`d(state, n)`), and the goal node, nearest to
+    /// `goal` (`d(n, goal)`), each within `close_enough`; both are one batch of distances.
+    pub fn localise(
+        graph: &Graph,
+        state: &[f32],
+        goal: &[f32],
+        d: &dyn Distance,
+        close_enough: f32,
+    ) -> Result<Ends> {
         let nodes: Vec<(NodeIndex, &[f32])> = graph.nodes().collect();
         let mut pairs: Vec<(&[f32], &[f32])> = nodes.iter().map(|&(_, n)| (state, n)).collect();
         pairs.extend(nodes.iter().map(|&(_, n)| (n, goal)));
@@ -92,15 +118,21 @@ impl Plan {
             }
             best.map(|(n, _)| n)
         };
-        let (Some(start), Some(end)) = (nearest(&ds[..nodes.len()]), nearest(&ds[nodes.len()..]))
-        else {
-            return Ok(None);
-        };
-        Ok(graph.shortest_path(start, end).map(|(_, waypoints)| Plan {
+        Ok(Ends {
+            start: nearest(&ds[..nodes.len()]),
+            goal: nearest(&ds[nodes.len()..]),
+        })
+    }
+
+    /// The shortest path between the ends; `None` when either is missing or no path joins
+    /// them.
+    pub fn between(graph: &Graph, ends: Ends) -> Option<Plan> {
+        let (start, goal) = (ends.start?, ends.goal?);
+        graph.shortest_path(start, goal).map(|(_, waypoints)| Plan {
             waypoints,
             next: 0,
             tries: 0,
-        }))
+        })
     }
 
     /// All waypoints, start node first.
@@ -126,14 +158,15 @@ impl Plan {
     }
 
     /// Advances past every waypoint that `state` is within `close_enough` of
-    /// (`d(state, w)`), resetting the try counter when it advances. Returns whether it did.
+    /// (`d(state, w)`), resetting the try counter when it advances. Returns how many it
+    /// passed.
     pub fn skip_reached(
         &mut self,
         graph: &Graph,
         state: &[f32],
         d: &dyn Distance,
         close_enough: f32,
-    ) -> Result<bool> {
+    ) -> Result<usize> {
         let start = self.next;
         while let Some(w) = self.current().and_then(|w| graph.state(w)) {
             if d.one(state, w)? > close_enough {
@@ -144,7 +177,7 @@ impl Plan {
         if self.next > start {
             self.tries = 0;
         }
-        Ok(self.next > start)
+        Ok(self.next - start)
     }
 
     /// Counts one more step towards the current waypoint, returning the count.
@@ -178,29 +211,46 @@ mod tests {
             .unwrap();
         let ids: Vec<usize> = plan.waypoints().iter().map(|n| n.index()).collect();
         assert_eq!(ids, vec![0, 1, 2, 3]);
-        assert!(plan.skip_reached(&g, &[0.2, 0.1], &euclid, 0.5).unwrap());
+        assert_eq!(plan.skip_reached(&g, &[0.2, 0.1], &euclid, 0.5).unwrap(), 1);
         assert_eq!(plan.current().map(|n| n.index()), Some(1));
         assert_eq!(plan.previous().map(|n| n.index()), Some(0));
         assert_eq!(plan.count_try(), 1);
         assert_eq!(plan.count_try(), 2);
         // 1.4 is within 0.5 of node 1 and not of node 2: one waypoint passed, tries reset
-        assert!(plan.skip_reached(&g, &[1.4, 0.0], &euclid, 0.5).unwrap());
+        assert_eq!(plan.skip_reached(&g, &[1.4, 0.0], &euclid, 0.5).unwrap(), 1);
         assert_eq!(
             (plan.current().map(|n| n.index()), plan.tries()),
             (Some(2), 0)
         );
-        assert!(!plan.skip_reached(&g, &[1.45, 0.0], &euclid, 0.5).unwrap());
+        assert_eq!(
+            plan.skip_reached(&g, &[1.45, 0.0], &euclid, 0.5).unwrap(),
+            0
+        );
         // only the current waypoint counts: 3.0 is at node 3 but far from node 2
-        assert!(!plan.skip_reached(&g, &[3.0, 0.0], &euclid, 0.5).unwrap());
-        assert!(plan.skip_reached(&g, &[2.1, 0.0], &euclid, 0.5).unwrap());
+        assert_eq!(plan.skip_reached(&g, &[3.0, 0.0], &euclid, 0.5).unwrap(), 0);
+        assert_eq!(plan.skip_reached(&g, &[2.1, 0.0], &euclid, 0.5).unwrap(), 1);
         assert_eq!(plan.current().map(|n| n.index()), Some(3));
-        assert!(plan.skip_reached(&g, &[2.9, 0.0], &euclid, 0.5).unwrap());
+        assert_eq!(plan.skip_reached(&g, &[2.9, 0.0], &euclid, 0.5).unwrap(), 1);
         assert_eq!(plan.current(), None);
+        // a state within reach of several waypoints in a row passes all of them at once
+        let mut plan = Plan::new(&g, &[0.2, 0.1], &[3.3, 0.0], &euclid, 0.5)
+            .unwrap()
+            .unwrap();
+        assert_eq!(plan.skip_reached(&g, &[1.0, 0.0], &euclid, 1.1).unwrap(), 3);
+        assert_eq!(plan.current().map(|n| n.index()), Some(3));
     }
 
     #[test]
     fn no_plan_without_a_close_node_or_a_path() {
         let mut g = line();
+        let ends = |s: &[f32], goal: &[f32]| {
+            let e = Plan::localise(&g, s, goal, &euclid, 0.5).unwrap();
+            (e.start.map(|n| n.index()), e.goal.map(|n| n.index()))
+        };
+        // 0.6 from node 0 is too far; 4.0 is 1.0 from node 3; 2.6 is nearest to node 3
+        assert_eq!(ends(&[0.0, 0.6], &[3.0, 0.0]), (None, Some(3)));
+        assert_eq!(ends(&[0.0, 0.0], &[4.0, 0.0]), (Some(0), None));
+        assert_eq!(ends(&[1.3, 0.0], &[2.6, 0.0]), (Some(1), Some(3)));
         assert!(
             Plan::new(&g, &[0.0, 0.6], &[3.0, 0.0], &euclid, 0.5)
                 .unwrap()

@@ -27,6 +27,21 @@ pub struct SgmConfig {
     /// quasi-metric is one, and no edge of G_B or G_TWC is longer than the clip). Off: the
     /// SPEC's rule on the raw distance.
     pub clip_twc: bool,
+    /// What a rebuild offers the graph: every state of the replay buffer (the SPEC's), or a
+    /// uniform sample of every state the run has stored, collection included
+    /// ([`crate::reservoir`]), which does not forget the oldest as the buffer does.
+    pub rebuild_from: RebuildFrom,
+    /// States the reservoir keeps (with `rebuild_from = "reservoir"`).
+    pub reservoir_capacity: usize,
+}
+
+/// Where [`SgmConfig::rebuild_from`] takes the states of a rebuild from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RebuildFrom {
+    #[default]
+    Buffer,
+    Reservoir,
 }
 
 impl Default for SgmConfig {
@@ -36,6 +51,8 @@ impl Default for SgmConfig {
             max_distance: 1.0,
             knn: None,
             clip_twc: false,
+            rebuild_from: RebuildFrom::Buffer,
+            reservoir_capacity: 10_000,
         }
     }
 }
@@ -58,6 +75,12 @@ impl SgmConfig {
         if let Some(k) = self.knn {
             check(k >= 1, "sgm.knn", k, "must be >= 1 when set")?;
         }
+        check(
+            self.reservoir_capacity >= 1,
+            "sgm.reservoir_capacity",
+            self.reservoir_capacity,
+            "must be >= 1",
+        )?;
         Ok(())
     }
 }
@@ -185,7 +208,16 @@ impl Sgm {
         self.graph.remove_node(n)
     }
 
-    /// The standing vetoes of the hand edits so far.
+    /// Removes the edge `from -> to` (cleanup) and keeps it removed through the growth and
+    /// rebuilds to come, as a hand edit's removal is (`planner.keep_removed`).
+    pub fn remove_edge_for_good(&mut self, from: NodeIndex, to: NodeIndex) -> bool {
+        if let (Some(a), Some(b)) = (self.graph.state(from), self.graph.state(to)) {
+            self.vetoes.forbid_edge(a, b);
+        }
+        self.graph.remove_edge(from, to)
+    }
+
+    /// The standing vetoes of the hand edits so far (and of the cleanups kept for good).
     pub fn vetoes(&self) -> &Vetoes {
         &self.vetoes
     }
@@ -421,6 +453,9 @@ impl Sgm {
         let max = self.config.max_distance;
         for (j, (from, to)) in self.vetoes.edges.iter().enumerate() {
             let (near_from, near_to) = (near[first + 2 * j], near[first + 2 * j + 1]);
+            if !(near_from || near_to) {
+                continue;
+            }
             for i in 0..n {
                 if near_from && from_s[i] < max {
                     checks.push((i, true, to.as_slice()));
@@ -768,6 +803,7 @@ mod tests {
             max_distance: 10.0,
             knn: Some(2),
             clip_twc: false,
+            ..SgmConfig::default()
         };
         let mut sgm = Sgm::new(config);
         for x in [0.0, 1.0, 3.0, 6.0] {

@@ -153,6 +153,7 @@ mod tests {
             max_distance: 1.0,
             knn: None,
             clip_twc: false,
+            ..SgmConfig::default()
         }
     }
 

@@ -53,6 +53,11 @@ fn cleanup_removes_exactly_the_failed_edges_and_replans() {
     // what the episode recorded: the first plan, the removed edges in order, every state
     let id = |n: NodeIndex| n.index();
     assert_eq!(out.first_plan, Some(vec![id(a), id(b), id(c)]));
+    // the first attempt found A near the start and C near the goal; A was passed at the start
+    // of each plan and nothing after it
+    let ends = out.first_ends.unwrap();
+    assert_eq!((ends.start, ends.goal), (Some(a), Some(c)));
+    assert_eq!(out.waypoints_reached, 2);
     assert_eq!(
         out.removed,
         vec![

@@ -36,6 +36,7 @@ fn check_bound(
         max_distance: 1.0,
         knn: None,
         clip_twc,
+        ..SgmConfig::default()
     };
     let bound = measure(states, config, &d).unwrap();
     prop_assert_eq!(bound.states, states.len());

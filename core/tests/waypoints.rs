@@ -8,6 +8,7 @@ mod common;
 use common::{Scripted, small_agent};
 use hgb_core::agent::EpisodeOptions;
 use hgb_core::experiment::Rngs;
+use hgb_core::planner::Ends;
 
 /// (goal x, reward, terminated) of every stored transition of one episode along
 /// A (0,0) -> B (1,0) -> C (2,0) -> D (3,0), the goal at (3.2, 0), moving 0.6 a step.
@@ -36,6 +37,13 @@ fn stored(waypoint_terminal: bool) -> Vec<(f32, f32, bool)> {
         .run_episode(&mut env, opts, &mut Rngs::new(1).episode())
         .unwrap();
     assert_eq!((out.steps, out.plans, out.removed_edges), (6, 1, 0));
+    // A at the start, then B, C and D
+    assert_eq!(out.waypoints_reached, 4);
+    let ends = Ends {
+        start: Some(nodes[0]),
+        goal: Some(nodes[3]),
+    };
+    assert_eq!(out.first_ends, Some(ends));
     agent
         .replay()
         .iter()

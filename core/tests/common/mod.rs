@@ -81,11 +81,22 @@ impl Scripted {
 /// defaults) when `graph` is set. (`checkpoint_layout` runs a whole `Runner` instead.)
 #[allow(dead_code)]
 pub fn small_agent(env: &impl GoalEnv, graph: bool) -> Agent<NativeBackend> {
+    let memory = graph.then(|| (SgmConfig::default(), PlannerConfig::default()));
+    agent_with(env, memory, DdpgConfig::default().buffer_capacity)
+}
+
+/// [`small_agent`] with the memory `memory` and a replay buffer of `buffer_capacity`.
+#[allow(dead_code)]
+pub fn agent_with(
+    env: &impl GoalEnv,
+    memory: Option<(SgmConfig, PlannerConfig)>,
+    buffer_capacity: usize,
+) -> Agent<NativeBackend> {
     let config = DdpgConfig {
         hidden: vec![8],
+        buffer_capacity,
         ..DdpgConfig::default()
     };
-    let memory = graph.then(|| (SgmConfig::default(), PlannerConfig::default()));
     Agent::new(
         NativeBackend,
         env.spec(),
