@@ -113,7 +113,7 @@ fn resume_is_bit_identical_with_a_reservoir_and_kept_removals() {
     c.sgm.rebuild_from = RebuildFrom::Reservoir;
     // fewer than the run visits: the reservoir evicts
     c.sgm.reservoir_capacity = 1000;
-    c.planner.keep_removed = true;
+    c.planner.keep_removed_after = 2;
     let reference = run(&c, 8, None);
     let resumed = run(&c, 8, Some(4));
     let (a, b) = (outcome(&reference), outcome(&resumed));
@@ -133,7 +133,7 @@ fn resume_is_bit_identical_with_a_reservoir_and_kept_removals() {
         (&memory(&resumed).0, &memory(&resumed).1)
     );
     assert!(
-        !vetoes.edges.is_empty(),
+        !vetoes.strikes.is_empty(),
         "no cleanup happened: the test shows nothing"
     );
     assert!(

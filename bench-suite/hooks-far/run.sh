@@ -19,15 +19,16 @@ OUT=bench-suite/results-hooks-far
 set_of() {
   case $1 in
     spec) echo "" ;;
-    keep) echo "--set planner.keep_removed=true" ;;
+    keep) echo "--set planner.keep_removed_after=1" ;;
+    keep2) echo "--set planner.keep_removed_after=2" ;;
     reservoir) echo "--set sgm.rebuild_from=reservoir" ;;
-    both) echo "--set planner.keep_removed=true --set sgm.rebuild_from=reservoir" ;;
+    both) echo "--set planner.keep_removed_after=1 --set sgm.rebuild_from=reservoir" ;;
     norebuild) echo "--set experiment.graph_reconstruct_freq=300" ;;
-    *) echo "unknown option $1 (spec, keep, reservoir, both, norebuild)" >&2; exit 2 ;;
+    *) echo "unknown option $1 (spec, keep, keep2, reservoir, both, norebuild)" >&2; exit 2 ;;
   esac
 }
 options=("$@")
-[[ ${#options[@]} -gt 0 ]] || options=(spec keep reservoir both norebuild)
+[[ ${#options[@]} -gt 0 ]] || options=(spec keep keep2 reservoir both norebuild)
 for o in "${options[@]}"; do set_of "$o" >/dev/null; done
 if [[ ${TRAIN:-1} != 0 ]]; then
   for seed in 0 1 2 3 4 5 6 7 8 9; do

@@ -12,6 +12,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::distance::Distance;
 use crate::error::{Error, Result};
 
 /// One change to the graph.
@@ -133,6 +134,10 @@ pub struct Vetoes {
     pub edges: Vec<(Vec<f32>, Vec<f32>)>,
     /// Added edges, `(from, to, weight)`.
     pub added: Vec<(Vec<f32>, Vec<f32>, Option<f32>)>,
+    /// Cleanup's removals counted towards a veto (`planner.keep_removed_after`): `(from, to,
+    /// times)`, the states of the first removal between those places.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub strikes: Vec<(Vec<f32>, Vec<f32>, usize)>,
 }
 
 impl Vetoes {
@@ -173,9 +178,44 @@ impl Vetoes {
         }
     }
 
-    /// Whether there are none.
+    /// Counts a removal of the edge `from -> to` against the strike of the same places (both
+    /// ends the same as its ends: equal, or within `tau` both ways under `d`), or a new one;
+    /// returns that strike's count. One batch of four distances per strike.
+    pub fn strike(
+        &mut self,
+        from: &[f32],
+        to: &[f32],
+        tau: f32,
+        d: &dyn Distance,
+    ) -> Result<usize> {
+        let pairs: Vec<(&[f32], &[f32])> = self
+            .strikes
+            .iter()
+            .flat_map(|(f, t, _)| [(f.as_slice(), from), (from, f), (t.as_slice(), to), (to, t)])
+            .collect();
+        let ds = d.batch(&pairs)?;
+        let found = self.strikes.iter().enumerate().position(|(i, (f, t, _))| {
+            let k = &ds[4 * i..4 * i + 4];
+            same(f, from, k[0], k[1], tau) && same(t, to, k[2], k[3], tau)
+        });
+        Ok(match found {
+            Some(i) => {
+                self.strikes[i].2 += 1;
+                self.strikes[i].2
+            }
+            None => {
+                self.strikes.push((from.to_vec(), to.to_vec(), 1));
+                1
+            }
+        })
+    }
+
+    /// Whether there are none (and no strike is counted).
     pub fn is_empty(&self) -> bool {
-        self.nodes.is_empty() && self.edges.is_empty() && self.added.is_empty()
+        self.nodes.is_empty()
+            && self.edges.is_empty()
+            && self.added.is_empty()
+            && self.strikes.is_empty()
     }
 
     /// The states a candidate node is compared with: the removed nodes, then each removed

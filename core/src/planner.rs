@@ -22,10 +22,12 @@ pub struct PlannerConfig {
     /// that reach their goal are. Off (SPEC §4, the reference code): `terminated` stays the
     /// env's, so the critic bootstraps from a state at its goal, where it is never trained.
     pub waypoint_terminal: bool,
-    /// Keep the edges cleanup removes removed through later growth and rebuilds, as a hand
-    /// edit's removal is kept. Off (SPEC §3): a rebuild makes every edge again, the ones
-    /// through walls included.
-    pub keep_removed: bool,
+    /// Keep an edge cleanup removes removed through later growth and rebuilds, as a hand
+    /// edit's removal is kept, once cleanup has removed an edge between the same places
+    /// (both ends the same nodes, in the TWC sense) this many times: 1 keeps every removal;
+    /// more tells a wall, which fails every time, from a failure of the controller. 0, the
+    /// default (SPEC §3): a rebuild makes every edge again, the ones through walls included.
+    pub keep_removed_after: usize,
 }
 
 impl Default for PlannerConfig {
@@ -35,7 +37,7 @@ impl Default for PlannerConfig {
             max_tries: 5,
             waypoint_reward: 0.0,
             waypoint_terminal: false,
-            keep_removed: false,
+            keep_removed_after: 0,
         }
     }
 }

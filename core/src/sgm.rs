@@ -208,13 +208,28 @@ impl Sgm {
         self.graph.remove_node(n)
     }
 
-    /// Removes the edge `from -> to` (cleanup) and keeps it removed through the growth and
-    /// rebuilds to come, as a hand edit's removal is (`planner.keep_removed`).
-    pub fn remove_edge_for_good(&mut self, from: NodeIndex, to: NodeIndex) -> bool {
-        if let (Some(a), Some(b)) = (self.graph.state(from), self.graph.state(to)) {
-            self.vetoes.forbid_edge(a, b);
+    /// Removes the edge `from -> to` (cleanup) and counts the removal against the places it
+    /// joins: once cleanup has removed an edge between the same two places `keep_after`
+    /// times, it stays removed through the growth and rebuilds to come, as a hand edit's
+    /// removal does (`planner.keep_removed_after`). Returns whether the edge was there.
+    pub fn remove_edge_counted(
+        &mut self,
+        from: NodeIndex,
+        to: NodeIndex,
+        keep_after: usize,
+        d: &dyn Distance,
+    ) -> Result<bool> {
+        let (Some(a), Some(b)) = (self.graph.state(from), self.graph.state(to)) else {
+            return Ok(false);
+        };
+        let (a, b) = (a.to_vec(), b.to_vec());
+        if !self.graph.remove_edge(from, to) {
+            return Ok(false);
         }
-        self.graph.remove_edge(from, to)
+        if self.vetoes.strike(&a, &b, self.config.tau, d)? >= keep_after {
+            self.vetoes.forbid_edge(&a, &b);
+        }
+        Ok(true)
     }
 
     /// The standing vetoes of the hand edits so far (and of the cleanups kept for good).

@@ -1,5 +1,5 @@
 //! The graph memory's options beyond the thesis: cleanup's removals kept through rebuilds
-//! (`planner.keep_removed`), and rebuilds from a reservoir of every visited state instead of
+//! (`planner.keep_removed_after`), and rebuilds from a reservoir of every visited state instead of
 //! the replay buffer (`sgm.rebuild_from = "reservoir"`).
 
 mod common;
@@ -11,9 +11,15 @@ use hgb_core::graph::euclidean;
 use hgb_core::planner::PlannerConfig;
 use hgb_core::sgm::{RebuildFrom, SgmConfig};
 
-/// The edges `(from x, to x)` left after an agent that cannot move fails the edge A -> B of
-/// the plan A (0) -> B (0.8) -> C (1.6), then the graph is rebuilt from the same three states.
-fn edges_after_cleanup_and_rebuild(keep_removed: bool) -> Vec<(f32, f32)> {
+/// The edges `(from x, to x)` after each of `episodes` episodes of an agent that cannot move
+/// and fails the edge A -> B of the plan A (0) -> B (0.8) -> C (1.6), each episode followed by
+/// a rebuild from the same three states (the last episode's B at `b_last`, 0.8 before), with
+/// the edges cleanup removed in the episode.
+fn edges_after_cleanups_and_rebuilds(
+    keep_removed_after: usize,
+    episodes: usize,
+    b_last: f32,
+) -> Vec<(usize, Vec<(f32, f32)>)> {
     let mut env = Scripted {
         speed: 0.0,
         goal_x: 1.7,
@@ -22,43 +28,66 @@ fn edges_after_cleanup_and_rebuild(keep_removed: bool) -> Vec<(f32, f32)> {
         steps: 0,
     };
     let planner = PlannerConfig {
-        keep_removed,
+        keep_removed_after,
         ..PlannerConfig::default()
     };
     let mut agent = agent_with(&env, Some((SgmConfig::default(), planner)), 1000);
-    let states: Vec<Vec<f32>> = [0.0, 0.8, 1.6].iter().map(|&x| vec![x, 0.0]).collect();
-    let sgm = &mut agent.memory_mut().unwrap().sgm;
-    sgm.rebuild(states.iter().map(Vec::as_slice), &euclidean)
-        .unwrap();
-    // 0.8 apart: A <-> B and B <-> C; A and C are 1.6 apart, past max_distance
-    assert_eq!(sgm.graph().edge_count(), 4);
     let opts = EpisodeOptions {
         grow_graph: false,
         ..EpisodeOptions::TRAIN
     };
-    let out = agent
-        .run_episode(&mut env, opts, &mut Rngs::new(1).episode())
-        .unwrap();
-    assert_eq!(out.removed_edges, 2);
-    let sgm = &mut agent.memory_mut().unwrap().sgm;
-    assert_eq!(sgm.vetoes().edges.len(), if keep_removed { 2 } else { 0 });
-    sgm.rebuild(states.iter().map(Vec::as_slice), &euclidean)
-        .unwrap();
-    let x = |n| sgm.graph().state(n).unwrap()[0];
-    let mut e: Vec<(f32, f32)> = sgm.graph().edges().map(|(a, b, _)| (x(a), x(b))).collect();
-    e.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    e
+    let mut after = Vec::new();
+    for e in 0..episodes {
+        let b = if e + 1 == episodes { b_last } else { 0.8 };
+        let states: Vec<Vec<f32>> = [0.0, b, 1.6].iter().map(|&x| vec![x, 0.0]).collect();
+        let sgm = &mut agent.memory_mut().unwrap().sgm;
+        sgm.rebuild(states.iter().map(Vec::as_slice), &euclidean)
+            .unwrap();
+        if e == 0 {
+            // 0.8 apart: A <-> B and B <-> C; A and C are 1.6 apart, past max_distance
+            assert_eq!(sgm.graph().edge_count(), 4);
+        }
+        let out = agent
+            .run_episode(&mut env, opts, &mut Rngs::new(1).episode())
+            .unwrap();
+        let sgm = &mut agent.memory_mut().unwrap().sgm;
+        sgm.rebuild(states.iter().map(Vec::as_slice), &euclidean)
+            .unwrap();
+        let x = |n| sgm.graph().state(n).unwrap()[0];
+        let mut edges: Vec<(f32, f32)> =
+            sgm.graph().edges().map(|(a, b, _)| (x(a), x(b))).collect();
+        edges.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        after.push((out.removed_edges, edges));
+    }
+    after
 }
 
 #[test]
-fn kept_removals_stay_removed_through_a_rebuild() {
+fn removals_are_kept_through_rebuilds_once_counted_often_enough() {
     let all = vec![(0.0, 0.8), (0.8, 0.0), (0.8, 1.6), (1.6, 0.8)];
-    // the SPEC's cleanup: the rebuild makes A <-> B again
-    assert_eq!(edges_after_cleanup_and_rebuild(false), all);
-    // kept for good: only B <-> C
+    let bc = vec![(0.8, 1.6), (1.6, 0.8)];
+    // the SPEC's cleanup: every rebuild makes A <-> B again, and every episode removes it
     assert_eq!(
-        edges_after_cleanup_and_rebuild(true),
-        vec![(0.8, 1.6), (1.6, 0.8)]
+        edges_after_cleanups_and_rebuilds(0, 3, 0.8),
+        vec![(2, all.clone()); 3]
+    );
+    // kept at the first removal: only B <-> C from then on; with no path left, the second
+    // episode removes nothing
+    assert_eq!(
+        edges_after_cleanups_and_rebuilds(1, 2, 0.8),
+        vec![(2, bc.clone()), (0, bc.clone())]
+    );
+    // kept at the second: the first rebuild restores A <-> B, the second does not
+    assert_eq!(
+        edges_after_cleanups_and_rebuilds(2, 2, 0.8),
+        vec![(2, all.clone()), (2, bc)]
+    );
+    // B 0.1 from where it was (within tau both ways) is the same place: the second removal
+    // counts, and the veto holds against the moved B too
+    let moved = vec![(0.9, 1.6), (1.6, 0.9)];
+    assert_eq!(
+        edges_after_cleanups_and_rebuilds(2, 2, 0.9),
+        vec![(2, all), (2, moved)]
     );
 }
 
