@@ -206,6 +206,19 @@ enum Command {
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+/// Prints a command's report as pretty JSON or as its text (which ends in a newline).
+fn print_report(
+    report: &(impl serde::Serialize + std::fmt::Display),
+    json: bool,
+) -> anyhow::Result<ExitCode> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(report)?);
+    } else {
+        print!("{report}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 /// Exit statuses of a run stopped by a signal: 128 + the signal number, as shells report.
 fn signal_status(signal: usize) -> u8 {
     (128 + signal).min(255) as u8
@@ -292,22 +305,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Command::Graph(command) => graph_command(command),
         Command::Distance(args) => {
-            let report = hgb::distance_cmd::distance(&args.options)?;
-            if args.json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
-            } else {
-                print!("{report}");
-            }
-            Ok(ExitCode::SUCCESS)
+            print_report(&hgb::distance_cmd::distance(&args.options)?, args.json)
         }
         Command::Diagnose(args) => {
-            let report = hgb::diagnose::diagnose(&args.options)?;
-            if args.json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
-            } else {
-                print!("{report}");
-            }
-            Ok(ExitCode::SUCCESS)
+            print_report(&hgb::diagnose::diagnose(&args.options)?, args.json)
         }
         Command::Eval(args) => {
             let report = hgb::eval::eval(&args.options)?;
