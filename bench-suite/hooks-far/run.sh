@@ -24,11 +24,13 @@ set_of() {
     reservoir) echo "--set sgm.rebuild_from=reservoir" ;;
     both) echo "--set planner.keep_removed_after=1 --set sgm.rebuild_from=reservoir" ;;
     norebuild) echo "--set experiment.graph_reconstruct_freq=300" ;;
-    *) echo "unknown option $1 (spec, keep, keep2, reservoir, both, norebuild)" >&2; exit 2 ;;
+    nearest) echo "--set planner.fallback=nearest" ;;
+    keep2-nearest) echo "--set planner.keep_removed_after=2 --set planner.fallback=nearest" ;;
+    *) echo "unknown option $1 (spec, keep, keep2, reservoir, both, norebuild, nearest, keep2-nearest)" >&2; exit 2 ;;
   esac
 }
 options=("$@")
-[[ ${#options[@]} -gt 0 ]] || options=(spec keep keep2 reservoir both norebuild)
+[[ ${#options[@]} -gt 0 ]] || options=(spec keep keep2 reservoir both norebuild nearest keep2-nearest)
 for o in "${options[@]}"; do set_of "$o" >/dev/null; done
 if [[ ${TRAIN:-1} != 0 ]]; then
   for seed in 0 1 2 3 4 5 6 7 8 9; do

@@ -13,7 +13,7 @@ use crate::error::{Error, Result};
 use crate::graph::Graph;
 use crate::graph_file::GraphFile;
 use crate::noise::{NoiseConfig, OuNoise};
-use crate::planner::{Ends, Plan, PlannerConfig};
+use crate::planner::{Ends, Fallback, Plan, PlannerConfig};
 use crate::replay::{Relabel, ReplayBuffer, Transition};
 use crate::reservoir::Reservoir;
 use crate::sgm::{DistanceTable, RebuildFrom, Sgm, SgmConfig};
@@ -572,6 +572,9 @@ impl<B: Backend> Agent<B> {
                         Plan::localise(graph, &obs.achieved_goal, &obs.desired_goal, &d, ce)?;
                     out.first_ends.get_or_insert(ends);
                     plan = Plan::between(graph, ends);
+                    if plan.is_none() && memory.planner.fallback == Fallback::Nearest {
+                        plan = Plan::toward(graph, ends, &obs.desired_goal, &d)?;
+                    }
                     out.plans += plan.is_some() as usize;
                     if let (None, Some(p)) = (&out.first_plan, &plan) {
                         out.first_plan = Some(p.waypoints().iter().map(|n| n.index()).collect());

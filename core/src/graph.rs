@@ -155,6 +155,20 @@ impl Graph {
         petgraph::algo::astar(&self.inner, from, |n| n == to, |e| *e.weight(), |_| 0.0)
     }
 
+    /// The nodes reachable from `from` along edges (`from` first, then in breadth-first
+    /// order); empty when `from` is not a node.
+    pub fn reachable(&self, from: NodeIndex) -> Vec<NodeIndex> {
+        if !self.inner.contains_node(from) {
+            return Vec::new();
+        }
+        let mut bfs = petgraph::visit::Bfs::new(&self.inner, from);
+        let mut found = Vec::new();
+        while let Some(n) = bfs.next(&self.inner) {
+            found.push(n);
+        }
+        found
+    }
+
     /// The number of weakly connected components (edge directions ignored; an isolated node
     /// is a component of its own).
     pub fn weak_components(&self) -> usize {

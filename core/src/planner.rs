@@ -28,6 +28,20 @@ pub struct PlannerConfig {
     /// more tells a wall, which fails every time, from a failure of the controller. 0, the
     /// default (SPEC §3): a rebuild makes every edge again, the ones through walls included.
     pub keep_removed_after: usize,
+    /// What the agent heads for when no path joins the start node to the goal node (or no
+    /// node is near the goal): the goal itself, as H-DDPG does (the SPEC's), or, along the
+    /// graph, the node reachable from the start node nearest to the goal, and the goal from
+    /// there.
+    pub fallback: Fallback,
+}
+
+/// [`PlannerConfig::fallback`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Fallback {
+    #[default]
+    Goal,
+    Nearest,
 }
 
 impl Default for PlannerConfig {
@@ -38,6 +52,7 @@ impl Default for PlannerConfig {
             waypoint_reward: 0.0,
             waypoint_terminal: false,
             keep_removed_after: 0,
+            fallback: Fallback::Goal,
         }
     }
 }
@@ -135,6 +150,42 @@ impl Plan {
             next: 0,
             tries: 0,
         })
+    }
+
+    /// The shortest path from the start node to the node reachable from it nearest to `goal`
+    /// (`d(n, goal)`: one batch over the reachable nodes); `None` without a start node, or
+    /// when the start node is itself the nearest.
+    pub fn toward(
+        graph: &Graph,
+        ends: Ends,
+        goal: &[f32],
+        d: &dyn Distance,
+    ) -> Result<Option<Plan>> {
+        let Some(start) = ends.start else {
+            return Ok(None);
+        };
+        let nodes: Vec<(NodeIndex, &[f32])> = graph
+            .reachable(start)
+            .into_iter()
+            .filter_map(|n| Some((n, graph.state(n)?)))
+            .collect();
+        let pairs: Vec<(&[f32], &[f32])> = nodes.iter().map(|&(_, s)| (s, goal)).collect();
+        let ds = d.batch(&pairs)?;
+        let mut best: Option<(NodeIndex, f32)> = None;
+        for (&(n, _), &dn) in nodes.iter().zip(&ds) {
+            if best.is_none_or(|(_, b)| dn < b) {
+                best = Some((n, dn));
+            }
+        }
+        Ok(best.filter(|&(n, _)| n != start).and_then(|(n, _)| {
+            Plan::between(
+                graph,
+                Ends {
+                    start: Some(start),
+                    goal: Some(n),
+                },
+            )
+        }))
     }
 
     /// All waypoints, start node first.
@@ -240,6 +291,48 @@ mod tests {
             .unwrap();
         assert_eq!(plan.skip_reached(&g, &[1.0, 0.0], &euclid, 1.1).unwrap(), 3);
         assert_eq!(plan.current().map(|n| n.index()), Some(3));
+    }
+
+    #[test]
+    fn without_a_path_the_fallback_plans_to_the_reachable_node_nearest_the_goal() {
+        let mut g = line();
+        g.remove_edge(NodeIndex::new(1), NodeIndex::new(2));
+        let ends = Plan::localise(&g, &[0.1, 0.0], &[3.0, 0.0], &euclid, 0.5).unwrap();
+        assert!(Plan::between(&g, ends).is_none());
+        // from node 0, nodes 0 and 1 are reachable; 1 is nearer to the goal
+        let plan = Plan::toward(&g, ends, &[3.0, 0.0], &euclid)
+            .unwrap()
+            .unwrap();
+        let ids: Vec<usize> = plan.waypoints().iter().map(|n| n.index()).collect();
+        assert_eq!(ids, vec![0, 1]);
+        // the goal behind the start: the start is the nearest, no plan; no start, no plan
+        assert!(
+            Plan::toward(&g, ends, &[-2.0, 0.0], &euclid)
+                .unwrap()
+                .is_none()
+        );
+        let lost = Ends {
+            start: None,
+            goal: ends.goal,
+        };
+        assert!(
+            Plan::toward(&g, lost, &[3.0, 0.0], &euclid)
+                .unwrap()
+                .is_none()
+        );
+        // one way only: 2 reaches 1 and 0, 0 does not reach 2
+        let reach = |n: usize| {
+            let mut r: Vec<usize> = g
+                .reachable(NodeIndex::new(n))
+                .iter()
+                .map(|n| n.index())
+                .collect();
+            r.sort_unstable();
+            r
+        };
+        assert_eq!((reach(0), reach(2)), (vec![0, 1], vec![0, 1, 2, 3]));
+        assert_eq!(g.reachable(NodeIndex::new(2))[0], NodeIndex::new(2));
+        assert!(g.reachable(NodeIndex::new(9)).is_empty());
     }
 
     #[test]

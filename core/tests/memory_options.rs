@@ -1,6 +1,7 @@
 //! The graph memory's options beyond the thesis: cleanup's removals kept through rebuilds
-//! (`planner.keep_removed_after`), and rebuilds from a reservoir of every visited state instead of
-//! the replay buffer (`sgm.rebuild_from = "reservoir"`).
+//! (`planner.keep_removed_after`), rebuilds from a reservoir of every visited state instead
+//! of the replay buffer (`sgm.rebuild_from = "reservoir"`), and a plan towards the goal when
+//! no path reaches it (`planner.fallback = "nearest"`).
 
 mod common;
 
@@ -8,7 +9,7 @@ use common::{Scripted, agent_with};
 use hgb_core::agent::EpisodeOptions;
 use hgb_core::experiment::Rngs;
 use hgb_core::graph::euclidean;
-use hgb_core::planner::PlannerConfig;
+use hgb_core::planner::{Fallback, PlannerConfig};
 use hgb_core::sgm::{RebuildFrom, SgmConfig};
 
 /// The edges `(from x, to x)` after each of `episodes` episodes of an agent that cannot move
@@ -134,4 +135,43 @@ fn a_reservoir_remembers_what_the_buffer_forgot() {
     // the buffer keeps transitions 6 to 10: states from 3.0 on
     assert_eq!(leftmost_node_after_rebuild(RebuildFrom::Buffer), 0.6 * 5.0);
     assert_eq!(leftmost_node_after_rebuild(RebuildFrom::Reservoir), 0.0);
+}
+
+/// The first plan of an episode on A (0) <-> B (0.8), C (1.6) apart, the goal at C.
+fn first_plan_without_a_path(fallback: Fallback) -> Option<Vec<usize>> {
+    let mut env = Scripted {
+        speed: 0.0,
+        goal_x: 1.6,
+        limit: 3,
+        nan_at: None,
+        steps: 0,
+    };
+    let planner = PlannerConfig {
+        fallback,
+        ..PlannerConfig::default()
+    };
+    let mut agent = agent_with(&env, Some((SgmConfig::default(), planner)), 100);
+    let graph = agent.memory_mut().unwrap().sgm.graph_mut();
+    let [a, b, _c] = [0.0, 0.8, 1.6].map(|x| graph.add_node(vec![x, 0.0]));
+    graph.set_edge(a, b, 0.8).unwrap();
+    graph.set_edge(b, a, 0.8).unwrap();
+    let opts = EpisodeOptions {
+        grow_graph: false,
+        ..EpisodeOptions::TRAIN
+    };
+    let out = agent
+        .run_episode(&mut env, opts, &mut Rngs::new(1).episode())
+        .unwrap();
+    let ends = out.first_ends.unwrap();
+    assert!(ends.start.is_some() && ends.goal.is_some());
+    out.first_plan
+}
+
+#[test]
+fn the_nearest_fallback_heads_along_the_graph_when_no_path_reaches_the_goal() {
+    assert_eq!(first_plan_without_a_path(Fallback::Goal), None);
+    assert_eq!(
+        first_plan_without_a_path(Fallback::Nearest),
+        Some(vec![0, 1])
+    );
 }
