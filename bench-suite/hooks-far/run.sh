@@ -26,11 +26,14 @@ set_of() {
     norebuild) echo "--set experiment.graph_reconstruct_freq=300" ;;
     nearest) echo "--set planner.fallback=nearest" ;;
     keep2-nearest) echo "--set planner.keep_removed_after=2 --set planner.fallback=nearest" ;;
-    *) echo "unknown option $1 (spec, keep, keep2, reservoir, both, norebuild, nearest, keep2-nearest)" >&2; exit 2 ;;
+    quiet) echo "--set noise.sigma=0" ;;
+    terminal) echo "--set planner.waypoint_terminal=true" ;;
+    her) echo "--set ddpg.her={strategy=\"future\",k=4}" ;;
+    *) echo "unknown option $1 (spec, keep, keep2, reservoir, both, norebuild, nearest, keep2-nearest, quiet, terminal, her)" >&2; exit 2 ;;
   esac
 }
 options=("$@")
-[[ ${#options[@]} -gt 0 ]] || options=(spec keep keep2 reservoir both norebuild nearest keep2-nearest)
+[[ ${#options[@]} -gt 0 ]] || options=(spec keep keep2 reservoir both norebuild nearest keep2-nearest quiet terminal her)
 for o in "${options[@]}"; do set_of "$o" >/dev/null; done
 if [[ ${TRAIN:-1} != 0 ]]; then
   for seed in 0 1 2 3 4 5 6 7 8 9; do
