@@ -33,7 +33,8 @@ pub struct EvalOptions {
     /// The env variant or map file (.toml); the run's env by default.
     #[arg(long, value_name = "VARIANT")]
     pub env: Option<String>,
-    /// A graph file to plan on (the run's graph.json by default; none for an H-DDPG run).
+    /// A graph file to plan on, or a snapshot file (its graph: the graph after that episode)
+    /// (the run's graph.json by default; none for an H-DDPG run).
     #[arg(long, value_name = "FILE")]
     pub graph: Option<PathBuf>,
     /// Evaluation episodes.

@@ -36,15 +36,22 @@ impl Loaded {
     }
 }
 
-/// Reads and validates a graph file; a file that is not a valid graph is refused with the
-/// reason and its path.
+/// Reads and validates a graph file, or the graph of a snapshot file
+/// (`RUN/snapshots/episode-NNNN.json`: the graph as it was after that episode); a file that
+/// is neither is refused with the reason it is not a valid graph, and its path.
 pub fn read(path: &Path) -> Result<Loaded> {
     let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
     let wrap = |source| Error::GraphFile {
         path: path.to_path_buf(),
         source,
     };
-    let (file, graph) = GraphFile::read(&text).map_err(wrap)?;
+    let (file, graph) = match GraphFile::read(&text) {
+        Ok(read) => read,
+        Err(not_a_graph) => match crate::snapshot::Snapshot::read(path) {
+            Ok((snap, graph)) => (snap.graph, graph),
+            Err(_) => return Err(wrap(not_a_graph)),
+        },
+    };
     Ok(Loaded {
         graph,
         env: file.env,

@@ -118,6 +118,48 @@ fn snapshots_are_written_and_rendered() {
 }
 
 #[test]
+fn a_snapshot_is_read_as_the_graph_it_holds() {
+    let dir = run().join("run");
+    let rd = run_dir();
+    let snap = |n: &str| dir.join(format!("snapshots/episode-{n}.json"));
+    let last = snap("0011");
+    // the last snapshot holds the final graph: the same evaluation, episode for episode
+    let with_file = eval_json(&[&rd, "--episodes", "4", "--no-cleanup"]);
+    let with_snap = eval_json(&[
+        &rd,
+        "--episodes",
+        "4",
+        "--no-cleanup",
+        "--graph",
+        last.to_str().unwrap(),
+    ]);
+    for key in [
+        "successes",
+        "mean_steps",
+        "graph_nodes",
+        "graph_edges_before",
+    ] {
+        assert_eq!(with_snap[key], with_file[key], "{key}");
+    }
+    // an earlier snapshot: its own graph, not the final one
+    let early = snap("0005");
+    let held: Value = serde_json::from_slice(&std::fs::read(&early).unwrap()).unwrap();
+    let shown: Value =
+        serde_json::from_str(&ok(&["graph", "show", early.to_str().unwrap(), "--json"])).unwrap();
+    assert_eq!(
+        shown["nodes"],
+        held["graph"]["nodes"].as_array().unwrap().len()
+    );
+    assert_eq!(
+        shown["edges"],
+        held["graph"]["edges"].as_array().unwrap().len()
+    );
+    let at_five = eval_json(&[&rd, "--episodes", "1", "--graph", early.to_str().unwrap()]);
+    assert_eq!(at_five["graph_nodes"], shown["nodes"]);
+    assert_eq!(at_five["graph_edges_before"], shown["edges"]);
+}
+
+#[test]
 fn prune_walls_removes_exactly_the_crossing_edges_and_eval_measures_both_graphs() {
     let dir = run().join("run");
     let graph = dir.join("graph.json");
