@@ -33,6 +33,12 @@ pub struct SgmConfig {
     pub rebuild_from: RebuildFrom,
     /// States the reservoir keeps (with `rebuild_from = "reservoir"`).
     pub reservoir_capacity: usize,
+    /// A rebuild offers the graph's current nodes first, then the states of `rebuild_from`:
+    /// no node is forgotten (the FIFO buffer forgets the places the agent stopped visiting),
+    /// and the nodes stay where they were, so that cleanup's removals counted against them
+    /// (`planner.keep_removed_after`) meet the same edges again. The edges are made anew,
+    /// as in every rebuild. Off (the SPEC's): the graph is made from the states alone.
+    pub rebuild_keeps_nodes: bool,
 }
 
 /// Where [`SgmConfig::rebuild_from`] takes the states of a rebuild from.
@@ -53,6 +59,7 @@ impl Default for SgmConfig {
             clip_twc: false,
             rebuild_from: RebuildFrom::Buffer,
             reservoir_capacity: 10_000,
+            rebuild_keeps_nodes: false,
         }
     }
 }
@@ -513,17 +520,26 @@ impl Sgm {
         }
     }
 
-    /// Rebuilds the graph from scratch by offering `states` in order (edges removed by
-    /// cleanup come back; hand edits' vetoes hold, and their added edges are made again). A state equal to the one offered just before it is skipped: the
-    /// graph has not changed since, so it would be redundant again (a transition's end is
-    /// the next one's start).
+    /// Rebuilds the graph from scratch by offering `states` in order, after the current
+    /// nodes with `rebuild_keeps_nodes` (edges removed by cleanup come back; hand edits'
+    /// vetoes hold, and their added edges are made again). A state equal to the one offered
+    /// just before it is skipped: the graph has not changed since, so it would be redundant
+    /// again (a transition's end is the next one's start).
     pub fn rebuild<'s>(
         &mut self,
         states: impl IntoIterator<Item = &'s [f32]>,
         d: &dyn Distance,
     ) -> Result<()> {
+        let kept: Vec<Vec<f32>> = if self.config.rebuild_keeps_nodes {
+            self.graph.nodes().map(|(_, s)| s.to_vec()).collect()
+        } else {
+            Vec::new()
+        };
         self.graph.clear();
         self.table = Some(DistanceTable::default());
+        for s in &kept {
+            self.consider(s, d)?;
+        }
         let mut previous: Option<&[f32]> = None;
         for s in states {
             if previous != Some(s) {
@@ -840,6 +856,28 @@ mod tests {
         };
         assert_eq!(targets(0), vec![1, 2]);
         assert_eq!(targets(3), vec![1, 2]);
+    }
+
+    #[test]
+    fn a_rebuild_that_keeps_nodes_forgets_none_and_remakes_their_edges() {
+        // 2.0 is not among the rebuild's states: the SPEC's rebuild loses it
+        let mut plain = line(&[0.0, 0.5, 1.0, 1.5, 2.0]);
+        rebuild(&mut plain, &[0.0, 0.5, 1.0]);
+        assert_eq!(plain.graph().node_count(), 3);
+        let mut keeping = Sgm::new(SgmConfig {
+            rebuild_keeps_nodes: true,
+            ..Default::default()
+        });
+        rebuild(&mut keeping, &[0.0, 0.5, 1.0, 1.5, 2.0]);
+        let all = edges(&keeping);
+        assert_eq!(all.len(), 8, "{all:?}");
+        keeping.remove_edge(NodeIndex::new(3), NodeIndex::new(4));
+        // the old nodes first, in place; a new state (3.0) adds a node; 0.25 is redundant
+        rebuild(&mut keeping, &[0.0, 0.25, 3.0]);
+        let xs: Vec<f32> = keeping.graph().nodes().map(|(_, s)| s[0]).collect();
+        assert_eq!(xs, [0.0, 0.5, 1.0, 1.5, 2.0, 3.0]);
+        // the removed edge is made again, and 2.0 <-> 3.0 (weight 1.0) is not below MAXDIST
+        assert_eq!(edges(&keeping), all);
     }
 
     #[test]
