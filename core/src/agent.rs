@@ -13,7 +13,7 @@ use crate::error::{Error, Result};
 use crate::graph::Graph;
 use crate::graph_file::GraphFile;
 use crate::noise::{NoiseConfig, OuNoise};
-use crate::planner::{Ends, Fallback, Plan, PlannerConfig};
+use crate::planner::{Ends, Fallback, Plan, PlannerConfig, Reached};
 use crate::replay::{Relabel, ReplayBuffer, Transition};
 use crate::reservoir::Reservoir;
 use crate::sgm::{DistanceTable, RebuildFrom, Sgm, SgmConfig};
@@ -223,6 +223,29 @@ impl<B: Backend, E: GoalEnv + ?Sized> Distance for GraphDistance<'_, B, E> {
             }
             GraphDistance::Learned(ddpg) => ddpg.distances(pairs),
         }
+    }
+}
+
+/// The distance a waypoint is reached by (`planner.reached`): the planner's own, or with
+/// `"success"` the same but infinite wherever the env's success test fails (a node behind a
+/// wall), so that "within `close_enough`" also means "a goal there would be achieved".
+struct ReachDistance<'a, D: ?Sized, E: ?Sized> {
+    d: &'a D,
+    env: &'a E,
+    rule: Reached,
+}
+
+impl<D: Distance + ?Sized, E: GoalEnv + ?Sized> Distance for ReachDistance<'_, D, E> {
+    fn batch(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>> {
+        let mut ds = self.d.batch(pairs)?;
+        if self.rule == Reached::Success {
+            for (d, (state, w)) in ds.iter_mut().zip(pairs) {
+                if !self.env.compute_terminated(state, w) {
+                    *d = f32::INFINITY;
+                }
+            }
+        }
+        Ok(ds)
     }
 }
 
@@ -581,8 +604,13 @@ impl<B: Backend> Agent<B> {
                     }
                 }
                 if let Some(p) = &mut plan {
+                    let reach = ReachDistance {
+                        d: &d,
+                        env: &*env,
+                        rule: memory.planner.reached,
+                    };
                     out.waypoints_reached +=
-                        p.skip_reached(memory.sgm.graph(), &obs.achieved_goal, &d, ce)?;
+                        p.skip_reached(memory.sgm.graph(), &obs.achieved_goal, &reach, ce)?;
                 }
             }
             let waypoint = plan.as_ref().and_then(|p| p.current()).and_then(|w| {
@@ -608,7 +636,12 @@ impl<B: Backend> Agent<B> {
             let reached = match (&waypoint, &self.memory) {
                 (Some((_, w)), Some(memory)) => {
                     let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
-                    Some(d.one(&step.obs.achieved_goal, w)? <= memory.planner.close_enough)
+                    let reach = ReachDistance {
+                        d: &d,
+                        env: &*env,
+                        rule: memory.planner.reached,
+                    };
+                    Some(reach.one(&step.obs.achieved_goal, w)? <= memory.planner.close_enough)
                 }
                 _ => None,
             };

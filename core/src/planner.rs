@@ -33,6 +33,22 @@ pub struct PlannerConfig {
     /// graph, the node reachable from the start node nearest to the goal, and the goal from
     /// there.
     pub fallback: Fallback,
+    /// When a waypoint counts as reached: within `close_enough` of it by the planner's
+    /// distance (the SPEC's), or, `"success"`, when the env's success test says a goal at
+    /// the waypoint would be achieved (`GoalEnv::compute_terminated`, the test HER's
+    /// relabelling uses). The euclidean distance ignores walls, so by the SPEC's rule a node
+    /// behind a wall, 0.4 away, counts as reached: the agent then heads for the next
+    /// waypoint from the wrong side, fails, and cleanup removes an edge that is not at fault.
+    pub reached: Reached,
+}
+
+/// [`PlannerConfig::reached`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Reached {
+    #[default]
+    Distance,
+    Success,
 }
 
 /// [`PlannerConfig::fallback`].
@@ -53,6 +69,7 @@ impl Default for PlannerConfig {
             waypoint_terminal: false,
             keep_removed_after: 0,
             fallback: Fallback::Goal,
+            reached: Reached::Distance,
         }
     }
 }

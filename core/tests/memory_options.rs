@@ -1,7 +1,8 @@
 //! The graph memory's options beyond the thesis: cleanup's removals kept through rebuilds
 //! (`planner.keep_removed_after`), rebuilds from a reservoir of every visited state instead
-//! of the replay buffer (`sgm.rebuild_from = "reservoir"`), and a plan towards the goal when
-//! no path reaches it (`planner.fallback = "nearest"`).
+//! of the replay buffer (`sgm.rebuild_from = "reservoir"`), a plan towards the goal when
+//! no path reaches it (`planner.fallback = "nearest"`), and waypoints reached only when the
+//! env's success test says so (`planner.reached = "success"`).
 
 mod common;
 
@@ -9,7 +10,7 @@ use common::{Scripted, agent_with};
 use hgb_core::agent::EpisodeOptions;
 use hgb_core::experiment::Rngs;
 use hgb_core::graph::euclidean;
-use hgb_core::planner::{Fallback, PlannerConfig};
+use hgb_core::planner::{Fallback, PlannerConfig, Reached};
 use hgb_core::sgm::{RebuildFrom, SgmConfig};
 
 /// The edges `(from x, to x)` after each of `episodes` episodes of an agent that cannot move
@@ -174,4 +175,43 @@ fn the_nearest_fallback_heads_along_the_graph_when_no_path_reaches_the_goal() {
         first_plan_without_a_path(Fallback::Nearest),
         Some(vec![0, 1])
     );
+}
+
+/// (waypoints reached, edges removed) in one 12-step episode of an agent that cannot move,
+/// at x = 0, on the plan A (0.3) -> B (1.1): A is within `close_enough` (0.5) of it, but
+/// the scripted env's success test never passes (as for a node behind a wall).
+fn reached_and_removed(reached: Reached) -> (usize, usize) {
+    let mut env = Scripted {
+        speed: 0.0,
+        goal_x: 1.1,
+        limit: 12,
+        nan_at: None,
+        steps: 0,
+    };
+    let planner = PlannerConfig {
+        reached,
+        ..PlannerConfig::default()
+    };
+    let mut agent = agent_with(&env, Some((SgmConfig::default(), planner)), 100);
+    let graph = agent.memory_mut().unwrap().sgm.graph_mut();
+    let [a, b] = [0.3, 1.1].map(|x| graph.add_node(vec![x, 0.0]));
+    graph.set_edge(a, b, 0.8).unwrap();
+    graph.set_edge(b, a, 0.8).unwrap();
+    let opts = EpisodeOptions {
+        grow_graph: false,
+        ..EpisodeOptions::TRAIN
+    };
+    let out = agent
+        .run_episode(&mut env, opts, &mut Rngs::new(1).episode())
+        .unwrap();
+    (out.waypoints_reached, out.removed_edges)
+}
+
+#[test]
+fn with_the_success_rule_a_node_the_agent_is_not_at_is_not_reached_and_no_edge_is_blamed() {
+    // the SPEC's rule: A counts as reached, the agent fails A -> B, cleanup removes it both ways
+    assert_eq!(reached_and_removed(Reached::Distance), (1, 2));
+    // the success rule: the agent is still heading for A when its tries run out; no edge
+    // led to A, so none is removed
+    assert_eq!(reached_and_removed(Reached::Success), (0, 0));
 }
