@@ -7,7 +7,7 @@
 mod common;
 
 use common::{Scripted, agent_with};
-use hgb_core::agent::EpisodeOptions;
+use hgb_core::agent::{EpisodeOptions, EpisodeOutcome};
 use hgb_core::experiment::Rngs;
 use hgb_core::graph::euclidean;
 use hgb_core::planner::{Fallback, PlannerConfig, Reached};
@@ -138,31 +138,47 @@ fn a_reservoir_remembers_what_the_buffer_forgot() {
     assert_eq!(leftmost_node_after_rebuild(RebuildFrom::Reservoir), 0.0);
 }
 
-/// The first plan of an episode on A (0) <-> B (0.8), C (1.6) apart, the goal at C.
-fn first_plan_without_a_path(fallback: Fallback) -> Option<Vec<usize>> {
+/// One episode of `limit` steps of an agent that cannot move, at x = 0, with the goal at
+/// `(goal_x, 0)`, on a graph of nodes at `xs` along the x axis, the pairs `joined` joined
+/// both ways (weighted by their distance); no growth.
+fn still_episode(
+    planner: PlannerConfig,
+    goal_x: f32,
+    limit: usize,
+    xs: &[f32],
+    joined: &[(usize, usize)],
+) -> EpisodeOutcome {
     let mut env = Scripted {
         speed: 0.0,
-        goal_x: 1.6,
-        limit: 3,
+        goal_x,
+        limit,
         nan_at: None,
         steps: 0,
     };
-    let planner = PlannerConfig {
-        fallback,
-        ..PlannerConfig::default()
-    };
     let mut agent = agent_with(&env, Some((SgmConfig::default(), planner)), 100);
     let graph = agent.memory_mut().unwrap().sgm.graph_mut();
-    let [a, b, _c] = [0.0, 0.8, 1.6].map(|x| graph.add_node(vec![x, 0.0]));
-    graph.set_edge(a, b, 0.8).unwrap();
-    graph.set_edge(b, a, 0.8).unwrap();
+    let nodes: Vec<_> = xs.iter().map(|&x| graph.add_node(vec![x, 0.0])).collect();
+    for &(a, b) in joined {
+        let w = (xs[a] - xs[b]).abs();
+        graph.set_edge(nodes[a], nodes[b], w).unwrap();
+        graph.set_edge(nodes[b], nodes[a], w).unwrap();
+    }
     let opts = EpisodeOptions {
         grow_graph: false,
         ..EpisodeOptions::TRAIN
     };
-    let out = agent
+    agent
         .run_episode(&mut env, opts, &mut Rngs::new(1).episode())
-        .unwrap();
+        .unwrap()
+}
+
+/// The first plan of an episode on A (0) <-> B (0.8), C (1.6) apart, the goal at C.
+fn first_plan_without_a_path(fallback: Fallback) -> Option<Vec<usize>> {
+    let planner = PlannerConfig {
+        fallback,
+        ..PlannerConfig::default()
+    };
+    let out = still_episode(planner, 1.6, 3, &[0.0, 0.8, 1.6], &[(0, 1)]);
     let ends = out.first_ends.unwrap();
     assert!(ends.start.is_some() && ends.goal.is_some());
     out.first_plan
@@ -181,29 +197,11 @@ fn the_nearest_fallback_heads_along_the_graph_when_no_path_reaches_the_goal() {
 /// at x = 0, on the plan A (0.3) -> B (1.1): A is within `close_enough` (0.5) of it, but
 /// the scripted env's success test never passes (as for a node behind a wall).
 fn reached_and_removed(reached: Reached) -> (usize, usize) {
-    let mut env = Scripted {
-        speed: 0.0,
-        goal_x: 1.1,
-        limit: 12,
-        nan_at: None,
-        steps: 0,
-    };
     let planner = PlannerConfig {
         reached,
         ..PlannerConfig::default()
     };
-    let mut agent = agent_with(&env, Some((SgmConfig::default(), planner)), 100);
-    let graph = agent.memory_mut().unwrap().sgm.graph_mut();
-    let [a, b] = [0.3, 1.1].map(|x| graph.add_node(vec![x, 0.0]));
-    graph.set_edge(a, b, 0.8).unwrap();
-    graph.set_edge(b, a, 0.8).unwrap();
-    let opts = EpisodeOptions {
-        grow_graph: false,
-        ..EpisodeOptions::TRAIN
-    };
-    let out = agent
-        .run_episode(&mut env, opts, &mut Rngs::new(1).episode())
-        .unwrap();
+    let out = still_episode(planner, 1.1, 12, &[0.3, 1.1], &[(0, 1)]);
     (out.waypoints_reached, out.removed_edges)
 }
 
