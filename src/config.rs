@@ -196,10 +196,7 @@ impl RunConfig {
     /// The defaults with `text` (a TOML document) and then `overrides` (`dotted.key=value`)
     /// applied on top. Unknown keys are refused, naming the key.
     pub fn from_toml(text: &str, overrides: &[String]) -> Result<Self> {
-        let mut table: toml::Table = toml::from_str(text).map_err(|source| Error::ConfigToml {
-            what: "not a valid TOML document".into(),
-            source,
-        })?;
+        let mut table = parse_document(text)?;
         for o in overrides {
             apply_override(&mut table, o)?;
         }
@@ -278,6 +275,30 @@ impl RunConfig {
     }
 }
 
+fn parse_document(text: &str) -> Result<toml::Table> {
+    toml::from_str(text).map_err(|source| Error::ConfigToml {
+        what: "not a valid TOML document".into(),
+        source,
+    })
+}
+
+/// A TOML config document as the `dotted.key=value` overrides that set the same fields, one
+/// per value: `RunConfig::from_toml("", &toml_overrides(text)?)` is
+/// `RunConfig::from_toml(text, &[])` (`hgb-bench results --config` records a file this way).
+pub fn toml_overrides(text: &str) -> Result<Vec<String>> {
+    fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<String>) {
+        for (key, value) in table {
+            match value {
+                toml::Value::Table(inner) => flatten(&format!("{prefix}{key}."), inner, out),
+                value => out.push(format!("{prefix}{key}={value}")),
+            }
+        }
+    }
+    let mut out = Vec::new();
+    flatten("", &parse_document(text)?, &mut out);
+    Ok(out)
+}
+
 /// Applies `dotted.key=value` to `table`; the value is read as TOML (`0.98`, `true`,
 /// `[128, 128]`, `"text"`), or taken as a string when it is not valid TOML.
 fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
@@ -323,6 +344,32 @@ mod tests {
         assert_eq!(c.algorithm.sgm.tau, 0.4);
         let back = RunConfig::from_toml(&c.to_toml().unwrap(), &[]).unwrap();
         assert_eq!(back, c);
+    }
+
+    #[test]
+    fn a_document_and_its_overrides_give_the_same_config() {
+        let text = "agent = \"hddpg\"\n[ddpg]\nher = { strategy = \"future\", k = 4 }\n\
+                    hidden = [64, 32]\n[sgm]\ntau = 0.3\n[run]\nenv = \"hooks-far\"\n\
+                    [run.map]\nname = \"box\"\nsampling = { mode = \"disks\", radius = 1.0 }\n";
+        let overrides = toml_overrides(text).unwrap();
+        assert!(
+            overrides.contains(&"ddpg.her.k=4".to_string()),
+            "{overrides:?}"
+        );
+        assert!(
+            overrides.contains(&"ddpg.hidden=[64, 32]".to_string()),
+            "{overrides:?}"
+        );
+        let from_doc = RunConfig::from_toml(text, &[]).unwrap();
+        assert_ne!(from_doc, RunConfig::default());
+        assert_eq!(RunConfig::from_toml("", &overrides).unwrap(), from_doc);
+        let preset = std::fs::read_to_string("presets/hgb-plus.toml").unwrap();
+        assert_eq!(
+            RunConfig::from_toml("", &toml_overrides(&preset).unwrap()).unwrap(),
+            RunConfig::from_toml(&preset, &[]).unwrap()
+        );
+        let err = toml_overrides("[ddpg\n").unwrap_err().to_string();
+        assert!(err.contains("TOML"), "{err}");
     }
 
     #[test]

@@ -2,8 +2,8 @@
 //!
 //! - `hgb-bench speed [--quick] [--backends LIST] --out DIR`: speed per compiled backend and
 //!   PyTorch's (see [`speed`]);
-//! - `hgb-bench results [--quick] [--seeds N] [--shard i/n] [--backends LIST] [--set K=V]
-//!   --out DIR`: the SPEC §5 protocols as independent, resumable jobs (see [`jobs`]);
+//! - `hgb-bench results [--quick] [--seeds N] [--shard i/n] [--backends LIST] [--config FILE]
+//!   [--set K=V] --out DIR`: the SPEC §5 protocols as independent, resumable jobs (see [`jobs`]);
 //! - `hgb-bench merge DIR... [--out OUT]`: one report over every run found under the DIRs
 //!   (shards, earlier sweeps, runs made with `hgb train`; see [`merge`]).
 //!
@@ -82,6 +82,12 @@ enum Command {
         /// Comma-separated agents: hddpg, hgb (default: both).
         #[arg(long, value_delimiter = ',')]
         agents: Option<Vec<String>>,
+        /// A TOML config, as `hgb train --config` (e.g. `presets/hgb-plus.toml`), applied to
+        /// every run of the sweep after the budget and before `--set`, and recorded in
+        /// suite.json as the overrides it amounts to. Its `agent`, if any, is the sweep's
+        /// default `--agents`; the fields each job sets (env, map, backend, seed) are refused.
+        #[arg(long)]
+        config: Option<PathBuf>,
         /// KEY=VALUE, as `hgb train --set`, applied to every run of the sweep after the
         /// budget's (e.g. `experiment.collection=reference`); repeatable. Part of the budget
         /// that suite.json records.
@@ -104,6 +110,49 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+/// The fields each job of a sweep sets for itself (`jobs::indist_overrides`).
+const JOB_FIELDS: &[&str] = &[
+    "agent",
+    "run.env",
+    "run.map",
+    "run.backend",
+    "experiment.seed",
+];
+
+/// Refuses an override of a field each job sets for itself, naming it and `what` gave it.
+fn refuse_job_fields(overrides: &[String], what: &str) -> Result<()> {
+    for o in overrides {
+        let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim();
+        if let Some(field) = JOB_FIELDS
+            .iter()
+            .find(|f| key == **f || key.starts_with(&format!("{f}.")))
+        {
+            bail!(
+                "{what} `{o}`: each job of a sweep sets `{field}` itself \
+                 (choose with --agents, --variants, --backends, --seeds)"
+            );
+        }
+    }
+    Ok(())
+}
+
+/// A `--config` file as the overrides it amounts to, with its `agent` (if any) apart.
+fn config_overrides(path: &std::path::Path) -> Result<(Option<String>, Vec<String>)> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("--config {}: {e}", path.display()))?;
+    let all = hgb::config::toml_overrides(&text)
+        .map_err(|e| anyhow::anyhow!("--config {}: {e}", path.display()))?;
+    let (agent, rest): (Vec<String>, Vec<String>) =
+        all.into_iter().partition(|o| o.starts_with("agent="));
+    let what = format!("--config {}:", path.display());
+    refuse_job_fields(&rest, &what)?;
+    let agent = agent.first().map(|o| {
+        let value = o.trim_start_matches("agent=");
+        value.trim_matches('"').to_string()
+    });
+    Ok((agent, rest))
 }
 
 fn backends(list: Option<Vec<String>>) -> Result<Vec<String>> {
@@ -210,6 +259,7 @@ fn main() -> Result<()> {
             protocols,
             variants,
             agents,
+            config,
             set,
             jobs: workers,
             list: print,
@@ -222,7 +272,23 @@ fn main() -> Result<()> {
             } else {
                 jobs::Budget::full()
             };
+            let (file_agent, file_overrides) = match &config {
+                Some(path) => config_overrides(path)?,
+                None => (None, Vec::new()),
+            };
+            refuse_job_fields(&set, "--set")?;
+            budget.overrides.extend(file_overrides);
             budget.overrides.extend(set);
+            let agents = match (agents, file_agent) {
+                (Some(list), Some(a)) if list.iter().any(|l| *l != a) => {
+                    bail!(
+                        "--agents {}: the --config file's agent is `{a}`",
+                        list.join(",")
+                    )
+                }
+                (Some(list), _) => Some(list),
+                (None, file) => file.map(|a| vec![a]),
+            };
             // a bad key or value is refused here, naming it, before any job starts
             hgb::config::RunConfig::from_toml("", &budget.overrides)?.validate()?;
             let mut todo = jobs::all_jobs(&names, seeds);

@@ -313,6 +313,18 @@ fn results_runs_a_part_of_the_table_with_overrides() {
         dir,
     ];
 
+    let file = |name: &str, text: &str| {
+        let path = tmp.path().join(name);
+        std::fs::write(&path, text).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let keeps = file(
+        "keeps.toml",
+        "agent = \"hgb\"\n[sgm]\nrebuild_keeps_nodes = true\n",
+    );
+    let own_env = file("env.toml", "[run]\nenv = \"hooks-far\"\n");
+    let other_agent = file("hddpg.toml", "agent = \"hddpg\"\n");
+
     // refused before anything is written, naming what was wrong
     for (extra, named) in [
         (
@@ -322,21 +334,40 @@ fn results_runs_a_part_of_the_table_with_overrides() {
         (["--set", "ddpg.gamma=1.5"], "ddpg.gamma"),
         (["--variants", "nowhere-far"], "nowhere-far"),
         (["--agents", "ppo"], "ppo"),
+        (["--set", "agent=hddpg"], "sets `agent` itself"),
+        (["--config", &own_env], "sets `run.env` itself"),
+        (["--config", &other_agent], "agent is `hddpg`"),
+        (["--config", "nowhere.toml"], "nowhere.toml"),
     ] {
         let err = bench_fails(&[&part[..], &extra[..]].concat());
         assert!(err.contains(named), "{extra:?}: {err}");
         assert!(!out.exists(), "{extra:?} wrote {dir}");
     }
 
-    bench(&[&part[..], &["--set", "experiment.collection=reference"]].concat());
+    // a --config file's agent is the sweep's default --agents
+    let listed = std::process::Command::new(env!("CARGO_BIN_EXE_hgb-bench"))
+        .args([&part[..8], &part[10..], &["--config", &keeps, "--list"]].concat())
+        .output()
+        .unwrap();
+    assert!(listed.status.success(), "{listed:?}");
+    let listed = String::from_utf8(listed.stdout).unwrap();
+    assert_eq!(listed.trim(), "todo native/indist/oneline-mid/hgb/seed0");
+
+    let given = [
+        "--config",
+        &keeps,
+        "--set",
+        "experiment.collection=reference",
+    ];
+    bench(&[&part[..], &given[..]].concat());
     let suite = json(&out.join("suite.json"));
-    assert!(
-        suite["overrides"]
-            .as_array()
-            .unwrap()
-            .contains(&"experiment.collection=reference".into()),
-        "{suite}"
-    );
+    let overrides = suite["overrides"].as_array().unwrap();
+    for o in [
+        "sgm.rebuild_keeps_nodes=true",
+        "experiment.collection=reference",
+    ] {
+        assert!(overrides.contains(&o.into()), "{o}: {suite}");
+    }
     let jobs = out.join("jobs/native/indist");
     let ran: Vec<_> = walk(&jobs);
     assert_eq!(ran, ["oneline-mid/hgb/seed0"]);
@@ -345,6 +376,7 @@ fn results_runs_a_part_of_the_table_with_overrides() {
         config.contains("collection = \"reference\""),
         "the override did not reach the run:\n{config}"
     );
+    assert!(config.contains("rebuild_keeps_nodes = true"), "{config}");
     // the same directory with other overrides is refused: its jobs would not match
     let err = bench_fails(&part);
     assert!(err.contains("budget"), "{err}");
