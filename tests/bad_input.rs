@@ -34,6 +34,8 @@ const OUT_OF_RANGE: &[(&str, &str)] = &[
     ("planner.close_enough", "0.0"),
     ("planner.max_tries", "0"),
     ("planner.waypoint_reward", "nan"),
+    // with keep_removed_after at its default, 0: no removal is counted
+    ("planner.removals_in_a_row", "true"),
     ("run.checkpoint_every", "0"),
     ("run.backend", "\"jax\""),
     ("run.env", "\"hooks-near\""),

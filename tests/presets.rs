@@ -21,6 +21,7 @@ fn hgb_plus_is_the_spec_defaults_with_the_hooks_far_options() {
     a.sgm.rebuild_keeps_nodes = true;
     a.planner.waypoint_terminal = true;
     a.planner.keep_removed_after = 2;
+    a.planner.removals_in_a_row = true;
     a.planner.fallback = Fallback::Nearest;
     a.planner.reached = Reached::Success;
     assert_eq!(preset.to_toml().unwrap(), want.to_toml().unwrap());
@@ -51,6 +52,7 @@ fn hgb_plus_trains_and_its_run_keeps_the_options() {
     let run = RunConfig::from_toml(&written, &[]).unwrap();
     assert_eq!(run.run.env, "hooks-far");
     assert_eq!(run.algorithm.planner.reached, Reached::Success);
+    assert!(run.algorithm.planner.removals_in_a_row);
     assert!(run.algorithm.sgm.rebuild_keeps_nodes);
     assert!(run.algorithm.ddpg.her.is_some());
     assert!(out.join("graph.json").is_file());

@@ -38,12 +38,14 @@ set_of() {
     plus2-25) echo "$(set_of plus2) --set experiment.graph_reconstruct_freq=25" ;;
     success) echo "--set planner.reached=success" ;;
     plus3) echo "$(set_of plus2) $(set_of success)" ;;
+    inarow) echo "$(set_of keep2) --set planner.removals_in_a_row=true" ;;
+    plus4) echo "$(set_of plus3) --set planner.removals_in_a_row=true" ;;
     plus) echo "$(set_of her-terminal) $(set_of reservoir) $(set_of keep2-nearest)" ;;
-    *) echo "unknown option $1 (spec, keep, keep2, reservoir, both, norebuild, nearest, keep2-nearest, quiet, terminal, her, her-terminal, her-keep, her-norebuild, plus, keepnodes, keepnodes-keep2, plus2, plus2-25, success, plus3)" >&2; exit 2 ;;
+    *) echo "unknown option $1 (spec, keep, keep2, reservoir, both, norebuild, nearest, keep2-nearest, quiet, terminal, her, her-terminal, her-keep, her-norebuild, plus, keepnodes, keepnodes-keep2, plus2, plus2-25, success, plus3, inarow, plus4)" >&2; exit 2 ;;
   esac
 }
 options=("$@")
-[[ ${#options[@]} -gt 0 ]] || options=(spec keep keep2 reservoir both norebuild nearest keep2-nearest quiet terminal her her-terminal her-keep her-norebuild plus keepnodes keepnodes-keep2 plus2 plus2-25 success plus3)
+[[ ${#options[@]} -gt 0 ]] || options=(spec keep keep2 reservoir both norebuild nearest keep2-nearest quiet terminal her her-terminal her-keep her-norebuild plus keepnodes keepnodes-keep2 plus2 plus2-25 success plus3 inarow plus4)
 for o in "${options[@]}"; do set_of "$o" >/dev/null; done
 if [[ ${TRAIN:-1} != 0 ]]; then
   for seed in 0 1 2 3 4 5 6 7 8 9; do

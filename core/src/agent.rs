@@ -586,7 +586,7 @@ impl<B: Backend> Agent<B> {
         loop {
             // Plan at the start, after a cleanup, and whenever there is none. A plan whose
             // waypoints are all reached stays: the episode's goal is then the target.
-            if let (true, Some(memory)) = (planning, &self.memory) {
+            if let (true, Some(memory)) = (planning, &mut self.memory) {
                 let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
                 let ce = memory.planner.close_enough;
                 if plan.is_none() {
@@ -609,8 +609,14 @@ impl<B: Backend> Agent<B> {
                         env: &*env,
                         rule: memory.planner.reached,
                     };
-                    out.waypoints_reached +=
+                    let passed =
                         p.skip_reached(memory.sgm.graph(), &obs.achieved_goal, &reach, ce)?;
+                    out.waypoints_reached += passed;
+                    if memory.planner.removals_in_a_row && opts.cleanup {
+                        for (a, b) in p.passed_edges(passed) {
+                            memory.sgm.clear_strikes(a, b, &d)?;
+                        }
+                    }
                 }
             }
             let waypoint = plan.as_ref().and_then(|p| p.current()).and_then(|w| {

@@ -178,9 +178,8 @@ impl Vetoes {
         }
     }
 
-    /// Counts a removal of the edge `from -> to` against the strike of the same places (both
-    /// ends the same as its ends: equal, or within `tau` both ways under `d`), or a new one;
-    /// returns that strike's count. One batch of four distances per strike.
+    /// Counts a removal of the edge `from -> to` against the strike of the same places
+    /// ([`Vetoes::find_strike`]), or a new one; returns that strike's count.
     pub fn strike(
         &mut self,
         from: &[f32],
@@ -188,17 +187,7 @@ impl Vetoes {
         tau: f32,
         d: &dyn Distance,
     ) -> Result<usize> {
-        let pairs: Vec<(&[f32], &[f32])> = self
-            .strikes
-            .iter()
-            .flat_map(|(f, t, _)| [(f.as_slice(), from), (from, f), (t.as_slice(), to), (to, t)])
-            .collect();
-        let ds = d.batch(&pairs)?;
-        let found = self.strikes.iter().enumerate().position(|(i, (f, t, _))| {
-            let k = &ds[4 * i..4 * i + 4];
-            same(f, from, k[0], k[1], tau) && same(t, to, k[2], k[3], tau)
-        });
-        Ok(match found {
+        Ok(match self.find_strike(from, to, tau, d)? {
             Some(i) => {
                 self.strikes[i].2 += 1;
                 self.strikes[i].2
@@ -208,6 +197,46 @@ impl Vetoes {
                 1
             }
         })
+    }
+
+    /// Drops the strike of the places `from -> to` joins, if any (the edge was travelled:
+    /// `planner.removals_in_a_row`); returns whether there was one.
+    pub fn clear_strike(
+        &mut self,
+        from: &[f32],
+        to: &[f32],
+        tau: f32,
+        d: &dyn Distance,
+    ) -> Result<bool> {
+        let found = self.find_strike(from, to, tau, d)?;
+        if let Some(i) = found {
+            self.strikes.remove(i);
+        }
+        Ok(found.is_some())
+    }
+
+    /// The strike of the same places as `from -> to`: both ends the same as its ends (equal,
+    /// or within `tau` both ways under `d`). One batch of four distances per strike.
+    fn find_strike(
+        &self,
+        from: &[f32],
+        to: &[f32],
+        tau: f32,
+        d: &dyn Distance,
+    ) -> Result<Option<usize>> {
+        if self.strikes.is_empty() {
+            return Ok(None);
+        }
+        let pairs: Vec<(&[f32], &[f32])> = self
+            .strikes
+            .iter()
+            .flat_map(|(f, t, _)| [(f.as_slice(), from), (from, f), (t.as_slice(), to), (to, t)])
+            .collect();
+        let ds = d.batch(&pairs)?;
+        Ok(self.strikes.iter().enumerate().position(|(i, (f, t, _))| {
+            let k = &ds[4 * i..4 * i + 4];
+            same(f, from, k[0], k[1], tau) && same(t, to, k[2], k[3], tau)
+        }))
     }
 
     /// Whether there are none (and no strike is counted).

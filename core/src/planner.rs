@@ -28,6 +28,12 @@ pub struct PlannerConfig {
     /// more tells a wall, which fails every time, from a failure of the controller. 0, the
     /// default (SPEC §3): a rebuild makes every edge again, the ones through walls included.
     pub keep_removed_after: usize,
+    /// With `keep_removed_after`, count only removals in a row: a waypoint reached along an
+    /// edge clears the count of the places it joins (both ways). An edge the controller
+    /// mostly travels, as through a narrow passage, then is not vetoed by failures far
+    /// apart, which over a long run cut the only way to the goal; a wall's edge, never
+    /// travelled, still is. Off: every removal counts.
+    pub removals_in_a_row: bool,
     /// What the agent heads for when no path joins the start node to the goal node (or no
     /// node is near the goal): the goal itself, as H-DDPG does (the SPEC's), or, along the
     /// graph, the node reachable from the start node nearest to the goal, and the goal from
@@ -68,6 +74,7 @@ impl Default for PlannerConfig {
             waypoint_reward: 0.0,
             waypoint_terminal: false,
             keep_removed_after: 0,
+            removals_in_a_row: false,
             fallback: Fallback::Goal,
             reached: Reached::Distance,
         }
@@ -94,6 +101,12 @@ impl PlannerConfig {
             "planner.waypoint_reward",
             self.waypoint_reward,
             "must be finite",
+        )?;
+        check(
+            !self.removals_in_a_row || self.keep_removed_after > 0,
+            "planner.removals_in_a_row",
+            self.removals_in_a_row,
+            "needs planner.keep_removed_after >= 1 (it counts that option's removals)",
         )
     }
 }
@@ -248,6 +261,15 @@ impl Plan {
             self.tries = 0;
         }
         Ok(self.next - start)
+    }
+
+    /// The edges along which the last `passed` waypoints were reached (what
+    /// [`Plan::skip_reached`] returned), each `(waypoint before, waypoint)`; the plan's first
+    /// waypoint has none.
+    pub fn passed_edges(&self, passed: usize) -> Vec<(NodeIndex, NodeIndex)> {
+        (self.next.saturating_sub(passed).max(1)..self.next)
+            .map(|i| (self.waypoints[i - 1], self.waypoints[i]))
+            .collect()
     }
 
     /// Counts one more step towards the current waypoint, returning the count.

@@ -239,6 +239,24 @@ impl Sgm {
         Ok(true)
     }
 
+    /// Clears the count of cleanup's removals between the places the edge `from -> to`
+    /// joins, both ways: the edge was travelled (`planner.removals_in_a_row`).
+    pub fn clear_strikes(
+        &mut self,
+        from: NodeIndex,
+        to: NodeIndex,
+        d: &dyn Distance,
+    ) -> Result<()> {
+        let (Some(a), Some(b)) = (self.graph.state(from), self.graph.state(to)) else {
+            return Ok(());
+        };
+        let (a, b) = (a.to_vec(), b.to_vec());
+        let tau = self.config.tau;
+        self.vetoes.clear_strike(&a, &b, tau, d)?;
+        self.vetoes.clear_strike(&b, &a, tau, d)?;
+        Ok(())
+    }
+
     /// The standing vetoes of the hand edits so far (and of the cleanups kept for good).
     pub fn vetoes(&self) -> &Vetoes {
         &self.vetoes

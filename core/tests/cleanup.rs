@@ -3,9 +3,7 @@
 
 mod common;
 
-use common::{Scripted, small_agent};
-use hgb_core::agent::EpisodeOptions;
-use hgb_core::experiment::Rngs;
+use common::{Scripted, episode_on_the_graph, small_agent};
 use petgraph::stable_graph::NodeIndex;
 
 #[test]
@@ -35,14 +33,7 @@ fn cleanup_removes_exactly_the_failed_edges_and_replans() {
     ] {
         graph.set_edge(x, y, w).unwrap();
     }
-    let mut rngs = Rngs::new(1);
-    let opts = EpisodeOptions {
-        grow_graph: false,
-        ..EpisodeOptions::TRAIN
-    };
-    let out = agent
-        .run_episode(&mut env, opts, &mut rngs.episode())
-        .unwrap();
+    let out = episode_on_the_graph(&mut agent, &mut env);
 
     // Plan 1: A, B, C. A is reached at once; B fails for 6 steps (> max_tries = 5): A<->B go.
     // Plan 2: A, C (direct). C fails for 6 more steps: A<->C go. Then no path remains, and the

@@ -1,14 +1,13 @@
 //! The graph memory's options beyond the thesis: cleanup's removals kept through rebuilds
-//! (`planner.keep_removed_after`), rebuilds from a reservoir of every visited state instead
+//! (`planner.keep_removed_after`, counting every removal or only removals in a row), rebuilds from a reservoir of every visited state instead
 //! of the replay buffer (`sgm.rebuild_from = "reservoir"`), a plan towards the goal when
 //! no path reaches it (`planner.fallback = "nearest"`), and waypoints reached only when the
 //! env's success test says so (`planner.reached = "success"`).
 
 mod common;
 
-use common::{Scripted, agent_with};
-use hgb_core::agent::{EpisodeOptions, EpisodeOutcome};
-use hgb_core::experiment::Rngs;
+use common::{Scripted, agent_with, episode_on_the_graph};
+use hgb_core::agent::EpisodeOutcome;
 use hgb_core::graph::euclidean;
 use hgb_core::planner::{Fallback, PlannerConfig, Reached};
 use hgb_core::sgm::{RebuildFrom, SgmConfig};
@@ -34,10 +33,6 @@ fn edges_after_cleanups_and_rebuilds(
         ..PlannerConfig::default()
     };
     let mut agent = agent_with(&env, Some((SgmConfig::default(), planner)), 1000);
-    let opts = EpisodeOptions {
-        grow_graph: false,
-        ..EpisodeOptions::TRAIN
-    };
     let mut after = Vec::new();
     for e in 0..episodes {
         let b = if e + 1 == episodes { b_last } else { 0.8 };
@@ -49,9 +44,7 @@ fn edges_after_cleanups_and_rebuilds(
             // 0.8 apart: A <-> B and B <-> C; A and C are 1.6 apart, past max_distance
             assert_eq!(sgm.graph().edge_count(), 4);
         }
-        let out = agent
-            .run_episode(&mut env, opts, &mut Rngs::new(1).episode())
-            .unwrap();
+        let out = episode_on_the_graph(&mut agent, &mut env);
         let sgm = &mut agent.memory_mut().unwrap().sgm;
         sgm.rebuild(states.iter().map(Vec::as_slice), &euclidean)
             .unwrap();
@@ -109,13 +102,7 @@ fn leftmost_node_after_rebuild(rebuild_from: RebuildFrom) -> f32 {
         ..SgmConfig::default()
     };
     let mut agent = agent_with(&env, Some((sgm, PlannerConfig::default())), 5);
-    let opts = EpisodeOptions {
-        grow_graph: false,
-        ..EpisodeOptions::TRAIN
-    };
-    agent
-        .run_episode(&mut env, opts, &mut Rngs::new(1).episode())
-        .unwrap();
+    episode_on_the_graph(&mut agent, &mut env);
     assert_eq!(agent.replay().len(), 5);
     if let Some(r) = agent.visited() {
         // the start and the ten states after it, in the order visited
@@ -163,13 +150,7 @@ fn still_episode(
         graph.set_edge(nodes[a], nodes[b], w).unwrap();
         graph.set_edge(nodes[b], nodes[a], w).unwrap();
     }
-    let opts = EpisodeOptions {
-        grow_graph: false,
-        ..EpisodeOptions::TRAIN
-    };
-    agent
-        .run_episode(&mut env, opts, &mut Rngs::new(1).episode())
-        .unwrap()
+    episode_on_the_graph(&mut agent, &mut env)
 }
 
 /// The first plan of an episode on A (0) <-> B (0.8), C (1.6) apart, the goal at C.
@@ -212,4 +193,60 @@ fn with_the_success_rule_a_node_the_agent_is_not_at_is_not_reached_and_no_edge_i
     // the success rule: the agent is still heading for A when its tries run out; no edge
     // led to A, so none is removed
     assert_eq!(reached_and_removed(Reached::Success), (0, 0));
+}
+
+/// One episode of an agent moving 0.2 a step along x on the plan A (0) -> B (0.8) -> C (1.6),
+/// after cleanup has removed A <-> B once (`keep_removed_after = 2`, and a rebuild made the
+/// edge again); then cleanup removes A <-> B once more, and the graph is rebuilt. Returns
+/// the strikes counted after the episode, and whether A -> B is in the last graph.
+fn strikes_and_edge_after_travelling(in_a_row: bool) -> (usize, bool) {
+    let mut env = Scripted {
+        speed: 0.2,
+        goal_x: 1.6,
+        limit: 12,
+        nan_at: None,
+        steps: 0,
+    };
+    let planner = PlannerConfig {
+        keep_removed_after: 2,
+        removals_in_a_row: in_a_row,
+        ..PlannerConfig::default()
+    };
+    let mut agent = agent_with(&env, Some((SgmConfig::default(), planner)), 100);
+    let states: Vec<Vec<f32>> = [0.0, 0.8, 1.6].iter().map(|&x| vec![x, 0.0]).collect();
+    let remove_a_b_and_rebuild = |sgm: &mut hgb_core::sgm::Sgm| {
+        let at = |x: f32| sgm.graph().nodes().find(|(_, s)| s[0] == x).unwrap().0;
+        let (a, b) = (at(0.0), at(0.8));
+        for (from, to) in [(a, b), (b, a)] {
+            assert!(sgm.remove_edge_counted(from, to, 2, &euclidean).unwrap());
+        }
+        sgm.rebuild(states.iter().map(Vec::as_slice), &euclidean)
+            .unwrap();
+    };
+    let sgm = &mut agent.memory_mut().unwrap().sgm;
+    sgm.rebuild(states.iter().map(Vec::as_slice), &euclidean)
+        .unwrap();
+    remove_a_b_and_rebuild(sgm);
+    assert_eq!(sgm.graph().edge_count(), 4, "one removal is not kept");
+    let out = episode_on_the_graph(&mut agent, &mut env);
+    // B at step 2 (x = 0.4), C at step 6 (x = 1.2): both within close_enough, no cleanup
+    assert_eq!((out.waypoints_reached, out.removed_edges), (3, 0));
+    let sgm = &mut agent.memory_mut().unwrap().sgm;
+    let strikes = sgm.vetoes().strikes.len();
+    remove_a_b_and_rebuild(sgm);
+    let x = |n| sgm.graph().state(n).unwrap()[0];
+    let a_b = sgm
+        .graph()
+        .edges()
+        .any(|(f, t, _)| (x(f), x(t)) == (0.0, 0.8));
+    (strikes, a_b)
+}
+
+#[test]
+fn counting_removals_in_a_row_a_travelled_edge_starts_its_count_again() {
+    // every removal counts: the one before the episode and the one after make two, a veto
+    assert_eq!(strikes_and_edge_after_travelling(false), (2, false));
+    // in a row: travelling A -> B cleared both ways' counts, so the removal after the
+    // episode is a first one again, and the rebuild makes the edge again
+    assert_eq!(strikes_and_edge_after_travelling(true), (0, true));
 }

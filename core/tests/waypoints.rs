@@ -5,9 +5,7 @@
 
 mod common;
 
-use common::{Scripted, small_agent};
-use hgb_core::agent::EpisodeOptions;
-use hgb_core::experiment::Rngs;
+use common::{Scripted, episode_on_the_graph, small_agent};
 use hgb_core::planner::Ends;
 
 /// (goal x, reward, terminated) of every stored transition of one episode along
@@ -29,13 +27,7 @@ fn stored(waypoint_terminal: bool) -> Vec<(f32, f32, bool)> {
         graph.set_edge(w[0], w[1], 1.0).unwrap();
         graph.set_edge(w[1], w[0], 1.0).unwrap();
     }
-    let opts = EpisodeOptions {
-        grow_graph: false,
-        ..EpisodeOptions::TRAIN
-    };
-    let out = agent
-        .run_episode(&mut env, opts, &mut Rngs::new(1).episode())
-        .unwrap();
+    let out = episode_on_the_graph(&mut agent, &mut env);
     assert_eq!((out.steps, out.plans, out.removed_edges), (6, 1, 0));
     // A at the start, then B, C and D
     assert_eq!(out.waypoints_reached, 4);

@@ -1,9 +1,10 @@
 //! A scripted env for the agent's tests: it ignores the actions and moves along the x axis
 //! by a fixed step, optionally producing a NaN position at one step.
 
-use hgb_core::agent::Agent;
+use hgb_core::agent::{Agent, EpisodeOptions, EpisodeOutcome};
 use hgb_core::ddpg::DdpgConfig;
 use hgb_core::env::{EnvError, EnvSpec, GoalEnv, Obs, Step};
+use hgb_core::experiment::Rngs;
 use hgb_core::native::NativeBackend;
 use hgb_core::noise::NoiseConfig;
 use hgb_core::planner::PlannerConfig;
@@ -107,4 +108,20 @@ pub fn agent_with(
         &mut rng_for(0, 0),
     )
     .unwrap()
+}
+
+/// One training episode of `agent` on `env` on the graph as it is (planning, storing and
+/// cleanup on, no growth), with the episode randomness of seed 1.
+#[allow(dead_code)]
+pub fn episode_on_the_graph(
+    agent: &mut Agent<NativeBackend>,
+    env: &mut impl GoalEnv,
+) -> EpisodeOutcome {
+    let opts = EpisodeOptions {
+        grow_graph: false,
+        ..EpisodeOptions::TRAIN
+    };
+    agent
+        .run_episode(env, opts, &mut Rngs::new(1).episode())
+        .unwrap()
 }
