@@ -14,7 +14,8 @@ report carries (reports/results/report.json).
 """
 import json
 import pathlib
-import statistics
+
+from ablation import mean_se  # the same cell format as the ablation table
 
 BENCH = pathlib.Path(__file__).resolve().parents[1]
 VARIANTS = [f"{w}-{d}" for w in ("empty", "oneline", "hooks") for d in ("close", "mid", "far")]
@@ -41,11 +42,8 @@ def runs(kind, variant):
     return out
 
 
-def mean_se(values):
-    if not values:
-        return "—"
-    se = statistics.stdev(values) / len(values) ** 0.5 if len(values) > 1 else float("nan")
-    return f"{statistics.mean(values):.3f} ± {se:.3f}"
+def cell(values):
+    return mean_se(values) if values else "—"
 
 
 def main():
@@ -66,11 +64,11 @@ def main():
         diff = [preset[s][0] - default[s][0] for s in both]
         t = thesis.get(v)
         print(
-            f"| {v} | {t[0]:.2f} ± {t[1]:.2f} | {mean_se([r for r, _ in default.values()])} "
-            f"(n = {len(default)}) | {mean_se([r for r, _ in preset.values()])} "
-            f"(n = {len(preset)}) | {mean_se(diff)} (n = {len(diff)}) "
-            f"| {mean_se([l for _, l in default.values()])} "
-            f"| {mean_se([l for _, l in preset.values()])} |"
+            f"| {v} | {t[0]:.2f} ± {t[1]:.2f} | {cell([r for r, _ in default.values()])} "
+            f"(n = {len(default)}) | {cell([r for r, _ in preset.values()])} "
+            f"(n = {len(preset)}) | {cell(diff)} (n = {len(diff)}) "
+            f"| {cell([l for _, l in default.values()])} "
+            f"| {cell([l for _, l in preset.values()])} |"
         )
 
 

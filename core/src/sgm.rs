@@ -250,10 +250,9 @@ impl Sgm {
         let (Some(a), Some(b)) = (self.graph.state(from), self.graph.state(to)) else {
             return Ok(());
         };
-        let (a, b) = (a.to_vec(), b.to_vec());
         let tau = self.config.tau;
-        self.vetoes.clear_strike(&a, &b, tau, d)?;
-        self.vetoes.clear_strike(&b, &a, tau, d)?;
+        self.vetoes.clear_strike(a, b, tau, d)?;
+        self.vetoes.clear_strike(b, a, tau, d)?;
         Ok(())
     }
 
