@@ -162,6 +162,17 @@ pub fn write_speed(r: &SpeedReport, out: &Path) -> Result<()> {
             "s",
         );
     }
+    for b in &r.backends {
+        row(
+            "protocol run / its updates alone",
+            &b.backend,
+            (
+                format!("{:.3}", b.protocol_over_updates),
+                format!("{} updates", b.protocol_updates),
+            ),
+            "ratio",
+        );
+    }
     let _ = writeln!(
         md,
         "\nSpeed ratios compare medians (for a time, its inverse): above 1 is faster.\n\n\

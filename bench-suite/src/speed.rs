@@ -111,6 +111,12 @@ pub struct BackendSpeed {
     /// Seconds of one run of the protocol in `protocol_overrides`.
     pub protocol_run_seconds: f64,
     pub protocol_success_rate: f64,
+    /// DDPG updates the protocol run made.
+    pub protocol_updates: usize,
+    /// The protocol run's wall time over the time its updates alone take at this backend's
+    /// batch-64 rate (`protocol_updates / updates_per_second[0]`): 1 where the updates are
+    /// all a run does, 1.1 where everything else (env, actor, graph, files) adds 10%.
+    pub protocol_over_updates: f64,
 }
 
 /// What the core measured (the same on every backend).
@@ -472,12 +478,16 @@ pub fn run(quick: bool, backends: &[String], out: &Path) -> Result<SpeedReport> 
         let dir = out.join("protocol-run").join(name);
         let start = Instant::now();
         let summary = crate::jobs::train_run(&dir, &o, false)?;
+        let seconds = start.elapsed().as_secs_f64();
+        let rate_64 = m.updates_per_second[0].median;
         measured.push(BackendSpeed {
             backend: name.clone(),
             updates_per_second: at_sizes(m.updates_per_second),
             actor_latency_us: m.actor_latency_us.context("a backend without an actor")?,
-            protocol_run_seconds: start.elapsed().as_secs_f64(),
+            protocol_run_seconds: seconds,
             protocol_success_rate: summary.success_rate,
+            protocol_updates: summary.updates,
+            protocol_over_updates: seconds * rate_64 / summary.updates.max(1) as f64,
         });
     }
     let learned_protocol = if backends.iter().any(|b| b == "native") {

@@ -95,7 +95,13 @@ fn quick_suites_write_complete_reports() {
         );
         let latency = spread(&b["actor_latency_us"], "actor latency");
         assert!(latency < 1e5, "{latency} µs");
-        assert!(num(&b["protocol_run_seconds"], "protocol run") > 0.0);
+        let seconds = num(&b["protocol_run_seconds"], "protocol run");
+        assert!(seconds > 0.0);
+        // --quick: 5 episodes of 50 updates.
+        assert_eq!(b["protocol_updates"].as_u64(), Some(250));
+        let over = num(&b["protocol_over_updates"], "protocol / updates");
+        let want = seconds * rates[0] / 250.0;
+        assert!((over - want).abs() <= 1e-9 * want, "{over} vs {want}");
         let rate = num(&b["protocol_success_rate"], "protocol success");
         assert!((0.0..=1.0).contains(&rate));
     }
