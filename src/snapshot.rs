@@ -70,7 +70,7 @@ pub fn file_name(episode: usize) -> String {
 /// Whether a run with `total` episodes snapshots episode `episode` when it snapshots every
 /// `every` (0: never): the first episode, every `every`-th after it, and the last.
 pub fn is_due(episode: usize, every: usize, total: usize) -> bool {
-    every > 0 && (episode % every == 0 || episode + 1 == total)
+    every > 0 && (episode.is_multiple_of(every) || episode + 1 == total)
 }
 
 impl Snapshot {

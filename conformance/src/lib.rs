@@ -660,6 +660,54 @@ pub fn check_optimiser<B: Backend>(b: &B) {
         &[2.0, 3.0, 4.0, 5.0],
         1e-6,
     );
+
+    // the fused step and soft update: the bits of the two calls, and the same refusals
+    let t0 = [0.25f32, -3.0, 1.5, 0.125];
+    let (mut p2, mut m2, mut v2) = (
+        b.require_grad(&t(b, &p0, 2, 2)).expect("require_grad"),
+        t(b, &m0, 2, 2),
+        t(b, &v0, 2, 2),
+    );
+    let mut target2 = t(b, &t0, 2, 2);
+    let g = t(b, &g0, 2, 2);
+    b.adamw_step_soft_update(&mut p2, &g, &mut m2, &mut v2, &s, &mut target2, 0.3)
+        .expect("adamw_step_soft_update");
+    let mut target = t(b, &t0, 2, 2);
+    b.soft_update(&mut target, &p, 0.3).expect("soft_update");
+    for (what, fused, apart) in [
+        ("param", &p2, &p),
+        ("m", &m2, &m),
+        ("v", &v2, &vv),
+        ("target", &target2, &target),
+    ] {
+        let (fused, apart) = (v(b, fused), v(b, apart));
+        assert!(
+            fused
+                .iter()
+                .zip(&apart)
+                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            "{name} adamw_step_soft_update {what}: {fused:?}, apart {apart:?}"
+        );
+    }
+    let g = b.grads(&b.mean(&p2).expect("mean"), &[&p2]).expect("grads");
+    assert_eq!(
+        v(b, &g[0]),
+        [0.25; 4],
+        "{name}: the fused step keeps a leaf"
+    );
+    let mut wide = t(b, &[0.0; 6], 2, 3);
+    assert_shape_err(
+        b.adamw_step_soft_update(
+            &mut p2,
+            &t(b, &g0, 2, 2),
+            &mut m2,
+            &mut v2,
+            &s,
+            &mut wide,
+            0.3,
+        ),
+        "adamw_step_soft_update",
+    );
 }
 
 /// A replay buffer of `n` synthetic PointEnv-like transitions (positions in the 10 x 10

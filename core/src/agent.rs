@@ -680,25 +680,26 @@ impl<B: Backend> Agent<B> {
                 let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
                 memory.sgm.consider(&step.obs.achieved_goal, &d)?;
             }
-            if let (Some(false), Some(p), Some(memory)) = (reached, &mut plan, &mut self.memory) {
-                if p.count_try() > memory.planner.max_tries && opts.cleanup {
-                    if let (Some(from), Some(to)) = (p.previous(), p.current()) {
-                        let keep_after = memory.planner.keep_removed_after;
-                        let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
-                        for (a, b) in [(from, to), (to, from)] {
-                            let removed = if keep_after > 0 {
-                                memory.sgm.remove_edge_counted(a, b, keep_after, &d)?
-                            } else {
-                                memory.sgm.remove_edge(a, b)
-                            };
-                            if removed {
-                                out.removed_edges += 1;
-                                out.removed.push((a.index(), b.index()));
-                            }
+            if let (Some(false), Some(p), Some(memory)) = (reached, &mut plan, &mut self.memory)
+                && p.count_try() > memory.planner.max_tries
+                && opts.cleanup
+            {
+                if let (Some(from), Some(to)) = (p.previous(), p.current()) {
+                    let keep_after = memory.planner.keep_removed_after;
+                    let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
+                    for (a, b) in [(from, to), (to, from)] {
+                        let removed = if keep_after > 0 {
+                            memory.sgm.remove_edge_counted(a, b, keep_after, &d)?
+                        } else {
+                            memory.sgm.remove_edge(a, b)
+                        };
+                        if removed {
+                            out.removed_edges += 1;
+                            out.removed.push((a.index(), b.index()));
                         }
                     }
-                    plan = None;
                 }
+                plan = None;
             }
             obs = step.obs;
             if step.terminated || step.truncated {

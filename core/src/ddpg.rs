@@ -452,7 +452,7 @@ impl<B: Backend> Ddpg<B> {
         let sa = b.concat_cols(&[&s, &a])?;
 
         let mut critic_loss = 0.0;
-        let gamma = self.config.gamma;
+        let (gamma, tau) = (self.config.gamma, self.config.tau);
         let kind = self.kind;
         let bins = self.spec.max_episode_steps;
         for c in &mut self.critics {
@@ -485,7 +485,9 @@ impl<B: Backend> Ddpg<B> {
                 let wrt: Vec<&B::Tensor> = c.net.params().iter().collect();
                 (scalar(b, &loss, "the critic loss")?, b.grads(&loss, &wrt)?)
             };
-            c.opt.step(b, &mut c.net, &grads)?;
+            // The critic's target moves with it: nothing below reads a critic's target.
+            c.opt
+                .step_and_soft_update(b, &mut c.net, &grads, &mut c.target, tau)?;
             critic_loss += loss;
         }
         critic_loss /= self.critics.len() as f32;
@@ -522,13 +524,13 @@ impl<B: Backend> Ddpg<B> {
             let wrt: Vec<&B::Tensor> = self.actor.params().iter().collect();
             (scalar(b, &loss, "the actor loss")?, b.grads(&loss, &wrt)?)
         };
-        self.actor_opt.step(b, &mut self.actor, &grads)?;
-
-        let tau = self.config.tau;
-        self.actor_target.soft_update_from(b, &self.actor, tau)?;
-        for c in &mut self.critics {
-            c.target.soft_update_from(b, &c.net, tau)?;
-        }
+        self.actor_opt.step_and_soft_update(
+            b,
+            &mut self.actor,
+            &grads,
+            &mut self.actor_target,
+            tau,
+        )?;
         Ok(Losses {
             critic: critic_loss,
             actor: actor_loss,

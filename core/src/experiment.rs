@@ -548,7 +548,9 @@ impl<B: Backend> Runner<B> {
         phase: Phase,
     ) -> Result<(EpisodeRecord, EpisodeOutcome)> {
         self.apply_due_edits(&*env)?;
-        if self.next_episode % self.config.experiment.graph_reconstruct_freq == 0
+        if self
+            .next_episode
+            .is_multiple_of(self.config.experiment.graph_reconstruct_freq)
             && self.graph_rebuilt_at != Some(self.next_episode)
         {
             self.rebuild_graph(&*env)?;

@@ -26,6 +26,7 @@ pub mod replay;
 pub mod reservoir;
 pub mod sgm;
 pub mod sgm_bound;
+mod simd;
 pub mod tensor;
 pub mod tensor_file;
 

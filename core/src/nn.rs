@@ -123,14 +123,6 @@ impl<B: Backend> Mlp<B> {
         }
     }
 
-    /// Polyak averaging towards `source`: `self <- tau * source + (1 - tau) * self`.
-    pub fn soft_update_from(&mut self, b: &B, source: &Mlp<B>, tau: f32) -> Result<()> {
-        for (t, s) in self.params.iter_mut().zip(&source.params) {
-            b.soft_update(t, s, tau)?;
-        }
-        Ok(())
-    }
-
     /// The parameter names, `{prefix}.fc{i}.weight` / `.bias`, in [`Mlp::params`] order.
     pub fn param_names(&self, prefix: &str) -> Vec<String> {
         (0..self.params.len())
@@ -290,8 +282,18 @@ impl<B: Backend> AdamW<B> {
         })
     }
 
-    /// One step on every parameter of `net` with `grads` (in [`Mlp::params`] order).
-    pub fn step(&mut self, b: &B, net: &mut Mlp<B>, grads: &[B::Tensor]) -> Result<()> {
+    /// One step on every parameter of `net` with `grads` (in [`Mlp::params`] order), then the
+    /// soft update of `target` towards the stepped `net` (Polyak averaging,
+    /// `target <- tau * net + (1 - tau) * target`), parameter by parameter through
+    /// [`Backend::adamw_step_soft_update`] (one pass over each where the backend fuses them).
+    pub fn step_and_soft_update(
+        &mut self,
+        b: &B,
+        net: &mut Mlp<B>,
+        grads: &[B::Tensor],
+        target: &mut Mlp<B>,
+        tau: f32,
+    ) -> Result<()> {
         self.step += 1;
         let c = &self.config;
         let s = AdamStep {
@@ -303,14 +305,9 @@ impl<B: Backend> AdamW<B> {
             bias_correction1: 1.0 - c.beta1.powi(self.step as i32),
             bias_correction2: 1.0 - c.beta2.powi(self.step as i32),
         };
-        for (((p, g), m), v) in net
-            .params
-            .iter_mut()
-            .zip(grads)
-            .zip(&mut self.m)
-            .zip(&mut self.v)
-        {
-            b.adamw_step(p, g, m, v, &s)?;
+        let params = net.params.iter_mut().zip(&mut target.params);
+        for ((((p, t), g), m), v) in params.zip(grads).zip(&mut self.m).zip(&mut self.v) {
+            b.adamw_step_soft_update(p, g, m, v, &s, t, tau)?;
         }
         Ok(())
     }

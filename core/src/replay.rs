@@ -285,7 +285,7 @@ mod tests {
             reward: -1.0,
             next_obs: vec![x + 1.0, 0.0],
             next_achieved_goal: vec![x + 1.0, 0.0],
-            terminated: i % 2 == 0,
+            terminated: i.is_multiple_of(2),
         }
     }
 

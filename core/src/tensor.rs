@@ -203,6 +203,30 @@ pub trait Backend: Clone + Debug {
         Ok(())
     }
 
+    /// [`Backend::adamw_step`] on `param`, then [`Backend::soft_update`] of `target` towards
+    /// the stepped `param`, with the same values as the two calls; a backend may fuse them
+    /// into one pass over the parameter (native does).
+    #[allow(clippy::too_many_arguments)]
+    fn adamw_step_soft_update(
+        &self,
+        param: &mut Self::Tensor,
+        grad: &Self::Tensor,
+        m: &mut Self::Tensor,
+        v: &mut Self::Tensor,
+        s: &AdamStep,
+        target: &mut Self::Tensor,
+        tau: f32,
+    ) -> BackendResult<()> {
+        // refused before anything is stepped
+        check::same(
+            "adamw_step_soft_update",
+            self.shape(target),
+            self.shape(param),
+        )?;
+        self.adamw_step(param, grad, m, v, s)?;
+        self.soft_update(target, param, tau)
+    }
+
     /// Polyak averaging of a target parameter: `target <- tau * source + (1 - tau) * target`.
     fn soft_update(
         &self,
@@ -218,34 +242,93 @@ pub trait Backend: Clone + Debug {
     }
 }
 
-/// The provided [`Backend::adamw_step`] as one in-place pass over raw values, for backends
-/// that can reach their tensors' memory: the same `f32` operations in the same order
-/// (including `affine`'s `+ 0.0`), so the results are bit for bit the provided ones.
-#[multiversion::multiversion(targets = "simd")]
-pub fn adamw_in_place(p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32], s: &AdamStep) {
-    let (b1, c1) = (s.beta1, 1.0 - s.beta1);
-    let (b2, c2) = (s.beta2, 1.0 - s.beta2);
-    let decay = 1.0 - s.lr * s.weight_decay;
-    let inv_sqrt_bc2 = 1.0 / s.bias_correction2.sqrt();
-    let step = -s.lr / s.bias_correction1;
-    let eps = s.eps;
-    // Scalars in locals and the slices walked in lockstep, so that the loop vectorises.
-    for (((p, m), v), &g) in p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(g) {
-        let m1 = (*m * b1 + 0.0) + (g * c1 + 0.0);
-        let v1 = (*v * b2 + 0.0) + ((g * g) * c2 + 0.0);
+/// AdamW's per-value formula for one step (see [`AdamStep`]), with the step's scalars worked
+/// out once.
+struct AdamValues {
+    b1: f32,
+    c1: f32,
+    b2: f32,
+    c2: f32,
+    decay: f32,
+    inv_sqrt_bc2: f32,
+    step: f32,
+    eps: f32,
+}
+
+impl AdamValues {
+    fn new(s: &AdamStep) -> AdamValues {
+        AdamValues {
+            b1: s.beta1,
+            c1: 1.0 - s.beta1,
+            b2: s.beta2,
+            c2: 1.0 - s.beta2,
+            decay: 1.0 - s.lr * s.weight_decay,
+            inv_sqrt_bc2: 1.0 / s.bias_correction2.sqrt(),
+            step: -s.lr / s.bias_correction1,
+            eps: s.eps,
+        }
+    }
+
+    /// The provided [`Backend::adamw_step`] on one value: the same `f32` operations in the
+    /// same order (including `affine`'s `+ 0.0`).
+    #[inline(always)]
+    fn apply(&self, p: &mut f32, m: &mut f32, v: &mut f32, g: f32) {
+        let m1 = (*m * self.b1 + 0.0) + (g * self.c1 + 0.0);
+        let v1 = (*v * self.b2 + 0.0) + ((g * g) * self.c2 + 0.0);
         *m = m1;
         *v = v1;
-        let denom = v1.sqrt() * inv_sqrt_bc2 + eps;
-        *p = (*p * decay + 0.0) + ((m1 / denom) * step + 0.0);
+        let denom = v1.sqrt() * self.inv_sqrt_bc2 + self.eps;
+        *p = (*p * self.decay + 0.0) + ((m1 / denom) * self.step + 0.0);
     }
 }
 
-/// The provided [`Backend::soft_update`] as one in-place pass over raw values, bit for bit.
-#[multiversion::multiversion(targets = "simd")]
-pub fn soft_update_in_place(target: &mut [f32], source: &[f32], tau: f32) {
-    let keep = 1.0 - tau;
-    for (t, &s) in target.iter_mut().zip(source) {
-        *t = (s * tau + 0.0) + (*t * keep + 0.0);
+/// The provided [`Backend::soft_update`] on one value, bit for bit.
+#[inline(always)]
+fn soft_update_value(target: f32, source: f32, tau: f32, keep: f32) -> f32 {
+    (source * tau + 0.0) + (target * keep + 0.0)
+}
+
+crate::simd::simd_versions! {
+    /// The provided [`Backend::adamw_step`] as one in-place pass over raw values, for backends
+    /// that can reach their tensors' memory, bit for bit the provided one.
+    pub fn adamw_in_place(p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32], s: &AdamStep) {
+        let adam = AdamValues::new(s);
+        // the slices walked in lockstep, so that the loop vectorises
+        for (((p, m), v), &g) in p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(g) {
+            adam.apply(p, m, v, g);
+        }
+    }
+}
+
+crate::simd::simd_versions! {
+    /// The provided [`Backend::soft_update`] as one in-place pass over raw values, bit for bit.
+    pub fn soft_update_in_place(target: &mut [f32], source: &[f32], tau: f32) {
+        let keep = 1.0 - tau;
+        for (t, &s) in target.iter_mut().zip(source) {
+            *t = soft_update_value(*t, s, tau, keep);
+        }
+    }
+}
+
+crate::simd::simd_versions! {
+    /// [`adamw_in_place`] then [`soft_update_in_place`] of `target` towards the stepped `p`, in
+    /// one pass (each parameter is read once for both), bit for bit the two.
+    pub fn adamw_soft_update_in_place(
+        p: &mut [f32],
+        m: &mut [f32],
+        v: &mut [f32],
+        g: &[f32],
+        s: &AdamStep,
+        target: &mut [f32],
+        tau: f32,
+    ) {
+        let adam = AdamValues::new(s);
+        let keep = 1.0 - tau;
+        let values = p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(g);
+        for ((((p, m), v), &g), t) in values.zip(target.iter_mut()) {
+            adam.apply(p, m, v, g);
+            *t = soft_update_value(*t, *p, tau, keep);
+        }
     }
 }
 

@@ -47,10 +47,9 @@ impl Drop for Op {
         | Op::Tanh(_, out)
         | Op::Exp(_, out)
         | Op::LogSoftmax(_, out) = self
+            && let Some(values) = Rc::get_mut(out)
         {
-            if let Some(values) = Rc::get_mut(out) {
-                kernels::recycle(std::mem::take(values));
-            }
+            kernels::recycle(std::mem::take(values));
         }
     }
 }
@@ -126,18 +125,20 @@ pub(super) fn backward(loss: &Tensor) -> HashMap<u64, Vec<f32>> {
             leaves.insert(node.id, g);
             continue;
         }
-        propagate(&node.op, &g, &mut grads);
-        kernels::recycle(g);
+        propagate(&node.op, g, &mut grads);
     }
     leaves
 }
 
-/// Adds `g` into the gradient of `t`, when `t` is tracked.
+/// Adds `g` into the gradient of `t`, when `t` is tracked (else leaves `g` to the pool).
 fn accumulate(grads: &mut HashMap<u64, Vec<f32>>, t: &Tensor, g: Vec<f32>) {
-    let Some(node) = &t.node else { return };
+    let Some(node) = &t.node else {
+        kernels::recycle(g);
+        return;
+    };
     match grads.get_mut(&node.id) {
         Some(acc) => {
-            acc.iter_mut().zip(&g).for_each(|(a, b)| *a += b);
+            kernels::add_in_place(acc, &g);
             kernels::recycle(g);
         }
         None => {
@@ -165,46 +166,46 @@ fn bias_backward(b: &Tensor, g: &[f32], grads: &mut HashMap<u64, Vec<f32>>) {
     }
 }
 
-/// The vector-Jacobian products of one operation for the output gradient `g`.
-fn propagate(op: &Op, g: &[f32], grads: &mut HashMap<u64, Vec<f32>>) {
+/// The vector-Jacobian products of one operation for its output's gradient `g`, which it
+/// reuses in place where it can (an elementwise operation's input gradient is its output's,
+/// transformed).
+fn propagate(op: &Op, mut g: Vec<f32>, grads: &mut HashMap<u64, Vec<f32>>) {
     match op {
         Op::Leaf => {}
-        Op::MatmulT(x, w) => matmul_t_backward(x, w, g, grads),
+        Op::MatmulT(x, w) => matmul_t_backward(x, w, &g, grads),
         Op::Linear(x, w, b) => {
-            matmul_t_backward(x, w, g, grads);
-            bias_backward(b, g, grads);
-        }
-        Op::LinearRelu(x, w, b, out) => {
-            let g: Vec<f32> = g
-                .iter()
-                .zip(out.iter())
-                .map(|(&g, &y)| if y > 0.0 { g } else { 0.0 })
-                .collect();
             matmul_t_backward(x, w, &g, grads);
             bias_backward(b, &g, grads);
-            kernels::recycle(g);
+        }
+        Op::LinearRelu(x, w, b, out) => {
+            if b.tracked() {
+                let db = kernels::relu_backward_column_sums(&mut g, out, b.cols);
+                accumulate(grads, b, db);
+            } else {
+                kernels::relu_backward_in_place(&mut g, out);
+            }
+            matmul_t_backward(x, w, &g, grads);
         }
         Op::AddRow(x, b) => {
-            bias_backward(b, g, grads);
-            accumulate(grads, x, g.to_vec());
+            bias_backward(b, &g, grads);
+            return accumulate(grads, x, g);
         }
         Op::Relu(x, out) => {
-            let dx = g
-                .iter()
-                .zip(out.iter())
-                .map(|(&g, &y)| if y > 0.0 { g } else { 0.0 });
-            accumulate(grads, x, dx.collect());
+            kernels::relu_backward_in_place(&mut g, out);
+            return accumulate(grads, x, g);
         }
         Op::Tanh(x, out) => {
-            let dx = g.iter().zip(out.iter()).map(|(&g, &y)| g * (1.0 - y * y));
-            accumulate(grads, x, dx.collect());
+            g.iter_mut()
+                .zip(out.iter())
+                .for_each(|(g, &y)| *g *= 1.0 - y * y);
+            return accumulate(grads, x, g);
         }
         Op::Exp(x, out) => {
-            let dx = g.iter().zip(out.iter()).map(|(&g, &y)| g * y);
-            accumulate(grads, x, dx.collect());
+            g.iter_mut().zip(out.iter()).for_each(|(g, &y)| *g *= y);
+            return accumulate(grads, x, g);
         }
         Op::LogSoftmax(x, out) => {
-            accumulate(grads, x, kernels::log_softmax_backward(g, out, x.cols));
+            accumulate(grads, x, kernels::log_softmax_backward(&g, out, x.cols));
         }
         Op::ConcatCols(parts) => {
             let total: usize = parts.iter().map(|p| p.cols).sum();
@@ -221,35 +222,30 @@ fn propagate(op: &Op, g: &[f32], grads: &mut HashMap<u64, Vec<f32>>) {
             }
         }
         Op::Add(a, b) => {
-            accumulate(grads, a, g.to_vec());
-            accumulate(grads, b, g.to_vec());
+            accumulate(grads, a, g.clone());
+            return accumulate(grads, b, g);
         }
         Op::Sub(a, b) => {
-            accumulate(grads, a, g.to_vec());
-            accumulate(grads, b, g.iter().map(|v| -v).collect());
+            accumulate(grads, a, g.clone());
+            g.iter_mut().for_each(|v| *v = -*v);
+            return accumulate(grads, b, g);
         }
         Op::Mul(a, b) => {
             if a.tracked() {
-                accumulate(
-                    grads,
-                    a,
-                    g.iter().zip(b.data.iter()).map(|(g, y)| g * y).collect(),
-                );
+                let da = g.iter().zip(b.data.iter()).map(|(g, y)| g * y).collect();
+                accumulate(grads, a, da);
             }
-            if b.tracked() {
-                accumulate(
-                    grads,
-                    b,
-                    g.iter().zip(a.data.iter()).map(|(g, x)| g * x).collect(),
-                );
-            }
+            g.iter_mut().zip(a.data.iter()).for_each(|(g, x)| *g *= x);
+            return accumulate(grads, b, g);
         }
         Op::Affine(a, scale) => {
-            accumulate(grads, a, g.iter().map(|v| v * scale).collect());
+            g.iter_mut().for_each(|v| *v *= scale);
+            return accumulate(grads, a, g);
         }
         Op::Mean(a) => {
             let n = a.data.len() as f32;
             accumulate(grads, a, vec![g[0] / n; a.data.len()]);
         }
     }
+    kernels::recycle(g);
 }

@@ -79,12 +79,17 @@ pub(super) fn recycle(values: Vec<f32>) {
 /// a side to 32 rows.
 const NARROW: usize = 8;
 
-/// The dot product of two equal-length slices, with 16 independent partial sums so that it
-/// vectorises.
+/// The partial sums of [`dot`]: two vectors of AVX-512, four of AVX2, so that consecutive
+/// chunks do not wait on each other's additions.
+const LANES: usize = 32;
+
+/// The dot product of two equal-length slices, with [`LANES`] independent partial sums so
+/// that it vectorises, added pairwise at the end (a few vector additions, not a chain of
+/// scalar ones).
 #[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
-    let mut acc = [0.0f32; 16];
-    let (ca, cb) = (a.chunks_exact(16), b.chunks_exact(16));
+    let mut acc = [0.0f32; LANES];
+    let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
     let tail: f32 = ca
         .remainder()
         .iter()
@@ -92,19 +97,27 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
         .map(|(x, y)| x * y)
         .sum();
     for (x, y) in ca.zip(cb) {
-        for l in 0..16 {
+        for l in 0..LANES {
             acc[l] += x[l] * y[l];
         }
     }
-    acc.iter().sum::<f32>() + tail
+    let mut width = LANES;
+    while width > 1 {
+        width /= 2;
+        for l in 0..width {
+            acc[l] += acc[l + width];
+        }
+    }
+    acc[0] + tail
 }
 
-/// `x · wᵀ` into `out` (which holds the starting values) for a narrow `w: [m, k]`.
-#[multiversion::multiversion(targets = "simd")]
-fn narrow_matmul_t_add(out: &mut [f32], x: &[f32], k: usize, w: &[f32], m: usize) {
-    for (row, o) in x.chunks_exact(k).zip(out.chunks_exact_mut(m)) {
-        for (j, o) in o.iter_mut().enumerate() {
-            *o += dot(row, &w[j * k..(j + 1) * k]);
+crate::simd::simd_versions! {
+    /// `x · wᵀ` into `out` (every value written) for a narrow `w: [m, k]`.
+    fn narrow_matmul_t(out: &mut [f32], x: &[f32], k: usize, w: &[f32], m: usize) {
+        for (row, o) in x.chunks_exact(k).zip(out.chunks_exact_mut(m)) {
+            for (j, o) in o.iter_mut().enumerate() {
+                *o = dot(row, &w[j * k..(j + 1) * k]);
+            }
         }
     }
 }
@@ -112,8 +125,15 @@ fn narrow_matmul_t_add(out: &mut [f32], x: &[f32], k: usize, w: &[f32], m: usize
 /// `x · wᵀ` for `x: [n, k]` and `w: [m, k]`, giving `[n, m]`.
 pub(super) fn matmul_t(x: &[f32], n: usize, k: usize, w: &[f32], m: usize) -> Vec<f32> {
     if m <= NARROW || n <= NARROW {
-        let mut out = vec![0.0; n * m];
-        narrow_matmul_t_add(&mut out, x, k, w, m);
+        let mut out = scratch(n * m);
+        narrow_matmul_t(&mut out, x, k, w, m);
+        return out;
+    }
+    if k <= NARROW {
+        // a first layer, of a few inputs: rows of axpys over `wᵀ`
+        let w_t = transpose(w, m, k);
+        let out = matmul(x, n, k, &w_t, m);
+        recycle(w_t);
         return out;
     }
     let mut out = scratch(n * m);
@@ -148,6 +168,20 @@ pub(super) fn linear(
 
 /// `g · w` for `g: [n, m]` and `w: [m, k]`, giving `[n, k]`.
 pub(super) fn matmul(g: &[f32], n: usize, m: usize, w: &[f32], k: usize) -> Vec<f32> {
+    if m <= NARROW {
+        // through a last layer, of 1 or 2 units, or a first layer's forward: axpys
+        let mut out = scratch(n * k);
+        short_matmul(&mut out, g, m, w, k);
+        return out;
+    }
+    if k <= NARROW {
+        // into a first layer's input: dot products with the rows of `wᵀ`
+        let w_t = transpose(w, m, k);
+        let mut out = scratch(n * k);
+        narrow_matmul_t(&mut out, g, m, &w_t, k);
+        recycle(w_t);
+        return out;
+    }
     let mut out = scratch(n * k);
     product(
         MatMut::from_row_major_slice_mut(&mut out, n, k),
@@ -161,8 +195,16 @@ pub(super) fn matmul(g: &[f32], n: usize, m: usize, w: &[f32], k: usize) -> Vec<
 /// `gᵀ · x` for `g: [n, m]` and `x: [n, k]`, giving `[m, k]`.
 pub(super) fn matmul_tn(g: &[f32], n: usize, m: usize, x: &[f32], k: usize) -> Vec<f32> {
     if m <= NARROW {
-        let mut out = vec![0.0; m * k];
+        let mut out = zeroed(m * k);
         narrow_matmul_tn_add(&mut out, g, m, x, k);
+        return out;
+    }
+    if k <= NARROW {
+        // a first layer's weight gradient: `(xᵀ · g)ᵀ`, with `x` the narrow side
+        let mut out_t = zeroed(k * m);
+        narrow_matmul_tn_add(&mut out_t, x, k, g, m);
+        let out = transpose(&out_t, k, m);
+        recycle(out_t);
         return out;
     }
     let mut out = scratch(m * k);
@@ -175,44 +217,130 @@ pub(super) fn matmul_tn(g: &[f32], n: usize, m: usize, x: &[f32], k: usize) -> V
     out
 }
 
-/// `gᵀ · x` added into `out: [m, k]` for a narrow `g: [n, m]`: `out[j, :]` is the sum over
-/// rows `r` of `g[r, j] * x[r, :]`.
-#[multiversion::multiversion(targets = "simd")]
-fn narrow_matmul_tn_add(out: &mut [f32], g: &[f32], m: usize, x: &[f32], k: usize) {
-    for (gr, xr) in g.chunks_exact(m).zip(x.chunks_exact(k)) {
-        for (j, o) in out.chunks_exact_mut(k).enumerate() {
-            let gj = gr[j];
-            o.iter_mut().zip(xr).for_each(|(o, x)| *o += gj * x);
+crate::simd::simd_versions! {
+    /// `g · w` into `out: [n, k]` (every value written) for a short inner side (`g: [n, m]`
+    /// with `m` small, `w: [m, k]`): each block of [`BLOCK`] values of an output row is summed
+    /// over the `m` rows of `w` in registers, then stored once.
+    fn short_matmul(out: &mut [f32], g: &[f32], m: usize, w: &[f32], k: usize) {
+        for (gr, o) in g.chunks_exact(m).zip(out.chunks_exact_mut(k)) {
+            let mut blocks = o.chunks_exact_mut(BLOCK);
+            for (b, ob) in (&mut blocks).enumerate() {
+                let mut acc = [0.0f32; BLOCK];
+                for (&gl, wl) in gr.iter().zip(w.chunks_exact(k)) {
+                    let wb = &wl[b * BLOCK..(b + 1) * BLOCK];
+                    acc.iter_mut().zip(wb).for_each(|(a, w)| *a += gl * w);
+                }
+                ob.copy_from_slice(&acc);
+            }
+            let rest = blocks.into_remainder();
+            let done = k - rest.len();
+            for (j, o) in rest.iter_mut().enumerate() {
+                let column = gr.iter().zip(w.chunks_exact(k)).map(|(&gl, wl)| gl * wl[done + j]);
+                *o = column.sum();
+            }
         }
     }
 }
 
-/// Adds the row `b` to every row of the row-major `x`.
-#[multiversion::multiversion(targets = "simd")]
-pub(super) fn add_row_in_place(x: &mut [f32], b: &[f32]) {
-    for row in x.chunks_exact_mut(b.len()) {
-        row.iter_mut().zip(b).for_each(|(v, b)| *v += b);
+crate::simd::simd_versions! {
+    /// A ReLU's backward from its output `y`, in place: `g` where `y > 0`, else 0.
+    pub(super) fn relu_backward_in_place(g: &mut [f32], y: &[f32]) {
+        for (g, &y) in g.iter_mut().zip(y) {
+            if y <= 0.0 {
+                *g = 0.0;
+            }
+        }
     }
 }
 
-/// Adds the row `b` to every row of the row-major `x`, then `max(·, 0)`.
-#[multiversion::multiversion(targets = "simd")]
-fn add_row_relu_in_place(x: &mut [f32], b: &[f32]) {
-    for row in x.chunks_exact_mut(b.len()) {
-        row.iter_mut()
-            .zip(b)
-            .for_each(|(v, b)| *v = (*v + b).max(0.0));
+crate::simd::simd_versions! {
+    /// [`relu_backward_in_place`] on the row-major `g` with `cols` columns, giving the column
+    /// sums of the result (the gradient of the bias before the ReLU) from the same pass.
+    pub(super) fn relu_backward_column_sums(g: &mut [f32], y: &[f32], cols: usize) -> Vec<f32> {
+        let mut sums = vec![0.0; cols];
+        for (row, y) in g.chunks_exact_mut(cols).zip(y.chunks_exact(cols)) {
+            for ((g, &y), s) in row.iter_mut().zip(y).zip(sums.iter_mut()) {
+                if y <= 0.0 {
+                    *g = 0.0;
+                }
+                *s += *g;
+            }
+        }
+        sums
     }
 }
 
-/// The sums of each column of the row-major `g` with `cols` columns, as one row.
-#[multiversion::multiversion(targets = "simd")]
-pub(super) fn column_sums(g: &[f32], cols: usize) -> Vec<f32> {
-    let mut out = vec![0.0; cols];
-    for row in g.chunks_exact(cols) {
-        out.iter_mut().zip(row).for_each(|(o, v)| *o += v);
+crate::simd::simd_versions! {
+    /// `acc += g`, elementwise.
+    pub(super) fn add_in_place(acc: &mut [f32], g: &[f32]) {
+        acc.iter_mut().zip(g).for_each(|(a, g)| *a += g);
+    }
+}
+
+/// The values of an output row that [`short_matmul`] sums in registers at a time: four
+/// AVX-512 vectors, eight AVX2 ones.
+const BLOCK: usize = 64;
+
+/// A buffer of `len` zeros, from the pool where it can.
+fn zeroed(len: usize) -> Vec<f32> {
+    let mut values = scratch(len);
+    values.fill(0.0);
+    values
+}
+
+/// The row-major transpose of the row-major `a: [rows, cols]`.
+fn transpose(a: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+    let mut out = scratch(rows * cols);
+    for (r, row) in a.chunks_exact(cols).enumerate() {
+        for (c, &v) in row.iter().enumerate() {
+            out[c * rows + r] = v;
+        }
     }
     out
+}
+
+crate::simd::simd_versions! {
+    /// `gᵀ · x` added into `out: [m, k]` for a narrow `g: [n, m]`: `out[j, :]` is the sum over
+    /// rows `r` of `g[r, j] * x[r, :]`.
+    fn narrow_matmul_tn_add(out: &mut [f32], g: &[f32], m: usize, x: &[f32], k: usize) {
+        for (gr, xr) in g.chunks_exact(m).zip(x.chunks_exact(k)) {
+            for (j, o) in out.chunks_exact_mut(k).enumerate() {
+                let gj = gr[j];
+                o.iter_mut().zip(xr).for_each(|(o, x)| *o += gj * x);
+            }
+        }
+    }
+}
+
+crate::simd::simd_versions! {
+    /// Adds the row `b` to every row of the row-major `x`.
+    pub(super) fn add_row_in_place(x: &mut [f32], b: &[f32]) {
+        for row in x.chunks_exact_mut(b.len()) {
+            row.iter_mut().zip(b).for_each(|(v, b)| *v += b);
+        }
+    }
+}
+
+crate::simd::simd_versions! {
+    /// Adds the row `b` to every row of the row-major `x`, then `max(·, 0)`.
+    fn add_row_relu_in_place(x: &mut [f32], b: &[f32]) {
+        for row in x.chunks_exact_mut(b.len()) {
+            row.iter_mut()
+                .zip(b)
+                .for_each(|(v, b)| *v = (*v + b).max(0.0));
+        }
+    }
+}
+
+crate::simd::simd_versions! {
+    /// The sums of each column of the row-major `g` with `cols` columns, as one row.
+    pub(super) fn column_sums(g: &[f32], cols: usize) -> Vec<f32> {
+        let mut out = vec![0.0; cols];
+        for row in g.chunks_exact(cols) {
+            out.iter_mut().zip(row).for_each(|(o, v)| *o += v);
+        }
+        out
+    }
 }
 
 /// Row-wise log-softmax of the row-major `x` with `cols` columns: per row, the maximum, then
@@ -257,16 +385,48 @@ mod tests {
         out
     }
 
-    fn transpose(a: &[f32], rows: usize, cols: usize) -> Vec<f32> {
-        (0..cols * rows)
-            .map(|i| a[(i % rows) * cols + i / rows])
-            .collect()
+    fn close(what: &str, got: &[f32], want: &[f32]) {
+        assert_eq!(got.len(), want.len(), "{what}");
+        for (g, w) in got.iter().zip(want) {
+            assert!(
+                (g - w).abs() <= 1e-4 * (1.0 + w.abs()),
+                "{what}: {g} vs {w}"
+            );
+        }
     }
 
-    fn close(got: &[f32], want: &[f32]) {
-        assert_eq!(got.len(), want.len());
-        for (g, w) in got.iter().zip(want) {
-            assert!((g - w).abs() <= 1e-4 * (1.0 + w.abs()), "{g} vs {w}");
+    /// Every product agrees with the naive one whichever path its shape takes: faer, a
+    /// narrow output side, a short inner side (a first layer's forward, a backward through a
+    /// last layer) or a narrow input side (a first layer's gradients).
+    #[test]
+    fn every_path_gives_the_naive_products() {
+        let value = |i: usize| ((i * 7919) % 101) as f32 / 50.0 - 1.0;
+        for (n, k, m) in [
+            (40, 33, 48),
+            (40, 6, 48),
+            (40, 33, 2),
+            (40, 2, 33),
+            (3, 33, 48),
+        ] {
+            let x: Vec<f32> = (0..n * k).map(value).collect();
+            let w: Vec<f32> = (0..m * k).map(|i| value(i + 5)).collect();
+            let g: Vec<f32> = (0..n * m).map(|i| value(i + 11)).collect();
+            let shape = format!("n {n}, k {k}, m {m}");
+            close(
+                &format!("x · wᵀ, {shape}"),
+                &matmul_t(&x, n, k, &w, m),
+                &naive(&x, &transpose(&w, m, k), n, k, m),
+            );
+            close(
+                &format!("g · w, {shape}"),
+                &matmul(&g, n, m, &w, k),
+                &naive(&g, &w, n, m, k),
+            );
+            close(
+                &format!("gᵀ · x, {shape}"),
+                &matmul_tn(&g, n, m, &x, k),
+                &naive(&transpose(&g, n, m), &x, m, n, k),
+            );
         }
     }
 
@@ -286,13 +446,14 @@ mod tests {
             }
         }
         let xwt = naive(&x, &transpose(&w, m, k), n, k, m);
-        close(&matmul_t(&x, n, k, &w, m), &xwt);
+        close("x · wᵀ", &matmul_t(&x, n, k, &w, m), &xwt);
         let with_bias: Vec<f32> = xwt.iter().enumerate().map(|(i, v)| v + b[i % m]).collect();
-        close(&linear(&x, n, k, &w, m, &b, false), &with_bias);
+        close("linear", &linear(&x, n, k, &w, m, &b, false), &with_bias);
         let relu: Vec<f32> = with_bias.iter().map(|v| v.max(0.0)).collect();
-        close(&linear(&x, n, k, &w, m, &b, true), &relu);
-        close(&matmul(&g, n, m, &w, k), &naive(&g, &w, n, m, k));
+        close("linear_relu", &linear(&x, n, k, &w, m, &b, true), &relu);
+        close("g · w", &matmul(&g, n, m, &w, k), &naive(&g, &w, n, m, k));
         close(
+            "gᵀ · x",
             &matmul_tn(&g, n, m, &x, k),
             &naive(&transpose(&g, n, m), &x, m, n, k),
         );

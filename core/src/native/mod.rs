@@ -16,7 +16,10 @@ mod kernels;
 use std::rc::Rc;
 
 use crate::tensor::check::{self, Dims};
-use crate::tensor::{AdamStep, Backend, BackendResult, adamw_in_place, soft_update_in_place};
+use crate::tensor::{
+    AdamStep, Backend, BackendResult, adamw_in_place, adamw_soft_update_in_place,
+    soft_update_in_place,
+};
 use autodiff::{Node, Op};
 
 /// The native backend. Stateless: every tensor carries its own data and gradient record.
@@ -362,6 +365,33 @@ impl Backend for NativeBackend {
             s,
         );
         param.node = Some(Node::new(Op::Leaf));
+        Ok(())
+    }
+
+    /// Fused: one pass over each parameter steps it and moves its target.
+    fn adamw_step_soft_update(
+        &self,
+        param: &mut Tensor,
+        grad: &Tensor,
+        m: &mut Tensor,
+        v: &mut Tensor,
+        s: &AdamStep,
+        target: &mut Tensor,
+        tau: f32,
+    ) -> BackendResult<()> {
+        let dims = check::adamw_step(param.dims(), grad.dims(), m.dims(), v.dims())?;
+        check::same("adamw_step_soft_update", target.dims(), dims)?;
+        adamw_soft_update_in_place(
+            Rc::make_mut(&mut param.data).as_mut_slice(),
+            Rc::make_mut(&mut m.data).as_mut_slice(),
+            Rc::make_mut(&mut v.data).as_mut_slice(),
+            &grad.data,
+            s,
+            Rc::make_mut(&mut target.data).as_mut_slice(),
+            tau,
+        );
+        param.node = Some(Node::new(Op::Leaf));
+        target.node = None;
         Ok(())
     }
 
