@@ -79,17 +79,13 @@ pub(super) fn recycle(values: Vec<f32>) {
 /// a side to 32 rows.
 const NARROW: usize = 8;
 
-/// The partial sums of [`dot`]: two vectors of AVX-512, four of AVX2, so that consecutive
-/// chunks do not wait on each other's additions.
-const LANES: usize = 32;
-
-/// The dot product of two equal-length slices, with [`LANES`] independent partial sums so
-/// that it vectorises, added pairwise at the end (a few vector additions, not a chain of
-/// scalar ones).
+/// The dot product of two equal-length slices, with 16 independent partial sums so that it
+/// vectorises. (32 partial sums added pairwise at the end measured 5% slower on the whole
+/// update, on a Zen 5.)
 #[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
-    let mut acc = [0.0f32; LANES];
-    let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+    let mut acc = [0.0f32; 16];
+    let (ca, cb) = (a.chunks_exact(16), b.chunks_exact(16));
     let tail: f32 = ca
         .remainder()
         .iter()
@@ -97,18 +93,11 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
         .map(|(x, y)| x * y)
         .sum();
     for (x, y) in ca.zip(cb) {
-        for l in 0..LANES {
+        for l in 0..16 {
             acc[l] += x[l] * y[l];
         }
     }
-    let mut width = LANES;
-    while width > 1 {
-        width /= 2;
-        for l in 0..width {
-            acc[l] += acc[l + width];
-        }
-    }
-    acc[0] + tail
+    acc.iter().sum::<f32>() + tail
 }
 
 crate::simd::simd_versions! {
