@@ -17,8 +17,7 @@ use std::rc::Rc;
 
 use crate::tensor::check::{self, Dims};
 use crate::tensor::{
-    AdamStep, Backend, BackendResult, adamw_in_place, adamw_soft_update_in_place,
-    soft_update_in_place,
+    AdamStep, Backend, BackendResult, adamw_soft_update_in_place, soft_update_in_place,
 };
 use autodiff::{Node, Op};
 
@@ -347,28 +346,9 @@ impl Backend for NativeBackend {
         Ok(Tensor::new(rows, cols, vec![0.0; rows * cols], None))
     }
 
-    /// In place (when nothing else holds the buffers), bit for bit the provided version.
-    fn adamw_step(
-        &self,
-        param: &mut Tensor,
-        grad: &Tensor,
-        m: &mut Tensor,
-        v: &mut Tensor,
-        s: &AdamStep,
-    ) -> BackendResult<()> {
-        check::adamw_step(param.dims(), grad.dims(), m.dims(), v.dims())?;
-        adamw_in_place(
-            Rc::make_mut(&mut param.data).as_mut_slice(),
-            Rc::make_mut(&mut m.data).as_mut_slice(),
-            Rc::make_mut(&mut v.data).as_mut_slice(),
-            &grad.data,
-            s,
-        );
-        param.node = Some(Node::new(Op::Leaf));
-        Ok(())
-    }
-
-    /// Fused: one pass over each parameter steps it and moves its target.
+    /// Fused: one in-place pass over each parameter (when nothing else holds the buffers)
+    /// steps it and moves its target, bit for bit the provided version. (`adamw_step` alone,
+    /// which the core's optimiser no longer calls, is the provided one.)
     fn adamw_step_soft_update(
         &self,
         param: &mut Tensor,
