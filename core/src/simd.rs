@@ -5,9 +5,8 @@
 /// (`multiversion`). The default target is baseline x86-64 (SSE2).
 ///
 /// AVX-512 is in the list, where multiversion's own `"simd"` preset leaves it out: AdamW's
-/// pass is bound by its square roots and divisions, not by memory, and ran in 11 µs with
-/// AVX-512 against 19 µs with AVX2 over a critic's 67,841 parameters (AMD EPYC, Zen 5,
-/// 2026-12-20). None of the loops contracts a multiply and an add into an FMA (Rust does not
+/// pass is bound by its square roots and divisions, not by memory, and its AVX-512 version
+/// ran in a little over half the time of its AVX2 one (AMD EPYC, Zen 5, 2026-12-20). None of the loops contracts a multiply and an add into an FMA (Rust does not
 /// without being asked), so every version gives the same bits.
 macro_rules! simd_versions {
     ($item:item) => {

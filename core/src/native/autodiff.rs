@@ -235,8 +235,10 @@ fn propagate(op: &Op, mut g: Vec<f32>, grads: &mut HashMap<u64, Vec<f32>>) {
                 let da = g.iter().zip(b.data.iter()).map(|(g, y)| g * y).collect();
                 accumulate(grads, a, da);
             }
-            g.iter_mut().zip(a.data.iter()).for_each(|(g, x)| *g *= x);
-            return accumulate(grads, b, g);
+            if b.tracked() {
+                g.iter_mut().zip(a.data.iter()).for_each(|(g, x)| *g *= x);
+                return accumulate(grads, b, g);
+            }
         }
         Op::Affine(a, scale) => {
             g.iter_mut().for_each(|v| *v *= scale);

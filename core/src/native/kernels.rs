@@ -80,7 +80,7 @@ pub(super) fn recycle(values: Vec<f32>) {
 const NARROW: usize = 8;
 
 /// The dot product of two equal-length slices, with 16 independent partial sums so that it
-/// vectorises. (32 partial sums added pairwise at the end measured 5% slower on the whole
+/// vectorises. (32 partial sums added pairwise at the end measured slower on the whole
 /// update, on a Zen 5.)
 #[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
@@ -392,7 +392,7 @@ mod tests {
         let value = |i: usize| ((i * 7919) % 101) as f32 / 50.0 - 1.0;
         for (n, k, m) in [
             (40, 33, 48),
-            (40, 6, 48),
+            (40, 6, 100),
             (40, 33, 2),
             (40, 2, 33),
             (3, 33, 48),
