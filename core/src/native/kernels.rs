@@ -245,14 +245,17 @@ crate::simd::simd_versions! {
 crate::simd::simd_versions! {
     /// [`relu_backward_in_place`] on the row-major `g` with `cols` columns, giving the column
     /// sums of the result (the gradient of the bias before the ReLU) from the same pass.
+    ///
+    /// The masked value is stored whole and summed from the register: written as "zero `g`
+    /// where masked, then add `g`", the compiler emits a masked store and a reload of it,
+    /// which the store buffer cannot forward (2.5 times as slow, on a Zen 5).
     pub(super) fn relu_backward_column_sums(g: &mut [f32], y: &[f32], cols: usize) -> Vec<f32> {
         let mut sums = vec![0.0; cols];
         for (row, y) in g.chunks_exact_mut(cols).zip(y.chunks_exact(cols)) {
             for ((g, &y), s) in row.iter_mut().zip(y).zip(sums.iter_mut()) {
-                if y <= 0.0 {
-                    *g = 0.0;
-                }
-                *s += *g;
+                let masked = if y <= 0.0 { 0.0 } else { *g };
+                *g = masked;
+                *s += masked;
             }
         }
         sums
