@@ -103,7 +103,7 @@ impl Snapshot {
             buffer: replay
                 .iter()
                 .step_by(stride)
-                .map(|t| t.achieved_goal.clone())
+                .map(|t| t.achieved_goal.to_vec())
                 .collect(),
             graph: match graph {
                 Some((g, kind)) => GraphFile::from_graph(g, env, kind),
@@ -218,16 +218,18 @@ mod tests {
     fn the_buffer_sample_is_an_even_stride_capped_at_the_maximum() {
         let mut replay = ReplayBuffer::new(10_000);
         for i in 0..5001 {
-            replay.push(Transition {
-                obs: vec![i as f32, 0.0],
-                achieved_goal: vec![i as f32, 0.0],
-                goal: vec![0.0, 0.0],
-                action: vec![0.0, 0.0],
-                reward: -1.0,
-                next_obs: vec![i as f32 + 1.0, 0.0],
-                next_achieved_goal: vec![i as f32 + 1.0, 0.0],
-                terminated: false,
-            });
+            replay
+                .push(Transition {
+                    obs: vec![i as f32, 0.0],
+                    achieved_goal: vec![i as f32, 0.0],
+                    goal: vec![0.0, 0.0],
+                    action: vec![0.0, 0.0],
+                    reward: -1.0,
+                    next_obs: vec![i as f32 + 1.0, 0.0],
+                    next_achieved_goal: vec![i as f32 + 1.0, 0.0],
+                    terminated: false,
+                })
+                .unwrap();
         }
         let outcome = EpisodeOutcome {
             success: false,

@@ -739,7 +739,8 @@ pub fn synthetic_replay(n: usize, seed: u64) -> hgb_core::replay::ReplayBuffer {
             reward: if done { 0.0 } else { -1.0 },
             next_obs: s2,
             terminated: done,
-        });
+        })
+        .expect("a transition of the buffer's widths");
     }
     buf
 }

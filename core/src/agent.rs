@@ -188,7 +188,7 @@ pub struct Agent<B: Backend> {
 fn buffer_states(replay: &ReplayBuffer) -> impl Iterator<Item = &[f32]> {
     replay
         .iter()
-        .flat_map(|t| [t.achieved_goal.as_slice(), t.next_achieved_goal.as_slice()])
+        .flat_map(|t| [t.achieved_goal, t.next_achieved_goal])
 }
 
 /// The reservoir an agent with `sgm` keeps: `None` unless it rebuilds from one.
@@ -674,7 +674,7 @@ impl<B: Backend> Agent<B> {
                     next_obs: step.obs.observation.clone(),
                     next_achieved_goal: step.obs.achieved_goal.clone(),
                     terminated,
-                });
+                })?;
             }
             if let (true, Some(memory)) = (opts.grow_graph, &mut self.memory) {
                 let d = GraphDistance::new(self.distance, &self.ddpg, &*env);

@@ -674,7 +674,8 @@ mod tests {
                     next_obs: vec![x + 0.5, 1.5],
                     next_achieved_goal: vec![x + 0.5, 1.5],
                     terminated: i % 7 == 0,
-                });
+                })
+                .unwrap();
             }
             r
         };

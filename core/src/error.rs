@@ -31,6 +31,10 @@ pub enum Error {
         #[source]
         source: safetensors::SafeTensorError,
     },
+    /// A transition that does not fit the replay buffer (its vectors of other lengths than
+    /// the buffer's).
+    #[error("replay buffer: {0}")]
+    Replay(String),
     /// A checkpoint that does not fit the run.
     #[error("checkpoint: {0}")]
     Checkpoint(String),

@@ -77,6 +77,19 @@ pub struct Transition {
     pub terminated: bool,
 }
 
+/// A stored transition, borrowed from the buffer (serialised as a [`Transition`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TransitionRef<'a> {
+    pub obs: &'a [f32],
+    pub achieved_goal: &'a [f32],
+    pub goal: &'a [f32],
+    pub action: &'a [f32],
+    pub reward: f32,
+    pub next_obs: &'a [f32],
+    pub next_achieved_goal: &'a [f32],
+    pub terminated: bool,
+}
+
 /// A sampled batch, laid out for the networks (see the module's `# Shapes`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Batch {
@@ -88,21 +101,111 @@ pub struct Batch {
     pub not_done: Vec<f32>,
 }
 
+/// The lengths of a transition's vectors: every transition of a buffer has the same.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Widths {
+    obs: usize,
+    goal: usize,
+    action: usize,
+}
+
+impl Widths {
+    fn of(t: &Transition) -> Option<Widths> {
+        let w = Widths {
+            obs: t.obs.len(),
+            goal: t.goal.len(),
+            action: t.action.len(),
+        };
+        let same = t.next_obs.len() == w.obs
+            && t.achieved_goal.len() == w.goal
+            && t.next_achieved_goal.len() == w.goal;
+        same.then_some(w)
+    }
+
+    /// The values of one slot: `obs | goal | achieved_goal | action | next_obs |
+    /// next_achieved_goal`, the network input `obs | goal` first.
+    fn row(&self) -> usize {
+        2 * self.obs + 3 * self.goal + self.action
+    }
+}
+
 /// The newest `capacity` transitions, with their episodes' boundaries (for HER).
-#[derive(Debug, Clone, Serialize, Deserialize)]
+///
+/// The transitions' values lie in one row-major array, a row per slot, so that a batch
+/// reads one short run of memory per row (its sampling was a tenth of the memory traffic of
+/// an update while each transition held six vectors of its own). Files keep the layout of
+/// one object per transition (`items`), which is what [`ReplayBuffer`]'s serde reads and
+/// writes.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(try_from = "ReplayFile")]
 pub struct ReplayBuffer {
     capacity: usize,
     /// Index the next push overwrites once the buffer is full.
     head: usize,
-    items: Vec<Transition>,
+    /// Fixed by the first transition stored.
+    widths: Option<Widths>,
+    /// [`Widths::row`] values per slot.
+    values: Vec<f32>,
+    reward: Vec<f32>,
+    terminated: Vec<bool>,
     /// Per slot: the transitions after it in its episode (0 for an episode's last, and while
-    /// its episode runs). Absent in files of hgb before HER: every transition its own
-    /// episode.
-    #[serde(default)]
+    /// its episode runs).
     to_end: Vec<u32>,
     /// The slots of the episode being stored, oldest first.
+    open: Vec<usize>,
+}
+
+/// A [`ReplayBuffer`] as files hold it.
+#[derive(Deserialize)]
+struct ReplayFile {
+    capacity: usize,
+    head: usize,
+    items: Vec<Transition>,
+    /// Absent in files of hgb before HER: every transition its own episode.
+    #[serde(default)]
+    to_end: Vec<u32>,
     #[serde(default)]
     open: Vec<usize>,
+}
+
+impl TryFrom<ReplayFile> for ReplayBuffer {
+    type Error = String;
+
+    fn try_from(file: ReplayFile) -> std::result::Result<ReplayBuffer, String> {
+        let mut buf = ReplayBuffer::new(file.capacity.max(file.items.len()));
+        for (i, t) in file.items.into_iter().enumerate() {
+            buf.store(t)
+                .map_err(|e| format!("replay buffer: transition {i}: {e}"))?;
+        }
+        let len = buf.len();
+        if !file.to_end.is_empty() {
+            if file.to_end.len() != len {
+                return Err(format!(
+                    "replay buffer: episode boundaries for {} slots over {len} items",
+                    file.to_end.len()
+                ));
+            }
+            buf.to_end = file.to_end;
+        }
+        buf.capacity = file.capacity;
+        buf.head = file.head;
+        buf.open = file.open;
+        Ok(buf)
+    }
+}
+
+impl Serialize for ReplayBuffer {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let items: Vec<TransitionRef<'_>> = (0..self.len()).map(|i| self.slot(i)).collect();
+        let mut st = s.serialize_struct("ReplayBuffer", 5)?;
+        st.serialize_field("capacity", &self.capacity)?;
+        st.serialize_field("head", &self.head)?;
+        st.serialize_field("items", &items)?;
+        st.serialize_field("to_end", &self.to_end)?;
+        st.serialize_field("open", &self.open)?;
+        st.end()
+    }
 }
 
 impl ReplayBuffer {
@@ -111,7 +214,10 @@ impl ReplayBuffer {
         ReplayBuffer {
             capacity,
             head: 0,
-            items: Vec::with_capacity(capacity),
+            widths: None,
+            values: Vec::new(),
+            reward: Vec::with_capacity(capacity),
+            terminated: Vec::with_capacity(capacity),
             to_end: Vec::with_capacity(capacity),
             open: Vec::new(),
         }
@@ -121,81 +227,95 @@ impl ReplayBuffer {
     /// consistent, and every transition of the env's dimensions with finite values.
     pub fn validate(&self, capacity: usize, spec: &EnvSpec) -> Result<()> {
         let bad = |what: String| Err(Error::Checkpoint(format!("replay buffer: {what}")));
+        let len = self.len();
         if self.capacity != capacity {
             return bad(format!(
                 "capacity {} but the config says {capacity}",
                 self.capacity
             ));
         }
-        if self.items.len() > capacity
-            || (self.head != 0 && (self.items.len() < capacity || self.head >= capacity))
-        {
+        if len > capacity || (self.head != 0 && (len < capacity || self.head >= capacity)) {
             return bad(format!(
-                "{} items with the ring at {} for capacity {capacity}",
-                self.items.len(),
+                "{len} items with the ring at {} for capacity {capacity}",
                 self.head
             ));
         }
-        let episodes_ok = (self.to_end.is_empty() && self.open.is_empty())
-            || (self.to_end.len() == self.items.len()
-                && self.to_end.iter().all(|&e| (e as usize) < self.items.len())
-                && self.open.iter().all(|&slot| slot < self.items.len()));
+        let episodes_ok = self.to_end.len() == len
+            && self.to_end.iter().all(|&e| (e as usize) < len)
+            && self.open.iter().all(|&slot| slot < len);
         if !episodes_ok {
             return bad(format!(
-                "episode boundaries for {} slots, {} of them open, over {} items",
+                "episode boundaries for {} slots, {} of them open, over {len} items",
                 self.to_end.len(),
                 self.open.len(),
-                self.items.len()
             ));
         }
-        for (i, t) in self.items.iter().enumerate() {
-            let dims = [
-                (t.obs.len(), spec.obs_dim),
-                (t.next_obs.len(), spec.obs_dim),
-                (t.achieved_goal.len(), spec.goal_dim),
-                (t.next_achieved_goal.len(), spec.goal_dim),
-                (t.goal.len(), spec.goal_dim),
-                (t.action.len(), spec.action_dim),
-            ];
-            if dims.iter().any(|(have, want)| have != want) {
-                return bad(format!("transition {i} has the wrong dimensions"));
-            }
-            let values = t
-                .obs
-                .iter()
-                .chain(&t.next_obs)
-                .chain(&t.achieved_goal)
-                .chain(&t.next_achieved_goal);
-            if values
-                .chain(&t.goal)
-                .chain(&t.action)
-                .any(|x| !x.is_finite())
-                || !t.reward.is_finite()
-            {
-                return bad(format!("transition {i} holds a non-finite value"));
-            }
+        let want = Widths {
+            obs: spec.obs_dim,
+            goal: spec.goal_dim,
+            action: spec.action_dim,
+        };
+        if self.widths.is_some_and(|w| w != want) {
+            return bad("its transitions have the wrong dimensions".into());
+        }
+        let values = self.values.iter().chain(&self.reward);
+        if let Some(i) = values.clone().position(|x| !x.is_finite()) {
+            let slot = match self.widths {
+                Some(w) if i < self.values.len() => i / w.row(),
+                _ => i - self.values.len(),
+            };
+            return bad(format!("transition {slot} holds a non-finite value"));
         }
         Ok(())
     }
 
     /// Stores a transition of the episode being stored, dropping the oldest when full.
-    pub fn push(&mut self, t: Transition) {
-        if self.to_end.len() < self.items.len() {
-            // a buffer read from a file of hgb before HER
-            self.to_end.resize(self.items.len(), 0);
+    /// Refuses one whose vectors' lengths differ from the first's.
+    pub fn push(&mut self, t: Transition) -> Result<()> {
+        let slot = self.store(t).map_err(Error::Replay)?;
+        self.open.push(slot);
+        Ok(())
+    }
+
+    /// Writes `t` into the next slot (the ring's), returning the slot.
+    fn store(&mut self, t: Transition) -> std::result::Result<usize, String> {
+        let w = Widths::of(&t).ok_or("its vectors' lengths disagree")?;
+        let widths = *self.widths.get_or_insert(w);
+        if w != widths {
+            return Err(format!(
+                "obs {}, goal {}, action {} values into a buffer of {}, {}, {}",
+                w.obs, w.goal, w.action, widths.obs, widths.goal, widths.action
+            ));
         }
-        let slot = if self.items.len() < self.capacity {
-            self.items.push(t);
+        let parts = [
+            &t.obs,
+            &t.goal,
+            &t.achieved_goal,
+            &t.action,
+            &t.next_obs,
+            &t.next_achieved_goal,
+        ];
+        let row = parts.into_iter().flatten();
+        let slot = if self.len() < self.capacity {
+            self.values.extend(row);
+            self.reward.push(t.reward);
+            self.terminated.push(t.terminated);
             self.to_end.push(0);
-            self.items.len() - 1
+            self.len() - 1
         } else {
             let slot = self.head;
-            self.items[slot] = t;
+            let at = slot * widths.row();
+            self.values[at..at + widths.row()]
+                .iter_mut()
+                .zip(row)
+                .for_each(|(v, x)| *v = *x);
+            self.reward[slot] = t.reward;
+            self.terminated[slot] = t.terminated;
             self.to_end[slot] = 0;
             self.head = (self.head + 1) % self.capacity;
             slot
         };
-        self.open.push(slot);
+        Ok(slot)
     }
 
     /// Ends the episode being stored: its transitions learn where it ends.
@@ -208,18 +328,46 @@ impl ReplayBuffer {
 
     /// Transitions held.
     pub fn len(&self) -> usize {
-        self.items.len()
+        self.reward.len()
     }
 
     /// Whether nothing is held.
     pub fn is_empty(&self) -> bool {
-        self.items.is_empty()
+        self.reward.is_empty()
+    }
+
+    /// The values of slot `i` (held): `obs | goal | achieved_goal | action | next_obs |
+    /// next_achieved_goal`, and the widths to split them.
+    fn row(&self, i: usize) -> (&[f32], Widths) {
+        let w = self.widths.expect("a held slot");
+        (&self.values[i * w.row()..(i + 1) * w.row()], w)
+    }
+
+    /// The transition in slot `i` (held).
+    fn slot(&self, i: usize) -> TransitionRef<'_> {
+        let (row, w) = self.row(i);
+        let (obs, rest) = row.split_at(w.obs);
+        let (goal, rest) = rest.split_at(w.goal);
+        let (achieved_goal, rest) = rest.split_at(w.goal);
+        let (action, rest) = rest.split_at(w.action);
+        let (next_obs, next_achieved_goal) = rest.split_at(w.obs);
+        TransitionRef {
+            obs,
+            achieved_goal,
+            goal,
+            action,
+            reward: self.reward[i],
+            next_obs,
+            next_achieved_goal,
+            terminated: self.terminated[i],
+        }
     }
 
     /// The transitions, oldest first.
-    pub fn iter(&self) -> impl Iterator<Item = &Transition> {
-        let (newer, older) = self.items.split_at(self.head);
-        older.iter().chain(newer)
+    pub fn iter(&self) -> impl Iterator<Item = TransitionRef<'_>> {
+        (self.head..self.len())
+            .chain(0..self.head)
+            .map(|i| self.slot(i))
     }
 
     /// `n` transitions drawn uniformly with replacement; `None` while fewer than `n` are held.
@@ -232,38 +380,39 @@ impl ReplayBuffer {
         rng: &mut Rng,
         her: Option<(&HerConfig, &dyn Relabel)>,
     ) -> Option<Batch> {
-        if self.items.len() < n || n == 0 {
+        let held = self.len();
+        if held < n || n == 0 {
             return None;
         }
-        let first = &self.items[0];
-        let input = first.obs.len() + first.goal.len();
+        let w = self.widths?;
+        let input = w.obs + w.goal;
         let mut batch = Batch {
             len: n,
             obs_goal: Vec::with_capacity(n * input),
-            action: Vec::with_capacity(n * first.action.len()),
+            action: Vec::with_capacity(n * w.action),
             reward: Vec::with_capacity(n),
             next_obs_goal: Vec::with_capacity(n * input),
             not_done: Vec::with_capacity(n),
         };
         let relabelled = her.map_or(0, |(config, _)| config.relabelled(n));
         for row in 0..n {
-            let i = rng.random_range(0..self.items.len());
-            let t = &self.items[i];
+            let i = rng.random_range(0..held);
+            let t = self.slot(i);
             let (goal, reward, terminated) = match her {
                 Some((_, env)) if row < relabelled => {
-                    let ahead = self.to_end.get(i).copied().unwrap_or(0) as usize;
-                    let future = (i + rng.random_range(0..=ahead)) % self.items.len();
-                    let goal = &self.items[future].next_achieved_goal;
-                    let (reward, terminated) = env.outcome(&t.next_achieved_goal, goal);
+                    let ahead = self.to_end[i] as usize;
+                    let future = (i + rng.random_range(0..=ahead)) % held;
+                    let goal = self.slot(future).next_achieved_goal;
+                    let (reward, terminated) = env.outcome(t.next_achieved_goal, goal);
                     (goal, reward, terminated)
                 }
-                _ => (&t.goal, t.reward, t.terminated),
+                _ => (t.goal, t.reward, t.terminated),
             };
-            batch.obs_goal.extend_from_slice(&t.obs);
+            batch.obs_goal.extend_from_slice(t.obs);
             batch.obs_goal.extend_from_slice(goal);
-            batch.action.extend_from_slice(&t.action);
+            batch.action.extend_from_slice(t.action);
             batch.reward.push(reward);
-            batch.next_obs_goal.extend_from_slice(&t.next_obs);
+            batch.next_obs_goal.extend_from_slice(t.next_obs);
             batch.next_obs_goal.extend_from_slice(goal);
             batch.not_done.push(if terminated { 0.0 } else { 1.0 });
         }
@@ -293,7 +442,7 @@ mod tests {
     fn keeps_the_newest_capacity_transitions_in_order() {
         let mut buf = ReplayBuffer::new(3);
         for i in 0..5 {
-            buf.push(transition(i));
+            buf.push(transition(i)).unwrap();
         }
         assert_eq!(buf.len(), 3);
         let xs: Vec<f32> = buf.iter().map(|t| t.obs[0]).collect();
@@ -305,10 +454,10 @@ mod tests {
         let mut buf = ReplayBuffer::new(10);
         let mut rng = crate::rng_for(0, 0);
         assert!(buf.sample(1, &mut rng, None).is_none());
-        buf.push(transition(4));
+        buf.push(transition(4)).unwrap();
         let b = buf.sample(2, &mut rng, None);
         assert!(b.is_none(), "sampled more than held");
-        buf.push(transition(4));
+        buf.push(transition(4)).unwrap();
         let b = buf.sample(2, &mut rng, None).unwrap();
         assert_eq!(b.obs_goal, vec![4.0, 0.0, 1.0, 2.0, 4.0, 0.0, 1.0, 2.0]);
         assert_eq!(
@@ -320,11 +469,122 @@ mod tests {
         assert_eq!(b.not_done, vec![0.0, 0.0]);
     }
 
+    /// A ring of 3 that wrapped, with an episode ended and one still open.
+    fn wrapped() -> ReplayBuffer {
+        let mut buf = ReplayBuffer::new(3);
+        for i in 0..4 {
+            buf.push(transition(i)).unwrap();
+        }
+        buf.end_episode();
+        buf.push(transition(4)).unwrap();
+        buf
+    }
+
+    #[test]
+    fn files_hold_one_object_per_transition_and_read_back_the_same_buffer() {
+        let buf = wrapped();
+        let json = serde_json::to_value(&buf).unwrap();
+        // slot order: slot 0 was overwritten by 3, slot 1 by 4, slot 2 holds 2
+        let items = json["items"].as_array().unwrap();
+        let obs: Vec<f64> = items
+            .iter()
+            .map(|t| t["obs"][0].as_f64().unwrap())
+            .collect();
+        assert_eq!(obs, vec![3.0, 4.0, 2.0]);
+        assert_eq!(items[1], serde_json::to_value(transition(4)).unwrap());
+        assert_eq!(json["head"], 2);
+        assert_eq!(json["to_end"], serde_json::json!([0, 0, 1]));
+        assert_eq!(json["open"], serde_json::json!([1]));
+
+        let back: ReplayBuffer = serde_json::from_value(json).unwrap();
+        assert!(back.iter().eq(buf.iter()));
+        assert_eq!(
+            (back.head, &back.to_end, &back.open),
+            (2, &buf.to_end, &buf.open)
+        );
+        let (mut r1, mut r2) = (crate::rng_for(5, 0), crate::rng_for(5, 0));
+        let her = HerConfig {
+            strategy: HerStrategy::Future,
+            k: 4,
+        };
+        for _ in 0..20 {
+            assert_eq!(
+                buf.sample(8, &mut r1, Some((&her, &Line))),
+                back.sample(8, &mut r2, Some((&her, &Line)))
+            );
+        }
+    }
+
+    #[test]
+    fn a_file_of_hgb_before_her_reads_as_one_episode_per_transition() {
+        let mut json = serde_json::to_value(wrapped()).unwrap();
+        let file = json.as_object_mut().unwrap();
+        file.remove("to_end");
+        file.remove("open");
+        let back: ReplayBuffer = serde_json::from_value(json).unwrap();
+        assert_eq!((back.to_end, back.open), (vec![0, 0, 0], vec![]));
+    }
+
+    #[test]
+    fn transitions_of_other_lengths_are_refused_and_nothing_is_stored() {
+        let mut buf = wrapped();
+        let mut odd = transition(9);
+        odd.action.push(0.0);
+        let err = buf.push(odd.clone()).unwrap_err().to_string();
+        assert!(
+            err.contains("action 3") && err.contains("buffer of 2, 2, 2"),
+            "{err}"
+        );
+        odd.action.pop();
+        odd.next_achieved_goal.pop();
+        assert!(buf.push(odd).is_err());
+        assert!(buf.iter().eq(wrapped().iter()));
+        assert_eq!(buf.open, vec![1]);
+
+        let mut json = serde_json::to_value(wrapped()).unwrap();
+        json["items"][2]["goal"] = serde_json::json!([1.0]);
+        let err = serde_json::from_value::<ReplayBuffer>(json)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("transition 2"), "{err}");
+        let mut json = serde_json::to_value(wrapped()).unwrap();
+        json["to_end"] = serde_json::json!([0, 0]);
+        assert!(serde_json::from_value::<ReplayBuffer>(json).is_err());
+    }
+
+    #[test]
+    fn a_buffer_from_a_file_is_checked_against_the_run() {
+        let spec = EnvSpec {
+            obs_dim: 2,
+            goal_dim: 2,
+            action_dim: 2,
+            action_bound: 1.0,
+            max_episode_steps: 100,
+        };
+        assert!(wrapped().validate(3, &spec).is_ok());
+        let err = |buf: &ReplayBuffer, capacity: usize, spec: &EnvSpec| {
+            buf.validate(capacity, spec).unwrap_err().to_string()
+        };
+        assert!(err(&wrapped(), 4, &spec).contains("capacity 3 but the config says 4"));
+        let wider = EnvSpec {
+            action_dim: 3,
+            ..spec
+        };
+        assert!(err(&wrapped(), 3, &wider).contains("wrong dimensions"));
+        let mut json = serde_json::to_value(wrapped()).unwrap();
+        json["items"][1]["reward"] = serde_json::json!(1e39);
+        let buf: ReplayBuffer = serde_json::from_value(json).unwrap();
+        assert!(err(&buf, 3, &spec).contains("transition 1 holds a non-finite value"));
+        let mut buf = wrapped();
+        buf.values[2 * 14 + 5] = f32::NAN;
+        assert!(err(&buf, 3, &spec).contains("transition 2 holds a non-finite value"));
+    }
+
     #[test]
     fn sampling_is_uniform_with_replacement() {
         let mut buf = ReplayBuffer::new(4);
         for i in 0..4 {
-            buf.push(transition(i));
+            buf.push(transition(i)).unwrap();
         }
         let mut rng = crate::rng_for(1, 0);
         let mut counts = [0usize; 4];
@@ -371,11 +631,11 @@ mod tests {
         // end and overwrites the first one's start: slots hold x = 11, 2, 10 (wrapped)...
         let mut buf = ReplayBuffer::new(5);
         for x in [0.0, 1.0, 2.0] {
-            buf.push(step(x));
+            buf.push(step(x)).unwrap();
         }
         buf.end_episode();
         for x in [10.0, 11.0, 12.0] {
-            buf.push(step(x));
+            buf.push(step(x)).unwrap();
         }
         buf.end_episode();
         let xs: Vec<f32> = buf.iter().map(|t| t.obs[0]).collect();
@@ -435,7 +695,7 @@ mod tests {
     fn an_episode_in_progress_relabels_with_its_own_step_only() {
         let mut buf = ReplayBuffer::new(10);
         for x in [0.0, 1.0] {
-            buf.push(step(x));
+            buf.push(step(x)).unwrap();
         }
         let her = HerConfig {
             strategy: HerStrategy::Future,

@@ -75,7 +75,7 @@ fn cleanup_removes_exactly_the_failed_edges_and_replans() {
     want.sort();
     assert_eq!(left, want);
     // the transitions heading for B and C were stored with those waypoints as goals
-    let goals: Vec<Vec<f32>> = agent.replay().iter().map(|t| t.goal.clone()).collect();
+    let goals: Vec<Vec<f32>> = agent.replay().iter().map(|t| t.goal.to_vec()).collect();
     assert_eq!(goals[..6], vec![vec![1.0, 0.0]; 6][..]);
     assert_eq!(goals[6..12], vec![vec![2.0, 0.0]; 6][..]);
     assert_eq!(goals[12..], vec![vec![2.2, 0.0]; 8][..]);
