@@ -87,6 +87,9 @@ registry! {
 ///   `CANDLE_NUM_THREADS` say otherwise (with more, their spin-waiting pools fight for the
 ///   cores on these small networks; `RAYON_NUM_THREADS=2 CANDLE_NUM_THREADS=2 cargo bench
 ///   --bench ddpg_update` measures the difference);
+/// - one thread for burn-ndarray's matrix products (the `matrixmultiply` crate, which
+///   otherwise starts a thread per physical core and yields to the scheduler while it waits
+///   for them), unless `MATMUL_NUM_THREADS` says otherwise;
 /// - flush-to-zero and denormals-are-zero when `flush_denormals` (new threads inherit it);
 /// - with burn, this thread inside rayon's global pool, so that burn's operations run on it
 ///   instead of waking a pool thread and waiting for it.
@@ -98,7 +101,11 @@ registry! {
 ///
 /// It sets environment variables: no other thread may exist yet.
 pub unsafe fn init_process(flush_denormals: bool) -> Result<(), Error> {
-    for var in ["RAYON_NUM_THREADS", "CANDLE_NUM_THREADS"] {
+    for var in [
+        "RAYON_NUM_THREADS",
+        "CANDLE_NUM_THREADS",
+        "MATMUL_NUM_THREADS",
+    ] {
         if std::env::var_os(var).is_none() {
             // SAFETY: the caller guarantees that no other thread exists.
             unsafe { std::env::set_var(var, "1") };

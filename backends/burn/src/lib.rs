@@ -72,13 +72,16 @@ pub fn version() -> &'static str {
 }
 
 /// One line for `hgb backends`: burn's version and the thread settings burn runs with, e.g.
-/// `burn 0.22.1, rayon pool of 1 thread, training thread inside it`. Builds rayon's global
-/// pool with its defaults if nothing has yet (see [`threads`]), so call it after
-/// [`init_threads`].
+/// `burn 0.22.1, rayon pool of 1 thread, training thread inside it; burn-ndarray's matrix
+/// products on MATMUL_NUM_THREADS = 1`. Builds rayon's global pool with its defaults if
+/// nothing has yet (see [`threads`]), so call it after [`init_threads`].
 pub fn describe() -> String {
     let n = threads();
+    let matmul =
+        std::env::var("MATMUL_NUM_THREADS").unwrap_or_else(|_| "one per physical core".into());
     format!(
-        "burn {}, rayon pool of {n} thread{}, {}",
+        "burn {}, rayon pool of {n} thread{}, {}; burn-ndarray's matrix products on \
+         MATMUL_NUM_THREADS = {matmul}",
         version(),
         if n == 1 { "" } else { "s" },
         if in_pool() {
