@@ -197,11 +197,20 @@ impl TryFrom<ReplayFile> for ReplayBuffer {
 impl Serialize for ReplayBuffer {
     fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
         use serde::ser::SerializeStruct;
-        let items: Vec<TransitionRef<'_>> = (0..self.len()).map(|i| self.slot(i)).collect();
+        /// The slots in slot order, written one by one.
+        struct Items<'a>(&'a ReplayBuffer);
+        impl Serialize for Items<'_> {
+            fn serialize<S: serde::Serializer>(
+                &self,
+                s: S,
+            ) -> std::result::Result<S::Ok, S::Error> {
+                s.collect_seq((0..self.0.len()).map(|i| self.0.slot(i)))
+            }
+        }
         let mut st = s.serialize_struct("ReplayBuffer", 5)?;
         st.serialize_field("capacity", &self.capacity)?;
         st.serialize_field("head", &self.head)?;
-        st.serialize_field("items", &items)?;
+        st.serialize_field("items", &Items(self))?;
         st.serialize_field("to_end", &self.to_end)?;
         st.serialize_field("open", &self.open)?;
         st.end()
@@ -280,7 +289,10 @@ impl ReplayBuffer {
     /// Writes `t` into the next slot (the ring's), returning the slot.
     fn store(&mut self, t: Transition) -> std::result::Result<usize, String> {
         let w = Widths::of(&t).ok_or("its vectors' lengths disagree")?;
-        let widths = *self.widths.get_or_insert(w);
+        let widths = *self.widths.get_or_insert_with(|| {
+            self.values.reserve_exact(self.capacity * w.row());
+            w
+        });
         if w != widths {
             return Err(format!(
                 "obs {}, goal {}, action {} values into a buffer of {}, {}, {}",
