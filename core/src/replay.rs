@@ -132,8 +132,8 @@ impl Widths {
 /// The newest `capacity` transitions, with their episodes' boundaries (for HER).
 ///
 /// The transitions' values lie in one row-major array, a row per slot, so that a batch
-/// reads one short run of memory per row (with six vectors of its own per transition, a
-/// batch of 64 from 100,000 took 5.5 µs, against 1.5 µs now, on a Zen 5). Files keep the
+/// reads one short run of memory per row, not six vectors of its own per transition (the
+/// `native` rows of `benches/ddpg_update.rs` include the sampling). Files keep the
 /// layout of one object per transition (`items`), which is what [`ReplayBuffer`]'s serde
 /// reads and writes; reading refuses items of unequal lengths and episode boundaries that do
 /// not fit them.
