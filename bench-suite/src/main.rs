@@ -5,11 +5,14 @@
 //! - `hgb-bench results [--quick] [--seeds N] [--shard i/n] [--backends LIST] [--config FILE]
 //!   [--set K=V] --out DIR`: the SPEC §5 protocols as independent, resumable jobs (see [`jobs`]);
 //! - `hgb-bench merge DIR... [--out OUT]`: one report over every run found under the DIRs
-//!   (shards, earlier sweeps, runs made with `hgb train`; see [`merge`]).
+//!   (shards, earlier sweeps, runs made with `hgb train`; see [`merge`]);
+//! - `hgb-bench compare LABEL=DIR... [--protocol P] [--backend B]`: sweeps of different
+//!   configs side by side, a column each, printed as markdown (see [`compare`]).
 //!
 //! Each writes `report.md`, `report.json` and SVG plots ([`report`], [`plots`]); the thesis's
 //! numbers are in [`thesis`].
 
+mod compare;
 mod floor;
 mod jobs;
 mod merge;
@@ -109,6 +112,19 @@ enum Command {
         /// Where the report goes (default: the first DIR).
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+    /// Sweeps of different configs side by side: a markdown table on stdout, a column per
+    /// LABEL=DIR (the runs found under DIR, as merge finds them), each column after the first
+    /// with Welch's t against the first.
+    Compare {
+        /// LABEL=DIR, two or more (e.g. `true=bench-suite/results`).
+        #[arg(required = true, num_args = 2..)]
+        columns: Vec<String>,
+        /// The protocol compared: indist, ood-frozen or ood-finetune.
+        #[arg(long, default_value = "indist")]
+        protocol: String,
+        #[arg(long, default_value = "native")]
+        backend: String,
     },
 }
 
@@ -396,6 +412,40 @@ fn main() -> Result<()> {
                     found.unreadable.len()
                 );
             }
+        }
+        Command::Compare {
+            columns,
+            protocol,
+            backend,
+        } => {
+            if jobs::Protocol::from_name(&protocol).is_none() {
+                bail!("--protocol {protocol}: not one of indist, ood-frozen, ood-finetune");
+            }
+            let mut read = Vec::new();
+            for spec in &columns {
+                let (label, dir) = compare::parse_column(spec)?;
+                let found = merge::collect(std::slice::from_ref(&dir))?;
+                report_unreadable(&found.unreadable);
+                if !found.unreadable.is_empty() {
+                    bail!(
+                        "{label}: {} run(s) under {} have damaged result files",
+                        found.unreadable.len(),
+                        dir.display()
+                    );
+                }
+                let groups = merge::aggregate(&found.runs);
+                if !groups
+                    .iter()
+                    .any(|g| g.protocol == protocol && g.backend == backend)
+                {
+                    bail!(
+                        "{label}: no {protocol} run on {backend} under {}",
+                        dir.display()
+                    );
+                }
+                read.push(compare::Column { label, dir, groups });
+            }
+            print!("{}", compare::table(&protocol, &backend, &read));
         }
     }
     Ok(())

@@ -398,6 +398,29 @@ fn results_runs_a_part_of_the_table_with_overrides() {
     bench(&plain_part);
     let err = bench_fails(&["merge", dir, plain.to_str().unwrap()]);
     assert!(err.contains("different budgets"), "{err}");
+
+    // compare puts them side by side, a column each (one run each: no SEM, so no t)
+    let (a, b) = (format!("keeps={dir}"), format!("plain={}", plain.display()));
+    let compared = Command::new(env!("CARGO_BIN_EXE_hgb-bench"))
+        .args(["compare", &a, &b])
+        .output()
+        .unwrap();
+    assert!(compared.status.success(), "{compared:?}");
+    let table = String::from_utf8(compared.stdout).unwrap();
+    let rate = |d: &Path| {
+        let s = json(&d.join("jobs/native/indist/oneline-mid/hgb/seed0/summary.json"));
+        format!("{:.3}", num(&s["success_rate"], "success_rate"))
+    };
+    let row = format!(
+        "| oneline-mid | HGB-DDPG | {} ± — (1) | {} ± — (1) | — |",
+        rate(&out),
+        rate(&plain)
+    );
+    assert!(table.contains(&row), "{row} not in\n{table}");
+    let err = bench_fails(&["compare", &a, &b, "--protocol", "ood-frozen"]);
+    assert!(err.contains("keeps: no ood-frozen run on native"), "{err}");
+    let err = bench_fails(&["compare", &a, "plain"]);
+    assert!(err.contains("`plain` is not LABEL=DIR"), "{err}");
 }
 
 /// The `{env}/{agent}/seed{s}` directories with a summary.json under `root`.

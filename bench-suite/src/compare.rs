@@ -1,0 +1,192 @@
+//! `hgb-bench compare LABEL=DIR...`: sweeps run with different configs side by side, one
+//! column per sweep (the runs found under its directory, as `merge` finds them), each
+//! tested against the first column. The results report's tables that set the learned
+//! distances beside the true one come from it.
+
+use std::fmt::Write;
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+
+use crate::jobs::{AGENTS, Protocol, agent_title};
+use crate::merge::Group;
+use crate::stats::z_difference;
+
+/// One column: the groups of one sweep.
+pub struct Column {
+    pub label: String,
+    pub dir: PathBuf,
+    pub groups: Vec<Group>,
+}
+
+/// Reads `LABEL=DIR`.
+pub fn parse_column(spec: &str) -> Result<(String, PathBuf)> {
+    match spec.split_once('=') {
+        Some((label, dir)) if !label.is_empty() && !dir.is_empty() => {
+            Ok((label.to_string(), PathBuf::from(dir)))
+        }
+        _ => bail!("`{spec}` is not LABEL=DIR (say `true=bench-suite/results`)"),
+    }
+}
+
+fn f3(x: f64) -> String {
+    format!("{x:.3}")
+}
+
+/// The markdown table of `protocol` on `backend`: a row per variant and agent that some
+/// column has, then per agent the mean over the nine variants of each column that has all
+/// nine; after each column but the first, Welch's t of it against the first.
+pub fn table(protocol: &str, backend: &str, columns: &[Column]) -> String {
+    fn group<'a>(c: &'a Column, key: [&str; 4]) -> Option<&'a Group> {
+        let [protocol, backend, env, agent] = key;
+        c.groups.iter().find(|g| {
+            g.protocol == protocol && g.backend == backend && g.env == env && g.agent == agent
+        })
+    }
+    let title = Protocol::from_name(protocol).map_or(protocol, |p| p.title());
+    let first = &columns[0].label;
+    let mut md = format!(
+        "{title}, {backend}. Success rate over each run's episodes: mean ± SEM over runs (n). \
+         t: the column against `{first}`, Welch's (a − b) / sqrt(SEM_a² + SEM_b²).\n\n"
+    );
+    for c in columns {
+        let _ = writeln!(md, "- `{}`: `{}`", c.label, c.dir.display());
+    }
+    let mut head = format!("\n| variant | agent | `{first}` |");
+    let mut rule = String::from("|---|---|---|");
+    for c in &columns[1..] {
+        let _ = write!(head, " `{}` | t |", c.label);
+        rule.push_str("---|---|");
+    }
+    let _ = writeln!(md, "{head}\n{rule}");
+    for agent in AGENTS {
+        let mut any = false;
+        for env in crate::thesis::variants() {
+            let cells: Vec<Option<&Group>> = columns
+                .iter()
+                .map(|c| group(c, [protocol, backend, env, agent]))
+                .collect();
+            if cells.iter().all(Option::is_none) {
+                continue;
+            }
+            any = true;
+            let cell = |g: Option<&Group>| {
+                g.map_or("—".to_string(), |g| {
+                    format!(
+                        "{} ± {} ({})",
+                        f3(g.mean),
+                        g.sem.map_or("—".into(), f3),
+                        g.n
+                    )
+                })
+            };
+            let mut line = format!("| {env} | {} | {} |", agent_title(agent), cell(cells[0]));
+            for g in &cells[1..] {
+                let t = g
+                    .zip(cells[0])
+                    .and_then(|(g, r)| z_difference(g.mean, g.sem, r.mean, r.sem?));
+                let _ = write!(
+                    line,
+                    " {} | {} |",
+                    cell(*g),
+                    t.map_or("—".into(), |t| format!("{t:+.1}"))
+                );
+            }
+            let _ = writeln!(md, "{line}");
+        }
+        if !any {
+            continue;
+        }
+        let mean = |c: &Column| {
+            let means: Option<Vec<f64>> = crate::thesis::variants()
+                .map(|env| group(c, [protocol, backend, env, agent]).map(|g| g.mean))
+                .collect();
+            means.map_or("—".to_string(), |m| {
+                f3(m.iter().sum::<f64>() / m.len() as f64)
+            })
+        };
+        let mut line = format!(
+            "| mean of the nine | {} | {} |",
+            agent_title(agent),
+            mean(&columns[0])
+        );
+        for c in &columns[1..] {
+            let _ = write!(line, " {} | |", mean(c));
+        }
+        let _ = writeln!(md, "{line}");
+    }
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::merge::{RunResult, aggregate};
+
+    fn run(env: &str, agent: &str, seed: u64, rate: f64) -> RunResult {
+        RunResult {
+            backend: "native".into(),
+            protocol: "indist".into(),
+            env: env.into(),
+            agent: agent.into(),
+            seed,
+            episodes: 1,
+            success_rate: rate,
+            success_rate_last_50: rate,
+            wall_seconds: 1.0,
+            pretrained_agent: None,
+            dir: PathBuf::new(),
+            successes: vec![rate],
+        }
+    }
+
+    fn column(label: &str, runs: &[RunResult]) -> Column {
+        Column {
+            label: label.into(),
+            dir: PathBuf::from(format!("d/{label}")),
+            groups: aggregate(runs),
+        }
+    }
+
+    #[test]
+    fn columns_side_by_side_with_welch_t_and_the_mean_of_complete_columns() {
+        assert_eq!(
+            parse_column("true=bench-suite/results").unwrap(),
+            ("true".into(), PathBuf::from("bench-suite/results"))
+        );
+        for bad in ["bench-suite/results", "=dir", "label="] {
+            assert!(parse_column(bad).is_err(), "{bad}");
+        }
+        // the first column: HGB-DDPG on all nine variants, 0.5 ± 0.1 (n = 2) on each
+        let all: Vec<RunResult> = crate::thesis::variants()
+            .flat_map(|env| [run(env, "hgb", 0, 0.4), run(env, "hgb", 1, 0.6)])
+            .collect();
+        // the second: oneline-far only, 0.8 ± 0.2 (n = 2): t = 0.3 / sqrt(0.04 + 0.01)
+        let one = [
+            run("oneline-far", "hgb", 0, 0.6),
+            run("oneline-far", "hgb", 1, 1.0),
+        ];
+        let md = table("indist", "native", &[column("a", &all), column("b", &one)]);
+        let row = |start: &str| {
+            md.lines()
+                .find(|l| l.starts_with(start))
+                .unwrap_or_else(|| panic!("no row {start} in\n{md}"))
+                .to_string()
+        };
+        assert_eq!(
+            row("| oneline-far |"),
+            "| oneline-far | HGB-DDPG | 0.500 ± 0.100 (2) | 0.800 ± 0.200 (2) | +1.3 |"
+        );
+        assert_eq!(
+            row("| hooks-far |"),
+            "| hooks-far | HGB-DDPG | 0.500 ± 0.100 (2) | — | — |"
+        );
+        // b lacks eight variants: no mean; no H-DDPG rows, since no column has one
+        assert_eq!(
+            row("| mean of the nine |"),
+            "| mean of the nine | HGB-DDPG | 0.500 | — | |"
+        );
+        assert!(!md.contains("H-DDPG |"), "{md}");
+        assert!(md.contains("- `b`: `d/b`"), "{md}");
+    }
+}
