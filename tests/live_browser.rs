@@ -84,6 +84,8 @@ fn the_live_page_follows_the_run_pauses_it_and_its_edits_survive_a_kill() {
         counter(&mut cdp, s) == at && rows(&dir) == at
     });
     assert!(at < EPISODES, "the run ended before the pause");
+    // the page holds each episode's record once (a reconnection does not repeat them)
+    assert_eq!(cdp.eval(s, "window.hgbView.records()"), json!(at));
 
     // Click an edge, press Delete: the next pushed graph lacks it.
     let graph = cdp.eval(s, "window.hgbView.graph()");
@@ -150,7 +152,11 @@ fn the_live_page_follows_the_run_pauses_it_and_its_edits_survive_a_kill() {
     // Resume starts the counter again; then the run is killed mid-way.
     cdp.click_id(s, "resume");
     wait_for("the counter to move on", || counter(&mut cdp, s) >= at + 4);
-    assert_eq!(cdp.text(s, "live-state"), "training");
+    // waited for, not read once: the page shows "disconnected" between an event stream's
+    // error and its reconnection (seen once in CI), and "training" again at the next update
+    wait_for("the page to show training", || {
+        cdp.text(s, "live-state") == "training"
+    });
     run.kill();
     let killed_at = rows(&dir);
     assert!(killed_at < EPISODES, "the run ended before the kill");
