@@ -35,7 +35,8 @@ fn f3(x: f64) -> String {
 
 /// The markdown table of `protocol` on `backend`: a row per variant and agent that some
 /// column has, then per agent the mean over the nine variants of each column that has all
-/// nine; after each column but the first, Welch's t of it against the first.
+/// nine with as many runs each (a sweep part-way through has none); after each column but
+/// the first, Welch's t of it against the first.
 pub fn table(protocol: &str, backend: &str, columns: &[Column]) -> String {
     fn group<'a>(c: &'a Column, key: [&str; 4]) -> Option<&'a Group> {
         let [protocol, backend, env, agent] = key;
@@ -98,12 +99,15 @@ pub fn table(protocol: &str, backend: &str, columns: &[Column]) -> String {
             continue;
         }
         let mean = |c: &Column| {
-            let means: Option<Vec<f64>> = crate::thesis::variants()
-                .map(|env| group(c, [protocol, backend, env, agent]).map(|g| g.mean))
+            let groups: Option<Vec<&Group>> = crate::thesis::variants()
+                .map(|env| group(c, [protocol, backend, env, agent]))
                 .collect();
-            means.map_or("—".to_string(), |m| {
-                f3(m.iter().sum::<f64>() / m.len() as f64)
-            })
+            match groups {
+                Some(g) if g.iter().all(|x| x.n == g[0].n) => {
+                    f3(g.iter().map(|x| x.mean).sum::<f64>() / g.len() as f64)
+                }
+                _ => "—".to_string(),
+            }
         };
         let mut line = format!(
             "| mean of the nine | {} | {} |",
@@ -188,5 +192,13 @@ mod tests {
         );
         assert!(!md.contains("H-DDPG |"), "{md}");
         assert!(md.contains("- `b`: `d/b`"), "{md}");
+        // nine variants, but one with a third run: a sweep part-way through, no mean either
+        let mut more = all.clone();
+        more.push(run("hooks-far", "hgb", 2, 0.5));
+        let md = table("indist", "native", &[column("a", &more), column("b", &all)]);
+        assert!(
+            md.contains("| mean of the nine | HGB-DDPG | — | 0.500 | |"),
+            "{md}"
+        );
     }
 }
