@@ -10,6 +10,7 @@ use anyhow::{Result, bail};
 
 use crate::jobs::{AGENTS, Protocol, agent_title};
 use crate::merge::Group;
+use crate::report::{f3, group_cell};
 use crate::stats::z_difference;
 
 /// One column: the groups of one sweep.
@@ -27,10 +28,6 @@ pub fn parse_column(spec: &str) -> Result<(String, PathBuf)> {
         }
         _ => bail!("`{spec}` is not LABEL=DIR (say `true=bench-suite/results`)"),
     }
-}
-
-fn f3(x: f64) -> String {
-    format!("{x:.3}")
 }
 
 /// The markdown table of `protocol` on `backend`: a row per variant and agent that some
@@ -71,16 +68,7 @@ pub fn table(protocol: &str, backend: &str, columns: &[Column]) -> String {
                 continue;
             }
             any = true;
-            let cell = |g: Option<&Group>| {
-                g.map_or("—".to_string(), |g| {
-                    format!(
-                        "{} ± {} ({})",
-                        f3(g.mean),
-                        g.sem.map_or("—".into(), f3),
-                        g.n
-                    )
-                })
-            };
+            let cell = |g: Option<&Group>| g.map_or("—".to_string(), group_cell);
             let mut line = format!("| {env} | {} | {} |", agent_title(agent), cell(cells[0]));
             for g in &cells[1..] {
                 let t = g

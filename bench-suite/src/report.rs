@@ -17,8 +17,18 @@ fn write(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
-fn f3(x: f64) -> String {
+pub(crate) fn f3(x: f64) -> String {
     format!("{x:.3}")
+}
+
+/// A group's cell in a side-by-side table: `mean ± SEM (n)`.
+pub(crate) fn group_cell(g: &Group) -> String {
+    format!(
+        "{} ± {} ({})",
+        f3(g.mean),
+        g.sem.map_or("—".into(), f3),
+        g.n
+    )
 }
 
 /// A number with its precision chosen for its size.
@@ -383,14 +393,7 @@ fn side_by_side(
             .find(|g| {
                 g.protocol == protocol && g.backend == backend && g.env == env && g.agent == agent
             })
-            .map_or("—".to_string(), |g| {
-                format!(
-                    "{} ± {} ({})",
-                    f3(g.mean),
-                    g.sem.map_or("—".into(), f3),
-                    g.n
-                )
-            })
+            .map_or("—".to_string(), group_cell)
     };
     for env in crate::thesis::variants() {
         for agent in AGENTS {
