@@ -9,8 +9,8 @@
 //! - `hgb-bench compare LABEL=DIR... [--protocol P] [--backend B]`: sweeps of different
 //!   configs side by side, a column each, printed as markdown (see [`compare`]).
 //!
-//! Each writes `report.md`, `report.json` and SVG plots ([`report`], [`plots`]); the thesis's
-//! numbers are in [`thesis`].
+//! The first three write `report.md`, `report.json` and SVG plots ([`report`], [`plots`]);
+//! `compare` writes nothing. The thesis's numbers are in [`thesis`].
 
 mod compare;
 mod floor;
