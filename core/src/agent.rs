@@ -583,6 +583,10 @@ impl<B: Backend> Agent<B> {
             removed: Vec::new(),
         };
         let mut plan: Option<Plan> = None;
+        // The ends Dijkstra last found no path between, and the graph's stamp then: with no
+        // path it searches all that is reachable from the start, and it would do so again at
+        // every step while nothing changes.
+        let mut no_path: Option<(Ends, u64)> = None;
         loop {
             // Plan at the start, after a cleanup, and whenever there is none. A plan whose
             // waypoints are all reached stays: the episode's goal is then the target.
@@ -594,7 +598,11 @@ impl<B: Backend> Agent<B> {
                     let ends =
                         Plan::localise(graph, &obs.achieved_goal, &obs.desired_goal, &d, ce)?;
                     out.first_ends.get_or_insert(ends);
-                    plan = Plan::between(graph, ends);
+                    let known = (ends, graph.stamp());
+                    if no_path != Some(known) {
+                        plan = Plan::between(graph, ends);
+                        no_path = plan.is_none().then_some(known);
+                    }
                     if plan.is_none() && memory.planner.fallback == Fallback::Nearest {
                         plan = Plan::toward(graph, ends, &obs.desired_goal, &d)?;
                     }

@@ -6,6 +6,8 @@
 //! exported file stay valid for hand edits. A graph holds each edge `from -> to` at most once
 //! and no self-loop.
 
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use petgraph::stable_graph::{EdgeIndex, StableDiGraph};
 use petgraph::unionfind::UnionFind;
 use petgraph::visit::{EdgeRef, IntoEdgeReferences, NodeIndexable};
@@ -24,10 +26,14 @@ pub fn euclidean(a: &[f32], b: &[f32]) -> f32 {
         .sqrt()
 }
 
+/// The next [`Graph::stamp`]; 0 is every empty graph's, fresh from `Graph::new`.
+static NEXT_STAMP: AtomicU64 = AtomicU64::new(1);
+
 /// A weighted directed graph over states.
 #[derive(Debug, Clone, Default)]
 pub struct Graph {
     inner: StableDiGraph<Vec<f32>, f32>,
+    stamp: u64,
 }
 
 impl Graph {
@@ -46,13 +52,26 @@ impl Graph {
         self.inner.edge_count()
     }
 
+    /// A number that changes with every change to the graph, to one no graph of the process
+    /// had before (a clone keeps it until either changes): a result computed from the graph,
+    /// such as that no path joins two nodes, holds while the stamp is the same.
+    pub fn stamp(&self) -> u64 {
+        self.stamp
+    }
+
+    fn touch(&mut self) {
+        self.stamp = NEXT_STAMP.fetch_add(1, Ordering::Relaxed);
+    }
+
     /// Removes every node and edge; ids start again from 0.
     pub fn clear(&mut self) {
         self.inner.clear();
+        self.touch();
     }
 
     /// Adds a node and returns its id.
     pub fn add_node(&mut self, state: Vec<f32>) -> NodeIndex {
+        self.touch();
         self.inner.add_node(state)
     }
 
@@ -78,6 +97,33 @@ impl Graph {
     /// Adds the edge `from -> to` (replacing its weight if it exists). Refuses a self-loop
     /// and a weight that is not finite and >= 0.
     pub fn set_edge(&mut self, from: NodeIndex, to: NodeIndex, weight: f32) -> Result<()> {
+        self.check_edge(from, to, weight)?;
+        self.touch();
+        self.inner.update_edge(from, to, weight);
+        Ok(())
+    }
+
+    /// [`Graph::set_edge`] for an edge that does not exist yet, as when one end was just
+    /// added: without set_edge's search for it, which walks all of `from`'s out-edges.
+    pub(crate) fn add_new_edge(
+        &mut self,
+        from: NodeIndex,
+        to: NodeIndex,
+        weight: f32,
+    ) -> Result<()> {
+        self.check_edge(from, to, weight)?;
+        debug_assert!(
+            self.inner.find_edge(from, to).is_none(),
+            "{from:?} -> {to:?} exists"
+        );
+        self.touch();
+        self.inner.add_edge(from, to, weight);
+        Ok(())
+    }
+
+    /// Refuses an edge `from -> to` with a missing end, a self-loop, or a weight that is not
+    /// finite and >= 0.
+    fn check_edge(&self, from: NodeIndex, to: NodeIndex, weight: f32) -> Result<()> {
         for n in [from, to] {
             if !self.inner.contains_node(n) {
                 return Err(Error::Graph(format!("no node {}", n.index())));
@@ -97,7 +143,6 @@ impl Graph {
                 to.index()
             )));
         }
-        self.inner.update_edge(from, to, weight);
         Ok(())
     }
 
@@ -111,14 +156,21 @@ impl Graph {
     /// Removes `from -> to`; returns whether it existed.
     pub fn remove_edge(&mut self, from: NodeIndex, to: NodeIndex) -> bool {
         match self.inner.find_edge(from, to) {
-            Some(e) => self.inner.remove_edge(e).is_some(),
+            Some(e) => {
+                self.touch();
+                self.inner.remove_edge(e).is_some()
+            }
             None => false,
         }
     }
 
     /// Removes a node and its edges; returns whether it existed.
     pub fn remove_node(&mut self, n: NodeIndex) -> bool {
-        self.inner.remove_node(n).is_some()
+        let removed = self.inner.remove_node(n).is_some();
+        if removed {
+            self.touch();
+        }
+        removed
     }
 
     /// Out-edges of `n` as `(edge, target, weight)`.
@@ -130,6 +182,7 @@ impl Graph {
     }
 
     pub(crate) fn remove_edge_id(&mut self, e: EdgeIndex) {
+        self.touch();
         self.inner.remove_edge(e);
     }
 
@@ -245,6 +298,50 @@ pub(crate) mod tests {
         assert!(cut.remove_edge(n(3), n(0)));
         assert_eq!(cut.shortest_path(n(3), n(0)), None);
         assert!(!cut.remove_edge(n(3), n(0)));
+    }
+
+    #[test]
+    fn every_change_and_only_a_change_gives_the_graph_a_stamp_no_graph_had() {
+        let mut g = hand_graph();
+        let mut seen = vec![Graph::new().stamp(), g.stamp()];
+        let mut changed = |g: &Graph, what: &str| {
+            assert!(
+                !seen.contains(&g.stamp()),
+                "{what}: stamp {} again",
+                g.stamp()
+            );
+            seen.push(g.stamp());
+        };
+        let copy = g.clone();
+        assert_eq!(copy.stamp(), g.stamp(), "a clone keeps the stamp");
+        let new = g.add_node(vec![9.0, 0.0]);
+        changed(&g, "add_node");
+        g.add_new_edge(new, n(0), 1.0).unwrap();
+        changed(&g, "add_new_edge");
+        g.set_edge(n(0), new, 1.0).unwrap();
+        changed(&g, "set_edge");
+        g.set_edge(n(0), new, 2.0).unwrap();
+        changed(&g, "set_edge's new weight");
+        assert!(g.remove_edge(n(0), new));
+        changed(&g, "remove_edge");
+        assert!(g.remove_node(new));
+        changed(&g, "remove_node");
+
+        let before = g.stamp();
+        assert!(!g.remove_edge(n(0), n(2)), "no such edge");
+        assert!(!g.remove_node(new), "no such node");
+        assert!(g.set_edge(n(1), n(1), 1.0).is_err());
+        assert!(g.add_new_edge(n(1), n(2), f32::NAN).is_err());
+        let _ = (
+            g.shortest_path(n(0), n(3)),
+            g.reachable(n(1)),
+            g.weak_components(),
+        );
+        assert_eq!(g.stamp(), before, "no change, no new stamp");
+
+        let mut copy = copy;
+        copy.clear();
+        changed(&copy, "clear, on the clone");
     }
 
     #[test]

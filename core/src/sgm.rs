@@ -458,12 +458,12 @@ impl Sgm {
         self.table = Some(table);
         let max = self.config.max_distance;
         for (i, &node) in ids.iter().enumerate() {
-            // Weights are distances (finite, >= 0 for a sane d); set_edge refuses others.
+            // Weights are distances (finite, >= 0 for a sane d); the graph refuses others.
             if from_s[i] < max && out_ok[i] {
-                let _ = self.graph.set_edge(new, node, from_s[i]);
+                let _ = self.graph.add_new_edge(new, node, from_s[i]);
             }
             if to_s[i] < max && in_ok[i] {
-                let _ = self.graph.set_edge(node, new, to_s[i]);
+                let _ = self.graph.add_new_edge(node, new, to_s[i]);
                 self.keep_nearest(node);
             }
         }
