@@ -324,6 +324,9 @@ pub(crate) mod tests {
         changed(&g, "set_edge's new weight");
         assert!(g.remove_edge(n(0), new));
         changed(&g, "remove_edge");
+        let (e, _, _) = g.out_edges(new)[0];
+        g.remove_edge_id(e);
+        changed(&g, "remove_edge_id");
         assert!(g.remove_node(new));
         changed(&g, "remove_node");
 
