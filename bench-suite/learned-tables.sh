@@ -33,9 +33,7 @@ indist=(results --jobs 2 --backends native --protocols indist)
     --out "$out/ensemble-her"
 "$bench" "${indist[@]}" --agents hgb --seeds 5 --set distance.kind=distributional --set "$her" \
     --out "$out/distributional-her"
-# The OOD jobs start from H-DDPG's indist empty-close runs of the same config and --out; a
-# job whose pretraining run is not there trains a private copy of it, once per job.
-"$bench" "${indist[@]}" --agents hddpg --variants empty-close --seeds 5 \
-    --set "distance.kind=$kind" --set "$her" --out "$out/$kind-her"
+# The OOD jobs start from H-DDPG's indist empty-close runs of the same config and --out,
+# which `results` runs first.
 "$bench" results --jobs 2 --backends native --protocols ood-frozen,ood-finetune --seeds 5 \
     --set "distance.kind=$kind" --set "$her" --out "$out/$kind-her"

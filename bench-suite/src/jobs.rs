@@ -178,6 +178,23 @@ pub fn all_jobs(backends: &[String], seeds: u64) -> Vec<Job> {
     jobs
 }
 
+/// `jobs` with the pretraining run of each out-of-distribution job in it ([`Job::pretrain`]):
+/// those missing are put first, in [`all_jobs`]'s order, so that a part of the table
+/// (`--protocols ood-frozen`, `--variants`, `--agents hgb`) runs each of them once instead of
+/// every job training a private copy.
+pub fn with_pretraining(jobs: Vec<Job>) -> Vec<Job> {
+    let mut missing: Vec<Job> = jobs
+        .iter()
+        .filter(|j| j.protocol != Protocol::Indist)
+        .map(Job::pretrain)
+        .filter(|p| !jobs.contains(p))
+        .collect();
+    missing.sort();
+    missing.dedup();
+    missing.extend(jobs);
+    missing
+}
+
 /// Shard `i` of `n` (0-based): the jobs whose index in [`all_jobs`] is `i` modulo `n`.
 pub fn shard(jobs: Vec<Job>, i: usize, n: usize) -> Vec<Job> {
     jobs.into_iter()
@@ -468,5 +485,30 @@ mod tests {
             j.pretrain().dir(Path::new("D")),
             Path::new("D/jobs/native/indist/empty-close/hddpg/seed0")
         );
+    }
+
+    #[test]
+    fn a_part_of_the_table_gets_its_pretraining_runs_once_and_first() {
+        let all = all_jobs(&["native".into()], 2);
+        let part: Vec<Job> = all
+            .iter()
+            .filter(|j| j.protocol == Protocol::OodFrozen && j.agent == "hgb")
+            .cloned()
+            .collect();
+        let with = with_pretraining(part.clone());
+        let pre: Vec<Job> = (0..2)
+            .map(|seed| Job {
+                backend: "native".into(),
+                protocol: Protocol::Indist,
+                env: PRETRAIN_ENV.into(),
+                agent: PRETRAIN_AGENT.into(),
+                seed,
+            })
+            .collect();
+        assert_eq!(with[..2], pre[..]);
+        assert_eq!(with[2..], part[..]);
+        // a list that has them already, the whole table, is left as it is
+        assert_eq!(with_pretraining(all.clone()), all);
+        assert_eq!(with_pretraining(with.clone()), with);
     }
 }

@@ -74,12 +74,12 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         backends: Option<Vec<String>>,
         /// Comma-separated protocols: indist, ood-frozen, ood-finetune (default: all three).
-        /// The ood jobs start from the indist empty-close runs: on a cluster, run the indist
-        /// jobs first.
+        /// The ood jobs start from the indist H-DDPG empty-close runs of their seeds, which
+        /// join the list when it lacks them: on a cluster, run the indist jobs first.
         #[arg(long, value_delimiter = ',')]
         protocols: Option<Vec<String>>,
-        /// Comma-separated variants (default: all nine). An ood job needs the indist
-        /// empty-close run of its seed in the same --out.
+        /// Comma-separated variants (default: all nine). An ood job's pretraining run (the
+        /// indist H-DDPG empty-close run of its seed) joins the list when it lacks it.
         #[arg(long, value_delimiter = ',')]
         variants: Option<Vec<String>>,
         /// Comma-separated agents: hddpg, hgb (default: both).
@@ -334,6 +334,16 @@ fn main() -> Result<()> {
                     })?);
                 }
                 todo.retain(|j| wanted.contains(&j.protocol));
+            }
+            let selected = todo.len();
+            todo = jobs::with_pretraining(todo);
+            if todo.len() > selected {
+                eprintln!(
+                    "{} pretraining job(s) (indist {} {}) added: the ood jobs start from them",
+                    todo.len() - selected,
+                    jobs::PRETRAIN_ENV,
+                    jobs::PRETRAIN_AGENT
+                );
             }
             if let Some(s) = &shard {
                 let (i, n) = jobs::parse_shard(s)?;

@@ -358,6 +358,31 @@ fn results_runs_a_part_of_the_table_with_overrides() {
     assert!(listed.status.success(), "{listed:?}");
     let listed = String::from_utf8(listed.stdout).unwrap();
     assert_eq!(listed.trim(), "todo native/indist/oneline-mid/hgb/seed0");
+    // an ood part of the table lists its pretraining run first, once
+    let ood = std::process::Command::new(env!("CARGO_BIN_EXE_hgb-bench"))
+        .args(
+            [
+                &part[..5],
+                &["ood-frozen,ood-finetune", "--variants", "hooks-far"],
+                &part[8..],
+                &["--list"],
+            ]
+            .concat(),
+        )
+        .output()
+        .unwrap();
+    assert!(ood.status.success(), "{ood:?}");
+    assert_eq!(
+        String::from_utf8(ood.stdout)
+            .unwrap()
+            .lines()
+            .collect::<Vec<_>>(),
+        [
+            "todo native/indist/empty-close/hddpg/seed0",
+            "todo native/ood-frozen/hooks-far/hgb/seed0",
+            "todo native/ood-finetune/hooks-far/hgb/seed0",
+        ]
+    );
 
     let given = [
         "--config",
