@@ -9,9 +9,11 @@
 #   distributional-her  the same with distance.kind=distributional, 5 seeds          (45 runs)
 #   critic-her      both agents, out-of-distribution frozen and finetune, 5 seeds    (180 runs,
 #                   and the H-DDPG empty-close runs they continue)
+#   true-her        both agents, distance.kind=true, HER, out-of-distribution frozen, 5 seeds
+#                   (90 runs and their 5 pretraining runs: the control for critic-her's OOD)
 #
-# The last line uses critic + HER, the best kind in the seed-0 tables; change KIND to rerun it
-# with another. Each step skips the jobs already finished (a job with its summary.json), so
+# The critic-her OOD line uses critic + HER, the best kind in the seed-0 tables; change KIND
+# to rerun it with another. Each step skips the jobs already finished (a job with its summary.json), so
 # the script resumes where it stopped, and two copies of it may share OUT (each job is locked
 # by the process running it). One job per core: on 2 cores, many hours.
 #
@@ -37,3 +39,5 @@ indist=(results --jobs 2 --backends native --protocols indist)
 # which `results` runs first.
 "$bench" results --jobs 2 --backends native --protocols ood-frozen,ood-finetune --seeds 5 \
     --set "distance.kind=$kind" --set "$her" --out "$out/$kind-her"
+"$bench" results --jobs 2 --backends native --protocols ood-frozen --seeds 5 --set "$her" \
+    --out "$out/true-her"
