@@ -179,7 +179,7 @@ pub fn all_jobs(backends: &[String], seeds: u64) -> Vec<Job> {
 }
 
 /// `jobs` with the pretraining run of each out-of-distribution job in it ([`Job::pretrain`]):
-/// those missing are put first, in [`all_jobs`]'s order, so that a part of the table
+/// those missing are put first, by backend name and seed, so that a part of the table
 /// (`--protocols ood-frozen`, `--variants`, `--agents hgb`) runs each of them once instead of
 /// every job training a private copy.
 pub fn with_pretraining(jobs: Vec<Job>) -> Vec<Job> {
