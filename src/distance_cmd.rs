@@ -5,7 +5,7 @@
 //! with the true distance) with the geodesic steps around the walls, beside the euclidean
 //! distance's; the SGM path bound (SPEC §3) measured over random free states, which a learned
 //! distance, not being a metric, need not keep; and, for a goal named with `--goal`, a heat
-//! map of `d(s, goal)` over the arena.
+//! map of `d(s, goal)` over the arena. `--env` measures on another env than the run's.
 //! Writes `distance.json` (and `distance-map.png` / `.svg`) into `--out`, the run directory
 //! by default.
 
@@ -46,6 +46,10 @@ pub struct DistanceOptions {
     /// Random free states to measure the SGM path bound over (0: skip it).
     #[arg(long, default_value_t = 300)]
     pub bound_states: usize,
+    /// Measure on this env variant or map file (.toml) instead of the run's own: how the
+    /// distance does out of distribution (a critic trained on empty-close, among walls).
+    #[arg(long, value_name = "ENV")]
+    pub env: Option<String>,
 }
 
 /// `X,Y` as a point.
@@ -156,6 +160,7 @@ pub fn distance(opts: &DistanceOptions) -> Result<DistanceReport> {
     let report = crate::run_agent::with_learned_distance(
         &opts.run_dir,
         opts.backend.as_deref(),
+        opts.env.as_deref(),
         |d: &dyn Distance, env| {
             let q = quality(env, |pairs| d.batch(pairs), opts.pairs, opts.seed)?;
             let heat = match opts.goal {

@@ -74,27 +74,35 @@ pub fn with_run_distance<T>(
     backend: Option<&str>,
     f: impl FnOnce(&dyn Distance, &PointEnv) -> Result<T>,
 ) -> Result<T> {
-    run_distance(run_dir, backend, false, f)
+    run_distance(run_dir, backend, None, false, f)
 }
 
 /// [`with_run_distance`] with the distance its critics learned, also for a run that planned
-/// with the true distance (its critic's steps to go, the `critic` kind).
+/// with the true distance (its critic's steps to go, the `critic` kind), on `env` (a variant
+/// name or map file, as `hgb eval --env` takes) in place of the run's own env when given:
+/// a distance out of the distribution it was trained on.
 pub fn with_learned_distance<T>(
     run_dir: &Path,
     backend: Option<&str>,
+    env: Option<&str>,
     f: impl FnOnce(&dyn Distance, &PointEnv) -> Result<T>,
 ) -> Result<T> {
-    run_distance(run_dir, backend, true, f)
+    run_distance(run_dir, backend, env, true, f)
 }
 
 fn run_distance<T>(
     run_dir: &Path,
     backend: Option<&str>,
+    env: Option<&str>,
     learned: bool,
     f: impl FnOnce(&dyn Distance, &PointEnv) -> Result<T>,
 ) -> Result<T> {
     let config = read_config(run_dir)?;
-    let env = PointEnv::new(config.run.env_config()?)?;
+    let env_config = match env {
+        Some(name) => crate::config::env_config(name)?,
+        None => config.run.env_config()?,
+    };
+    let env = PointEnv::new(env_config)?;
     let weights = Weights::read(run_dir)?;
     let backend = backend.map_or_else(|| config.run.backend.clone(), str::to_string);
     hgb_core::fpu::set_flush_denormals(config.run.flush_denormals);

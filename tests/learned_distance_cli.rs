@@ -95,6 +95,39 @@ fn a_critic_run_is_measured_planned_on_and_edited_with_its_distance() {
     let e = refused(&["distance", r, "--goal", "9.5"]);
     assert!(e.contains("not a point X,Y"), "{e}");
 
+    // --env: the same weights measured among another env's walls (the pairs are that env's:
+    // hooks-far's walls lengthen more of them than oneline-far's one wall does)
+    let ood_out = tmp.path().join("d-ood");
+    let ood = |env: &str| {
+        let text = ok(&[
+            "distance",
+            r,
+            "--pairs",
+            "300",
+            "--bound-states",
+            "0",
+            "--env",
+            env,
+            "--json",
+            "--out",
+            ood_out.to_str().unwrap(),
+        ]);
+        serde_json::from_str::<Value>(&text).unwrap()
+    };
+    let (own, hooks) = (ood("oneline-far"), ood("hooks-far"));
+    assert_eq!(own["env"], "oneline-far");
+    assert_eq!(
+        own["spearman_learned_geodesic"],
+        report["spearman_learned_geodesic"]
+    );
+    assert_eq!(hooks["env"], "hooks-far");
+    assert!(
+        hooks["detour_pairs"].as_u64().unwrap() > own["detour_pairs"].as_u64().unwrap(),
+        "{hooks} against {own}"
+    );
+    let e = refused(&["distance", r, "--env", "nowhere"]);
+    assert!(e.contains("nowhere"), "{e}");
+
     // hgb eval plans on the critic's graph, and refuses a graph of the true distance
     let eval: Value = serde_json::from_str(&ok(&["eval", r, "--episodes", "2", "--json"])).unwrap();
     assert_eq!(eval["episodes"], 2);
