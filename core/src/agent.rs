@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::Rng;
 use crate::ddpg::{Ddpg, DdpgConfig, Losses, OptimiserSteps};
-use crate::distance::{Distance, DistanceConfig, DistanceKind};
+use crate::distance::{Distance, DistanceConfig, DistanceKind, KnownPairs};
 use crate::edits::{GraphEdit, Vetoes};
 use crate::env::{EnvSpec, GoalEnv};
 use crate::error::{Error, Result};
@@ -587,6 +587,12 @@ impl<B: Backend> Agent<B> {
         // path it searches all that is reachable from the start, and it would do so again at
         // every step while nothing changes.
         let mut no_path: Option<(Ends, u64)> = None;
+        // The networks do not change within an episode, so a learned distance is the same
+        // each time a pair is asked: the growth's batches (each step's candidate to and from
+        // every node) and localisation's are kept, and localisation, which runs at every
+        // step without a plan, reads them (the start's row is the last candidate's, the
+        // nodes' distances to the goal the episode's) in place of its 2 N pairs.
+        let known = KnownPairs::new(self.distance.is_learned());
         loop {
             // Plan at the start, after a cleanup, and whenever there is none. A plan whose
             // waypoints are all reached stays: the episode's goal is then the target.
@@ -595,8 +601,9 @@ impl<B: Backend> Agent<B> {
                 let ce = memory.planner.close_enough;
                 if plan.is_none() {
                     let graph = memory.sgm.graph();
+                    let read = known.reading(&d);
                     let ends =
-                        Plan::localise(graph, &obs.achieved_goal, &obs.desired_goal, &d, ce)?;
+                        Plan::localise(graph, &obs.achieved_goal, &obs.desired_goal, &read, ce)?;
                     out.first_ends.get_or_insert(ends);
                     let known = (ends, graph.stamp());
                     if no_path != Some(known) {
@@ -604,7 +611,7 @@ impl<B: Backend> Agent<B> {
                         no_path = plan.is_none().then_some(known);
                     }
                     if plan.is_none() && memory.planner.fallback == Fallback::Nearest {
-                        plan = Plan::toward(graph, ends, &obs.desired_goal, &d)?;
+                        plan = Plan::toward(graph, ends, &obs.desired_goal, &read)?;
                     }
                     out.plans += plan.is_some() as usize;
                     if let (None, Some(p)) = (&out.first_plan, &plan) {
@@ -686,7 +693,9 @@ impl<B: Backend> Agent<B> {
             }
             if let (true, Some(memory)) = (opts.grow_graph, &mut self.memory) {
                 let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
-                memory.sgm.consider(&step.obs.achieved_goal, &d)?;
+                memory
+                    .sgm
+                    .consider(&step.obs.achieved_goal, &known.recording(&d))?;
             }
             if let (Some(false), Some(p), Some(memory)) = (reached, &mut plan, &mut self.memory)
                 && p.count_try() > memory.planner.max_tries

@@ -6,6 +6,9 @@
 //! `d = ln(1 + (1 - gamma) Q) / ln(gamma)` ([`steps_from_q`]), clipped to
 //! `[0, max_episode_steps]`; the distributional critic's distance is its expected bin.
 
+use std::cell::RefCell;
+use std::collections::HashMap;
+
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, check};
@@ -32,6 +35,112 @@ pub fn all_pairs(points: &[&[f32]], d: &dyn Distance) -> Result<Vec<Vec<f32>>> {
         .chunks(points.len().max(1))
         .map(<[f32]>::to_vec)
         .collect())
+}
+
+/// The distances of pairs already computed while the distance does not change (a learned
+/// one within an episode: the networks train between episodes), by the exact bits of the
+/// two states. [`KnownPairs::recording`] computes every pair and keeps the values;
+/// [`KnownPairs::reading`] serves the pairs it knows and computes (and keeps) only the
+/// rest, in one batch. Off (`KnownPairs::new(false)`), both compute every pair.
+///
+/// What it saves: a candidate's batch ([`crate::sgm::Sgm::consider`]) holds `d(s, n)` for
+/// every node `n`, which the next step's localisation asks for again with `s` as the start
+/// ([`crate::planner::Plan::localise`]), and localisation's `d(n, goal)` is the same at every
+/// step of an episode. A value served is one computed in another batch: the native
+/// backend's products of at most 8 rows sum in another order than wider ones, so a pair
+/// computed alone may differ from the same pair in a wide batch in its last bit.
+#[derive(Debug, Default)]
+pub struct KnownPairs {
+    on: bool,
+    known: RefCell<HashMap<Vec<u32>, f32>>,
+}
+
+/// The key of a pair: `from`'s length, then the bits of `from` and of `to`.
+fn pair_key(key: &mut Vec<u32>, from: &[f32], to: &[f32]) {
+    key.clear();
+    key.push(from.len() as u32);
+    key.extend(from.iter().chain(to).map(|x| x.to_bits()));
+}
+
+impl KnownPairs {
+    /// Kept pairs when `on`; with `false`, a pass-through.
+    pub fn new(on: bool) -> Self {
+        KnownPairs {
+            on,
+            known: RefCell::default(),
+        }
+    }
+
+    /// `d`, keeping every value it computes.
+    pub fn recording<'a>(&'a self, d: &'a dyn Distance) -> Recording<'a> {
+        Recording { known: self, d }
+    }
+
+    /// `d` for the pairs not known yet; the known ones as they were computed.
+    pub fn reading<'a>(&'a self, d: &'a dyn Distance) -> Reading<'a> {
+        Reading { known: self, d }
+    }
+
+    fn keep(&self, pairs: &[(&[f32], &[f32])], ds: &[f32]) {
+        let mut known = self.known.borrow_mut();
+        let mut key = Vec::new();
+        for (&(from, to), &d) in pairs.iter().zip(ds) {
+            pair_key(&mut key, from, to);
+            known.insert(key.clone(), d);
+        }
+    }
+}
+
+/// [`KnownPairs::recording`].
+pub struct Recording<'a> {
+    known: &'a KnownPairs,
+    d: &'a dyn Distance,
+}
+
+impl Distance for Recording<'_> {
+    fn batch(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>> {
+        let ds = self.d.batch(pairs)?;
+        if self.known.on {
+            self.known.keep(pairs, &ds);
+        }
+        Ok(ds)
+    }
+}
+
+/// [`KnownPairs::reading`].
+pub struct Reading<'a> {
+    known: &'a KnownPairs,
+    d: &'a dyn Distance,
+}
+
+impl Distance for Reading<'_> {
+    fn batch(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>> {
+        if !self.known.on {
+            return self.d.batch(pairs);
+        }
+        let mut out = vec![f32::NAN; pairs.len()];
+        let mut missing = Vec::new();
+        {
+            let known = self.known.known.borrow();
+            let mut key = Vec::new();
+            for (i, &(from, to)) in pairs.iter().enumerate() {
+                pair_key(&mut key, from, to);
+                match known.get(&key) {
+                    Some(&d) => out[i] = d,
+                    None => missing.push(i),
+                }
+            }
+        }
+        if !missing.is_empty() {
+            let asked: Vec<(&[f32], &[f32])> = missing.iter().map(|&i| pairs[i]).collect();
+            let ds = self.d.batch(&asked)?;
+            self.known.keep(&asked, &ds);
+            for (&i, d) in missing.iter().zip(ds) {
+                out[i] = d;
+            }
+        }
+        Ok(out)
+    }
 }
 
 /// Any `Fn(from, to) -> f32` is a distance (the env's true distance, a test's stub).
@@ -236,6 +345,56 @@ pub fn softmax(logits: &[f32]) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `d = 10 from + to` over 1-D states, counting the batches and pairs it computes.
+    #[derive(Default)]
+    struct Counted {
+        batches: std::cell::Cell<usize>,
+        pairs: std::cell::Cell<usize>,
+    }
+
+    impl Distance for Counted {
+        fn batch(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>> {
+            self.batches.set(self.batches.get() + 1);
+            self.pairs.set(self.pairs.get() + pairs.len());
+            Ok(pairs.iter().map(|(a, b)| 10.0 * a[0] + b[0]).collect())
+        }
+    }
+
+    #[test]
+    fn known_pairs_serve_what_was_computed_and_compute_only_the_rest() {
+        let d = Counted::default();
+        let known = KnownPairs::new(true);
+        let (a, b, c) = ([1.0f32], [2.0f32], [3.0f32]);
+        // recording computes every pair, each time, and keeps them
+        let rec = known.recording(&d);
+        assert_eq!(rec.batch(&[(&a, &b), (&b, &a)]).unwrap(), vec![12.0, 21.0]);
+        assert_eq!(rec.one(&a, &b).unwrap(), 12.0);
+        assert_eq!((d.batches.get(), d.pairs.get()), (2, 3));
+        // reading serves (a, b) and (b, a), computes (a, c) and (c, c) in one batch ...
+        let read = known.reading(&d);
+        let pairs: [(&[f32], &[f32]); 4] = [(&a, &b), (&a, &c), (&b, &a), (&c, &c)];
+        assert_eq!(read.batch(&pairs).unwrap(), vec![12.0, 13.0, 21.0, 33.0]);
+        assert_eq!((d.batches.get(), d.pairs.get()), (3, 5));
+        // ... and keeps them: nothing is computed the second time; order is the caller's
+        let again: [(&[f32], &[f32]); 2] = [(&c, &c), (&a, &c)];
+        assert_eq!(read.batch(&again).unwrap(), vec![33.0, 13.0]);
+        assert_eq!((d.batches.get(), d.pairs.get()), (3, 5));
+        // a pair is ordered: (c, a) is not (a, c)
+        assert_eq!(read.one(&c, &a).unwrap(), 31.0);
+        assert_eq!((d.batches.get(), d.pairs.get()), (4, 6));
+        // states of other lengths are other pairs: ([1, 2], []) is not ([1], [2])
+        let (ab, none) = ([1.0f32, 2.0], [0.0f32; 0]);
+        let ds = known.reading(&|x: &[f32], y: &[f32]| (x.len() * 100 + y.len()) as f32);
+        assert_eq!(ds.one(&ab, &none).unwrap(), 200.0);
+        // off, both compute every pair
+        let off = KnownPairs::new(false);
+        let d = Counted::default();
+        off.recording(&d).one(&a, &b).unwrap();
+        off.reading(&d).one(&a, &b).unwrap();
+        off.reading(&d).one(&a, &b).unwrap();
+        assert_eq!((d.batches.get(), d.pairs.get()), (3, 3));
+    }
 
     #[test]
     fn steps_round_trip_through_q() {
