@@ -10,7 +10,8 @@
 #   critic-her      both agents, out-of-distribution frozen and finetune, 5 seeds    (180 runs,
 #                   and the H-DDPG empty-close runs they continue)
 #   true-her        both agents, distance.kind=true, HER, out-of-distribution frozen, 5 seeds
-#                   (90 runs and their 5 pretraining runs: the control for critic-her's OOD)
+#                   (90 runs and their 5 pretraining runs: the control for critic-her's OOD),
+#                   and HGB-DDPG finetune on the five walled variants, 5 seeds (25 runs)
 #
 # The critic-her OOD line uses critic + HER, the best kind in the seed-0 tables; change KIND
 # to rerun it with another. Each step skips the jobs already finished (a job with its summary.json), so
@@ -40,4 +41,7 @@ indist=(results --jobs 2 --backends native --protocols indist)
 "$bench" results --jobs 2 --backends native --protocols ood-frozen,ood-finetune --seeds 5 \
     --set "distance.kind=$kind" --set "$her" --out "$out/$kind-her"
 "$bench" results --jobs 2 --backends native --protocols ood-frozen --seeds 5 --set "$her" \
+    --out "$out/true-her"
+"$bench" results --jobs 2 --backends native --protocols ood-finetune --agents hgb \
+    --variants oneline-mid,oneline-far,hooks-close,hooks-mid,hooks-far --seeds 5 --set "$her" \
     --out "$out/true-her"
