@@ -588,10 +588,10 @@ impl<B: Backend> Agent<B> {
         // every step while nothing changes.
         let mut no_path: Option<(Ends, u64)> = None;
         // The networks do not change within an episode, so a learned distance is the same
-        // each time a pair is asked: the growth's batches (each step's candidate to and from
-        // every node) and localisation's are kept, and localisation, which runs at every
-        // step without a plan, reads them (the start's row is the last candidate's, the
-        // nodes' distances to the goal the episode's) in place of its 2 N pairs.
+        // each time a pair is asked: the last candidate's batch (to and from every node) and
+        // localisation's own are kept, and localisation, which runs at every step without a
+        // plan, reads them (its start is the last candidate, and the nodes' distances to the
+        // goal are the episode's) in place of its 2 N pairs.
         let known = KnownPairs::new(self.distance.is_learned());
         loop {
             // Plan at the start, after a cleanup, and whenever there is none. A plan whose

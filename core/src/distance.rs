@@ -39,20 +39,26 @@ pub fn all_pairs(points: &[&[f32]], d: &dyn Distance) -> Result<Vec<Vec<f32>>> {
 
 /// The distances of pairs already computed while the distance does not change (a learned
 /// one within an episode: the networks train between episodes), by the exact bits of the
-/// two states. [`KnownPairs::recording`] computes every pair and keeps the values;
-/// [`KnownPairs::reading`] serves the pairs it knows and computes (and keeps) only the
-/// rest, in one batch. Off (`KnownPairs::new(false)`), both compute every pair.
+/// two states. [`KnownPairs::recording`] computes every pair and keeps the values of its
+/// last batch only, each batch replacing the one before; [`KnownPairs::reading`] serves the
+/// pairs that last recorded batch or an earlier reading computed, and computes (and keeps)
+/// only the rest, in one batch. Off (`KnownPairs::new(false)`), both compute every pair.
 ///
 /// What it saves: a candidate's batch ([`crate::sgm::Sgm::consider`]) holds `d(s, n)` for
 /// every node `n`, which the next step's localisation asks for again with `s` as the start
 /// ([`crate::planner::Plan::localise`]), and localisation's `d(n, goal)` is the same at every
-/// step of an episode. A value served is one computed in another batch: the native
+/// step of an episode. Only the last candidate's batch is kept, as only it can be asked for
+/// again: keeping every step's would grow the map by 2 N + 1 pairs a step, and cost more to
+/// fill than it saves. A value served is one computed in another batch: the native
 /// backend's products of at most 8 rows sum in another order than wider ones, so a pair
 /// computed alone may differ from the same pair in a wide batch in its last bit.
 #[derive(Debug, Default)]
 pub struct KnownPairs {
     on: bool,
-    known: RefCell<HashMap<Vec<u32>, f32>>,
+    /// The last recorded batch.
+    recorded: RefCell<HashMap<Vec<u32>, f32>>,
+    /// What readings computed.
+    read: RefCell<HashMap<Vec<u32>, f32>>,
 }
 
 /// The key of a pair: `from`'s length, then the bits of `from` and of `to`.
@@ -62,16 +68,25 @@ fn pair_key(key: &mut Vec<u32>, from: &[f32], to: &[f32]) {
     key.extend(from.iter().chain(to).map(|x| x.to_bits()));
 }
 
+/// Puts each pair's distance into `map`.
+fn keep(map: &mut HashMap<Vec<u32>, f32>, pairs: &[(&[f32], &[f32])], ds: &[f32]) {
+    let mut key = Vec::new();
+    for (&(from, to), &d) in pairs.iter().zip(ds) {
+        pair_key(&mut key, from, to);
+        map.insert(key.clone(), d);
+    }
+}
+
 impl KnownPairs {
     /// Kept pairs when `on`; with `false`, a pass-through.
     pub fn new(on: bool) -> Self {
         KnownPairs {
             on,
-            known: RefCell::default(),
+            ..KnownPairs::default()
         }
     }
 
-    /// `d`, keeping every value it computes.
+    /// `d`, keeping the values of its last batch.
     pub fn recording<'a>(&'a self, d: &'a dyn Distance) -> Recording<'a> {
         Recording { known: self, d }
     }
@@ -79,15 +94,6 @@ impl KnownPairs {
     /// `d` for the pairs not known yet; the known ones as they were computed.
     pub fn reading<'a>(&'a self, d: &'a dyn Distance) -> Reading<'a> {
         Reading { known: self, d }
-    }
-
-    fn keep(&self, pairs: &[(&[f32], &[f32])], ds: &[f32]) {
-        let mut known = self.known.borrow_mut();
-        let mut key = Vec::new();
-        for (&(from, to), &d) in pairs.iter().zip(ds) {
-            pair_key(&mut key, from, to);
-            known.insert(key.clone(), d);
-        }
     }
 }
 
@@ -101,7 +107,9 @@ impl Distance for Recording<'_> {
     fn batch(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>> {
         let ds = self.d.batch(pairs)?;
         if self.known.on {
-            self.known.keep(pairs, &ds);
+            let mut recorded = self.known.recorded.borrow_mut();
+            recorded.clear();
+            keep(&mut recorded, pairs, &ds);
         }
         Ok(ds)
     }
@@ -121,11 +129,11 @@ impl Distance for Reading<'_> {
         let mut out = vec![f32::NAN; pairs.len()];
         let mut missing = Vec::new();
         {
-            let known = self.known.known.borrow();
+            let (recorded, read) = (self.known.recorded.borrow(), self.known.read.borrow());
             let mut key = Vec::new();
             for (i, &(from, to)) in pairs.iter().enumerate() {
                 pair_key(&mut key, from, to);
-                match known.get(&key) {
+                match recorded.get(&key).or_else(|| read.get(&key)) {
                     Some(&d) => out[i] = d,
                     None => missing.push(i),
                 }
@@ -134,7 +142,7 @@ impl Distance for Reading<'_> {
         if !missing.is_empty() {
             let asked: Vec<(&[f32], &[f32])> = missing.iter().map(|&i| pairs[i]).collect();
             let ds = self.d.batch(&asked)?;
-            self.known.keep(&asked, &ds);
+            keep(&mut self.known.read.borrow_mut(), &asked, &ds);
             for (&i, d) in missing.iter().zip(ds) {
                 out[i] = d;
             }
@@ -366,23 +374,29 @@ mod tests {
         let d = Counted::default();
         let known = KnownPairs::new(true);
         let (a, b, c) = ([1.0f32], [2.0f32], [3.0f32]);
-        // recording computes every pair, each time, and keeps them
+        // recording computes every pair, each time, and keeps its last batch only
         let rec = known.recording(&d);
+        assert_eq!(rec.one(&c, &b).unwrap(), 32.0);
         assert_eq!(rec.batch(&[(&a, &b), (&b, &a)]).unwrap(), vec![12.0, 21.0]);
-        assert_eq!(rec.one(&a, &b).unwrap(), 12.0);
         assert_eq!((d.batches.get(), d.pairs.get()), (2, 3));
+        assert_eq!(known.reading(&d).one(&c, &b).unwrap(), 32.0);
+        assert_eq!(
+            (d.batches.get(), d.pairs.get()),
+            (3, 4),
+            "(c, b) was replaced"
+        );
         // reading serves (a, b) and (b, a), computes (a, c) and (c, c) in one batch ...
         let read = known.reading(&d);
         let pairs: [(&[f32], &[f32]); 4] = [(&a, &b), (&a, &c), (&b, &a), (&c, &c)];
         assert_eq!(read.batch(&pairs).unwrap(), vec![12.0, 13.0, 21.0, 33.0]);
-        assert_eq!((d.batches.get(), d.pairs.get()), (3, 5));
+        assert_eq!((d.batches.get(), d.pairs.get()), (4, 6));
         // ... and keeps them: nothing is computed the second time; order is the caller's
         let again: [(&[f32], &[f32]); 2] = [(&c, &c), (&a, &c)];
         assert_eq!(read.batch(&again).unwrap(), vec![33.0, 13.0]);
-        assert_eq!((d.batches.get(), d.pairs.get()), (3, 5));
+        assert_eq!((d.batches.get(), d.pairs.get()), (4, 6));
         // a pair is ordered: (c, a) is not (a, c)
         assert_eq!(read.one(&c, &a).unwrap(), 31.0);
-        assert_eq!((d.batches.get(), d.pairs.get()), (4, 6));
+        assert_eq!((d.batches.get(), d.pairs.get()), (5, 7));
         // states of other lengths are other pairs: ([1, 2], []) is not ([1], [2])
         let (ab, none) = ([1.0f32, 2.0], [0.0f32; 0]);
         let ds = known.reading(&|x: &[f32], y: &[f32]| (x.len() * 100 + y.len()) as f32);
