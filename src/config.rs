@@ -67,6 +67,15 @@ impl RunSection {
         Ok(config)
     }
 
+    /// The env named on a command line (`--env`, [`env_config`]) in place of the run's own,
+    /// or the run's own when none is named.
+    pub fn env_config_or(&self, name: Option<&str>) -> Result<PointEnvConfig> {
+        match name {
+            Some(name) => env_config(name),
+            None => self.env_config(),
+        }
+    }
+
     /// The env's name as it appears in files.
     pub fn env_name(&self) -> &str {
         self.map.as_ref().map_or(&self.env, |m| &m.name)

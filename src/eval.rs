@@ -120,11 +120,7 @@ pub fn eval(opts: &EvalOptions) -> Result<EvalReport> {
         return Err(Error::Config("--episodes must be >= 1".into()));
     }
     let config = read_config(&opts.run_dir)?;
-    let env_config = match &opts.env {
-        Some(name) => crate::config::env_config(name)?,
-        None => config.run.env_config()?,
-    };
-    let env = PointEnv::new(env_config)?;
+    let env = PointEnv::new(config.run.env_config_or(opts.env.as_deref())?)?;
     let graph_path = match (&opts.graph, config.algorithm.agent) {
         (Some(path), _) => Some(path.clone()),
         (None, AgentKind::Hgb) => Some(opts.run_dir.join("graph.json")),

@@ -98,11 +98,7 @@ fn run_distance<T>(
     f: impl FnOnce(&dyn Distance, &PointEnv) -> Result<T>,
 ) -> Result<T> {
     let config = read_config(run_dir)?;
-    let env_config = match env {
-        Some(name) => crate::config::env_config(name)?,
-        None => config.run.env_config()?,
-    };
-    let env = PointEnv::new(env_config)?;
+    let env = PointEnv::new(config.run.env_config_or(env)?)?;
     let weights = Weights::read(run_dir)?;
     let backend = backend.map_or_else(|| config.run.backend.clone(), str::to_string);
     hgb_core::fpu::set_flush_denormals(config.run.flush_denormals);
