@@ -42,14 +42,22 @@ impl BackendJob for Bench<'_> {
         .expect("networks");
         // warm up past the first steps, where Adam's moments are still all zero
         for _ in 0..200 {
-            let batch = replay.sample(64, &mut rng, None).expect("batch");
+            let batch = replay
+                .sample(64, &mut rng, None)
+                .ok()
+                .flatten()
+                .expect("batch");
             ddpg.update(&batch).expect("update");
         }
         let mut group = self.c.benchmark_group("ddpg_update_batch64");
         group.throughput(Throughput::Elements(1));
         group.bench_function(self.name, |bench| {
             bench.iter(|| {
-                let batch = replay.sample(64, &mut rng, None).expect("batch");
+                let batch = replay
+                    .sample(64, &mut rng, None)
+                    .ok()
+                    .flatten()
+                    .expect("batch");
                 ddpg.update(&batch).expect("update")
             })
         });

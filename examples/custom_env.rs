@@ -110,13 +110,13 @@ impl GoalEnv for Maze {
         }
     }
 
-    fn reset(&mut self, rng: &mut hgb_core::Rng) -> Obs {
+    fn reset(&mut self, rng: &mut hgb_core::Rng) -> Result<Obs, EnvError> {
         (self.position, self.goal, self.steps) = (
             Self::draw(&self.starts, rng),
             Self::draw(&self.goals, rng),
             0,
         );
-        self.obs()
+        Ok(self.obs())
     }
 
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {

@@ -17,7 +17,7 @@ fn random_policy_success_rate() -> f64 {
     let (mut env_rng, mut policy_rng) = (rng_for(5, 1), rng_for(5, 3));
     let successes = (0..EPISODES)
         .filter(|_| {
-            env.reset(&mut env_rng);
+            env.reset(&mut env_rng).unwrap();
             loop {
                 let step = env.step(&env.random_action(&mut policy_rng)).unwrap();
                 if step.terminated || step.truncated {

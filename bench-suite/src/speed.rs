@@ -298,13 +298,13 @@ fn core_speed(plan: &Plan) -> Result<CoreSpeed> {
     let mut policy = hgb_core::rng_for(0, 3);
     let mut rates = Vec::new();
     for _ in 0..plan.repeats {
-        env.reset(&mut rng);
+        env.reset(&mut rng)?;
         let start = Instant::now();
         for _ in 0..plan.env_steps {
             let a = env.random_action(&mut policy);
             let s = env.step(&a)?;
             if s.terminated || s.truncated {
-                env.reset(&mut rng);
+                env.reset(&mut rng)?;
             }
         }
         rates.push(plan.env_steps as f64 / start.elapsed().as_secs_f64());

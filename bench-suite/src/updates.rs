@@ -55,7 +55,7 @@ impl<B: Backend> BackendUpdates<B> {
             .find(|a| a.0 == batch)
             .with_context(|| format!("batch {batch} not prepared"))?;
         for _ in 0..n {
-            let b = self.replay.sample(batch, rng, None).context("batch")?;
+            let b = self.replay.sample(batch, rng, None)?.context("batch")?;
             ddpg.update(&b)?;
         }
         Ok(())

@@ -782,6 +782,8 @@ pub fn ddpg_run<B: Backend>(b: &B, seed: u64, updates: usize) -> DdpgRun {
         .map(|i| {
             let batch = replay
                 .sample(64, &mut rng, None)
+                .ok()
+                .flatten()
                 .expect("the buffer holds a batch");
             ddpg.update(&batch)
                 .unwrap_or_else(|e| panic!("{}: update {i}: {e}", b.name()))
@@ -872,7 +874,11 @@ fn critics_run<B: Backend>(
     let mut rng = hgb_core::rng_for(seed, 4);
     let losses = (0..updates)
         .map(|i| {
-            let batch = replay.sample(64, &mut rng, None).expect("a batch");
+            let batch = replay
+                .sample(64, &mut rng, None)
+                .ok()
+                .flatten()
+                .expect("a batch");
             ddpg.update(&batch)
                 .unwrap_or_else(|e| panic!("{}: update {i}: {e}", b.name()))
         })

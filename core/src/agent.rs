@@ -2,6 +2,8 @@
 //! top. One episode flows env -> plan (graph, Dijkstra) -> actor + noise -> env.step ->
 //! replay (relabelled to the waypoint) -> graph -> waypoint bookkeeping and cleanup.
 
+use std::borrow::Cow;
+
 use serde::{Deserialize, Serialize};
 
 use crate::Rng;
@@ -183,12 +185,18 @@ pub struct Agent<B: Backend> {
     distance: DistanceKind,
 }
 
-/// Every state a stored transition starts or ends in, oldest first (what a rebuild from the
-/// buffer offers).
-fn buffer_states(replay: &ReplayBuffer) -> impl Iterator<Item = &[f32]> {
-    replay
-        .iter()
-        .flat_map(|t| [t.achieved_goal, t.next_achieved_goal])
+/// The node ([`EnvSpec::node`]) of every state a stored transition starts or ends in,
+/// oldest first (what a rebuild from the buffer offers).
+fn buffer_states<'a>(
+    replay: &'a ReplayBuffer,
+    spec: &EnvSpec,
+) -> impl Iterator<Item = Cow<'a, [f32]>> {
+    replay.iter().flat_map(|t| {
+        [
+            spec.node(t.achieved_goal, t.obs),
+            spec.node(t.next_achieved_goal, t.next_obs),
+        ]
+    })
 }
 
 /// The reservoir an agent with `sgm` keeps: `None` unless it rebuilds from one.
@@ -196,11 +204,11 @@ fn reservoir_for(sgm: &SgmConfig) -> Option<Reservoir> {
     (sgm.rebuild_from == RebuildFrom::Reservoir).then(|| Reservoir::new(sgm.reservoir_capacity))
 }
 
-/// The distance the graph and the planner measure with: the env's true distance, or the
-/// learner's.
+/// The distance the graph and the planner measure with, between graph nodes
+/// ([`EnvSpec::node`]): the env's true distance between their goals, or the learner's.
 #[derive(Debug)]
 pub enum GraphDistance<'a, B: Backend, E: ?Sized> {
-    True(&'a E),
+    True { env: &'a E, spec: EnvSpec },
     Learned(&'a Ddpg<B>),
 }
 
@@ -210,7 +218,10 @@ impl<'a, B: Backend, E: GoalEnv + ?Sized> GraphDistance<'a, B, E> {
         if kind.is_learned() {
             GraphDistance::Learned(ddpg)
         } else {
-            GraphDistance::True(env)
+            GraphDistance::True {
+                env,
+                spec: ddpg.spec(),
+            }
         }
     }
 }
@@ -218,9 +229,10 @@ impl<'a, B: Backend, E: GoalEnv + ?Sized> GraphDistance<'a, B, E> {
 impl<B: Backend, E: GoalEnv + ?Sized> Distance for GraphDistance<'_, B, E> {
     fn batch(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>> {
         match self {
-            GraphDistance::True(env) => {
-                Ok(pairs.iter().map(|(a, b)| env.true_distance(a, b)).collect())
-            }
+            GraphDistance::True { env, spec } => Ok(pairs
+                .iter()
+                .map(|(a, b)| env.true_distance(spec.node_goal(a), spec.node_goal(b)))
+                .collect()),
             GraphDistance::Learned(ddpg) => ddpg.distances(pairs),
         }
     }
@@ -232,6 +244,7 @@ impl<B: Backend, E: GoalEnv + ?Sized> Distance for GraphDistance<'_, B, E> {
 struct ReachDistance<'a, D: ?Sized, E: ?Sized> {
     d: &'a D,
     env: &'a E,
+    spec: EnvSpec,
     rule: Reached,
 }
 
@@ -240,7 +253,10 @@ impl<D: Distance + ?Sized, E: GoalEnv + ?Sized> Distance for ReachDistance<'_, D
         let mut ds = self.d.batch(pairs)?;
         if self.rule == Reached::Success {
             for (d, (state, w)) in ds.iter_mut().zip(pairs) {
-                if !self.env.compute_terminated(state, w) {
+                if !self
+                    .env
+                    .compute_terminated(self.spec.node_goal(state), self.spec.node_goal(w))
+                {
                     *d = f32::INFINITY;
                 }
             }
@@ -261,17 +277,6 @@ impl<B: Backend> Agent<B> {
         distance: DistanceConfig,
         init: &mut Rng,
     ) -> Result<Self> {
-        if distance.kind.is_learned() && spec.obs_dim != spec.goal_dim {
-            return Err(Error::Config {
-                field: "distance.kind".into(),
-                value: distance.kind.to_string(),
-                allowed: format!(
-                    "a learned distance needs observations that are goals; this env's are not \
-                     (obs_dim {}, goal_dim {})",
-                    spec.obs_dim, spec.goal_dim
-                ),
-            });
-        }
         let replay = ReplayBuffer::new(ddpg.buffer_capacity);
         Ok(Agent {
             visited: memory.and_then(|(sgm, _)| reservoir_for(&sgm)),
@@ -335,7 +340,7 @@ impl<B: Backend> Agent<B> {
             .noise
             .validate(&self.noise.config(), self.spec.action_dim)?;
         match (&self.visited, &state.visited) {
-            (Some(mine), Some(theirs)) => theirs.validate(mine.capacity(), self.spec.goal_dim)?,
+            (Some(mine), Some(theirs)) => theirs.validate(mine.capacity(), self.spec.node_dim())?,
             (None, None) => {}
             _ => {
                 return Err(Error::Checkpoint(
@@ -382,8 +387,8 @@ impl<B: Backend> Agent<B> {
         match (memory, self.memory.is_some()) {
             (Some((sgm, planner)), false) => {
                 self.visited = reservoir_for(&sgm).map(|mut r| {
-                    for s in buffer_states(&self.replay) {
-                        r.push(s);
+                    for s in buffer_states(&self.replay, &self.spec) {
+                        r.push(&s);
                     }
                     r
                 });
@@ -451,9 +456,10 @@ impl<B: Backend> Agent<B> {
 
     /// Replaces the graph of the memory with `graph` (an exported, perhaps hand-edited one).
     /// Refuses an agent without a graph memory (H-DDPG) and a graph whose states are not
-    /// goals of this agent's env (another dimension); nothing changes then.
+    /// nodes of this agent's env (another dimension, [`EnvSpec::node_dim`]); nothing changes
+    /// then.
     pub fn set_graph(&mut self, graph: Graph) -> Result<()> {
-        let want = self.spec.goal_dim;
+        let want = self.spec.node_dim();
         let dim = graph.state_dim();
         if graph.node_count() > 0 && dim != want {
             return Err(Error::Graph(format!(
@@ -469,9 +475,9 @@ impl<B: Backend> Agent<B> {
 
     /// Applies a hand edit to the graph now, with the agent's distance for `env`, and keeps
     /// its veto through later growth and rebuilds ([`crate::edits`]). Refuses H-DDPG (no
-    /// graph) and an edit whose states are not this env's goals; nothing changes then.
+    /// graph) and an edit whose states are not this env's nodes; nothing changes then.
     pub fn edit_graph<E: GoalEnv + ?Sized>(&mut self, edit: &GraphEdit, env: &E) -> Result<()> {
-        edit.validate(self.spec.goal_dim)?;
+        edit.validate(self.spec.node_dim())?;
         let memory = self.memory.as_mut().ok_or_else(|| {
             Error::Graph("this agent has no graph memory (H-DDPG); it cannot be edited".into())
         })?;
@@ -487,7 +493,10 @@ impl<B: Backend> Agent<B> {
             let d = GraphDistance::new(self.distance, &self.ddpg, env);
             match &self.visited {
                 Some(r) => memory.sgm.rebuild(r.states(), &d)?,
-                None => memory.sgm.rebuild(buffer_states(&self.replay), &d)?,
+                None => {
+                    let states: Vec<Cow<[f32]>> = buffer_states(&self.replay, &self.spec).collect();
+                    memory.sgm.rebuild(states.iter().map(|s| &**s), &d)?
+                }
             }
         }
         Ok(())
@@ -516,7 +525,7 @@ impl<B: Backend> Agent<B> {
         let mut done = 0;
         for _ in 0..iterations {
             let relabel = her.as_ref().map(|h| (h, env));
-            let Some(batch) = self.replay.sample(batch_size, rng, relabel) else {
+            let Some(batch) = self.replay.sample(batch_size, rng, relabel)? else {
                 break;
             };
             let l = self.ddpg.update(&batch)?;
@@ -566,7 +575,7 @@ impl<B: Backend> Agent<B> {
         opts: EpisodeOptions,
         rngs: &mut EpisodeRngs,
     ) -> Result<EpisodeOutcome> {
-        let mut obs = env.reset(rngs.env);
+        let mut obs = env.reset(rngs.env)?;
         self.noise.episode_start();
         let planning = opts.plan && self.memory.is_some();
         let mut out = EpisodeOutcome {
@@ -593,7 +602,9 @@ impl<B: Backend> Agent<B> {
         // plan, reads them (its start is the last candidate, and the nodes' distances to the
         // goal are the episode's) in place of its 2 N pairs.
         let known = KnownPairs::new(self.distance.is_learned());
+        let spec = self.spec;
         loop {
+            let here = spec.node(&obs.achieved_goal, &obs.observation);
             // Plan at the start, after a cleanup, and whenever there is none. A plan whose
             // waypoints are all reached stays: the episode's goal is then the target.
             if let (true, Some(memory)) = (planning, &mut self.memory) {
@@ -602,8 +613,7 @@ impl<B: Backend> Agent<B> {
                 if plan.is_none() {
                     let graph = memory.sgm.graph();
                     let read = known.reading(&d);
-                    let ends =
-                        Plan::localise(graph, &obs.achieved_goal, &obs.desired_goal, &read, ce)?;
+                    let ends = Plan::localise(graph, &here, &obs.desired_goal, &read, ce)?;
                     out.first_ends.get_or_insert(ends);
                     let known = (ends, graph.stamp());
                     if no_path != Some(known) {
@@ -622,10 +632,10 @@ impl<B: Backend> Agent<B> {
                     let reach = ReachDistance {
                         d: &d,
                         env: &*env,
+                        spec,
                         rule: memory.planner.reached,
                     };
-                    let passed =
-                        p.skip_reached(memory.sgm.graph(), &obs.achieved_goal, &reach, ce)?;
+                    let passed = p.skip_reached(memory.sgm.graph(), &here, &reach, ce)?;
                     out.waypoints_reached += passed;
                     if memory.planner.removals_in_a_row && opts.cleanup {
                         for (a, b) in p.passed_edges(passed) {
@@ -638,9 +648,11 @@ impl<B: Backend> Agent<B> {
                 let memory = self.memory.as_ref()?;
                 Some((w, memory.sgm.graph().state(w)?.to_vec()))
             });
+            // the actor heads for the waypoint's goal
             let goal = waypoint
                 .as_ref()
-                .map_or(obs.desired_goal.clone(), |(_, s)| s.clone());
+                .map_or(&obs.desired_goal[..], |(_, s)| spec.node_goal(s))
+                .to_vec();
             let action = self.action(env, opts.policy, &obs.observation, &goal, rngs)?;
             let step = env.step(&action)?;
             if !step.reward.is_finite() || step.obs.observation.iter().any(|x| !x.is_finite()) {
@@ -654,23 +666,25 @@ impl<B: Backend> Agent<B> {
             out.trajectory.push(step.obs.achieved_goal.clone());
             out.success |= step.terminated;
 
+            let next = spec.node(&step.obs.achieved_goal, &step.obs.observation);
             let reached = match (&waypoint, &self.memory) {
                 (Some((_, w)), Some(memory)) => {
                     let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
                     let reach = ReachDistance {
                         d: &d,
                         env: &*env,
+                        spec,
                         rule: memory.planner.reached,
                     };
-                    Some(reach.one(&step.obs.achieved_goal, w)? <= memory.planner.close_enough)
+                    Some(reach.one(&next, w)? <= memory.planner.close_enough)
                 }
                 _ => None,
             };
             if let (true, Some(r)) = (opts.store, &mut self.visited) {
                 if out.steps == 1 {
-                    r.push(&obs.achieved_goal);
+                    r.push(&here);
                 }
-                r.push(&step.obs.achieved_goal);
+                r.push(&next);
             }
             if opts.store {
                 let (reward, terminated) = match (reached, &self.memory) {
@@ -693,9 +707,7 @@ impl<B: Backend> Agent<B> {
             }
             if let (true, Some(memory)) = (opts.grow_graph, &mut self.memory) {
                 let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
-                memory
-                    .sgm
-                    .consider(&step.obs.achieved_goal, &known.recording(&d))?;
+                memory.sgm.consider(&next, &known.recording(&d))?;
             }
             if let (Some(false), Some(p), Some(memory)) = (reached, &mut plan, &mut self.memory)
                 && p.count_try() > memory.planner.max_tries

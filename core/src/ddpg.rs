@@ -228,6 +228,11 @@ impl<B: Backend> Ddpg<B> {
         &self.config
     }
 
+    /// The sizes of the env the networks were made for.
+    pub fn spec(&self) -> EnvSpec {
+        self.spec
+    }
+
     /// What the critics are.
     pub fn critics_kind(&self) -> Critics {
         self.kind
@@ -359,22 +364,13 @@ impl<B: Backend> Ddpg<B> {
         self.act_batch(&x)
     }
 
-    /// The learned distance in steps for each `(from, to)` pair of goal-space states, each
-    /// `from` taken as an observation (so `obs_dim == goal_dim`): with the actor's action
-    /// `mu(from, to)`, the steps to go of each critic's Q ([`steps_from_q`], clipped to
-    /// `[0, max_episode_steps]`), the largest over an ensemble; or the distributional
-    /// critic's expected bin. One forward per [`DISTANCE_CHUNK`] pairs.
+    /// The learned distance in steps for each `(from, to)` pair of graph nodes
+    /// ([`EnvSpec::node`]; `to` may be a bare goal): the critic's input is the observation
+    /// of `from` and the goal of `to`. With the actor's action `mu(from, to)`, the steps to
+    /// go of each critic's Q ([`steps_from_q`], clipped to `[0, max_episode_steps]`), the
+    /// largest over an ensemble; or the distributional critic's expected bin. One forward
+    /// per [`DISTANCE_CHUNK`] pairs.
     pub fn distances(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>> {
-        if self.spec.obs_dim != self.spec.goal_dim {
-            return Err(Error::Config {
-                field: "distance.kind".into(),
-                value: "a learned distance".into(),
-                allowed: format!(
-                    "needs observations that are goals (obs_dim {} != goal_dim {})",
-                    self.spec.obs_dim, self.spec.goal_dim
-                ),
-            });
-        }
         let mut out = Vec::with_capacity(pairs.len());
         for chunk in pairs.chunks(DISTANCE_CHUNK) {
             out.extend(self.distance_chunk(chunk)?);
@@ -390,21 +386,24 @@ impl<B: Backend> Ddpg<B> {
 
     fn distance_chunk(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>> {
         let b = &self.backend;
-        let dim = self.spec.goal_dim;
-        let mut rows = Vec::with_capacity(pairs.len() * 2 * dim);
+        let spec = &self.spec;
+        let (node, goal) = (spec.node_dim(), spec.goal_dim);
+        let width = spec.obs_dim + goal;
+        let mut rows = Vec::with_capacity(pairs.len() * width);
         for (from, to) in pairs {
-            if from.len() != dim || to.len() != dim {
+            if from.len() != node || (to.len() != node && to.len() != goal) {
                 return Err(Error::Graph(format!(
-                    "a distance between states of dimension {} and {}, not {dim}",
+                    "a distance from a state of dimension {} to one of dimension {}: this \
+                     env's graph nodes have {node} numbers (goals {goal})",
                     from.len(),
                     to.len()
                 )));
             }
-            rows.extend_from_slice(from);
-            rows.extend_from_slice(to);
+            rows.extend_from_slice(spec.node_observation(from));
+            rows.extend_from_slice(spec.node_goal(to));
         }
         let n = pairs.len();
-        let x = b.from_slice(&rows, n, 2 * dim)?;
+        let x = b.from_slice(&rows, n, width)?;
         let mu = self.actor.forward(b, &x)?;
         let xa = b.concat_cols(&[&x, &mu])?;
         let max = self.spec.max_episode_steps as f32;
@@ -570,11 +569,11 @@ mod tests {
         .unwrap()
     }
 
-    /// Sets critic `i` to `[w0 (2 x 6), b0 (2), w1 (out x 2), b1 (out)]`.
+    /// Sets critic `i` to `[w0 (2 x in), b0 (2), w1 (out x 2), b1 (out)]`.
     fn set_critic(d: &mut Ddpg<NativeBackend>, i: usize, w0: &[f32], w1: &[f32], b1: &[f32]) {
         let out = b1.len();
         let mut file = TensorFile::new();
-        file.insert("c.fc0.weight", vec![2, 6], w0.to_vec());
+        file.insert("c.fc0.weight", vec![2, w0.len() / 2], w0.to_vec());
         file.insert("c.fc0.bias", vec![2], vec![0.0, 0.0]);
         file.insert("c.fc1.weight", vec![out, 2], w1.to_vec());
         file.insert("c.fc1.bias", vec![out], b1.to_vec());
@@ -644,19 +643,45 @@ mod tests {
     }
 
     #[test]
-    fn a_learned_distance_needs_observations_that_are_goals() {
-        let mut s = spec(100);
-        s.obs_dim = 3;
-        let d = Ddpg::new(
+    fn nodes_that_keep_observations_give_the_critic_the_observation_of_from() {
+        // observations (x, y, vx), goals (x, y): a node is (gx, gy, x, y, vx); the critic's
+        // input is [x, y, vx, goal x, goal y, a0, a1]; hidden 0 = relu(goal x - x), hidden
+        // 1 = relu(vx), Q = -(hidden 0) - (hidden 1)
+        let config = DdpgConfig {
+            hidden: vec![2],
+            ..DdpgConfig::default()
+        };
+        let spec = EnvSpec {
+            obs_dim: 3,
+            ..spec(100)
+        };
+        assert_eq!(spec.node_dim(), 5);
+        let mut d = Ddpg::new(
             NativeBackend,
-            DdpgConfig::default(),
-            s,
+            config,
+            spec,
             Critics::Scalar { count: 1 },
             &mut crate::rng_for(0, 0),
         )
         .unwrap();
-        let e = d.distances(&[(&[0.0, 0.0], &[1.0, 1.0])]).unwrap_err();
-        assert!(e.to_string().contains("observations that are goals"), "{e}");
+        #[rustfmt::skip]
+        let w0 = [
+            -1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
+            0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0,
+        ];
+        set_critic(&mut d, 0, &w0, &[-1.0, -1.0], &[0.0]);
+        // the goal part of `from` (9, 9) and the observation part of `to` are not read
+        let from = [9.0f32, 9.0, 1.0, 2.0, 3.0];
+        let (to_node, to_goal) = ([4.0f32, 9.0, 7.0, 7.0, 7.0], [4.0f32, 9.0]);
+        let got = d
+            .distances(&[(&from, &to_node), (&from, &to_goal)])
+            .unwrap();
+        let want = (1.0 - 0.01 * 6.0f32).ln() / 0.99f32.ln();
+        assert!((got[0] - want).abs() < 1e-4, "{got:?}");
+        assert_eq!(got[0], got[1]);
+        // a bare goal is not a node to measure from
+        let e = d.distances(&[(&to_goal, &to_node)]).unwrap_err();
+        assert!(e.to_string().contains("graph nodes have 5 numbers"), "{e}");
     }
 
     #[test]
@@ -688,7 +713,7 @@ mod tests {
             let mut rng = crate::rng_for(1, 4);
             for _ in 0..5 {
                 let l = d
-                    .update(&replay.sample(16, &mut rng, None).unwrap())
+                    .update(&replay.sample(16, &mut rng, None).unwrap().unwrap())
                     .unwrap();
                 assert!(
                     l.critic.is_finite() && l.actor.is_finite(),

@@ -1,6 +1,8 @@
 //! The goal-conditioned environment interface the core drives (gymnasium-robotics `GoalEnv`
 //! style).
 
+use std::borrow::Cow;
+
 use crate::Rng;
 
 /// What the agent sees: its observation, the goal it has achieved (its state in goal space)
@@ -32,6 +34,9 @@ pub enum EnvError {
     /// `step` before `reset`, or after the episode ended.
     #[error("step called on an episode that is not running (call reset first)")]
     NotRunning,
+    /// The env itself failed (an env in another runtime raised, or answered out of shape).
+    #[error("the env failed: {0}")]
+    Failed(String),
 }
 
 /// Sizes and bounds of an environment's spaces.
@@ -46,6 +51,62 @@ pub struct EnvSpec {
     pub max_episode_steps: usize,
 }
 
+/// What a graph node stores, decided once here for every env.
+///
+/// A node always begins with its goal: the `achieved_goal` of the state it was taken from,
+/// `goal_dim` numbers. That part is what the planner hands the actor as a waypoint, what the
+/// true distance, the reached test and the pictures read, and what a hand edit names.
+///
+/// Where observations are goals (`obs_dim == goal_dim`, PointEnv's `(x, y)`), that is all a
+/// node holds. Where they are not (PointMaze: position and velocity against a position;
+/// AntMaze: 27 numbers or more against 2), the node also keeps the observation it was seen
+/// in, after its goal: `goal_dim + obs_dim` numbers. A learned distance `d(a, b)` is the
+/// critic's estimate of the steps from the *observation* of `a` to the *goal* of `b`, and the
+/// critic takes a whole observation: a goal alone would leave it to guess the velocity or
+/// the joint angles. Keeping the observation the state was really in gives it the input it
+/// was trained on; the goal of `b` is all the critic needs of the end, as in training. `b`
+/// may be a bare goal (`goal_dim` numbers: the episode's desired goal) wherever only its goal
+/// is read.
+impl EnvSpec {
+    /// Whether a node keeps its observation besides its goal (`obs_dim != goal_dim`).
+    pub fn nodes_keep_observations(&self) -> bool {
+        self.obs_dim != self.goal_dim
+    }
+
+    /// The numbers in a graph node: `goal_dim`, plus `obs_dim` where nodes keep observations.
+    pub fn node_dim(&self) -> usize {
+        if self.nodes_keep_observations() {
+            self.goal_dim + self.obs_dim
+        } else {
+            self.goal_dim
+        }
+    }
+
+    /// The node of a state that achieved `achieved_goal` in `observation`; borrowed where a
+    /// node is its goal alone.
+    pub fn node<'a>(&self, achieved_goal: &'a [f32], observation: &[f32]) -> Cow<'a, [f32]> {
+        if self.nodes_keep_observations() {
+            Cow::Owned([achieved_goal, observation].concat())
+        } else {
+            Cow::Borrowed(achieved_goal)
+        }
+    }
+
+    /// The goal part of a node (or of a bare goal, which is returned whole).
+    pub fn node_goal<'a>(&self, node: &'a [f32]) -> &'a [f32] {
+        &node[..self.goal_dim.min(node.len())]
+    }
+
+    /// The observation part of a node: the node itself where observations are goals.
+    pub fn node_observation<'a>(&self, node: &'a [f32]) -> &'a [f32] {
+        if self.nodes_keep_observations() {
+            &node[self.goal_dim.min(node.len())..]
+        } else {
+            node
+        }
+    }
+}
+
 /// A goal-conditioned environment.
 pub trait GoalEnv {
     /// The variant's name (`hooks-far`, `collection`, ...).
@@ -53,7 +114,7 @@ pub trait GoalEnv {
     /// Sizes and bounds of the spaces.
     fn spec(&self) -> EnvSpec;
     /// Starts an episode: draws a start and a goal from `rng`.
-    fn reset(&mut self, rng: &mut Rng) -> Obs;
+    fn reset(&mut self, rng: &mut Rng) -> Result<Obs, EnvError>;
     /// Applies one action.
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError>;
     /// The reward for having achieved `achieved` when `desired` was asked for; pure, so that
@@ -62,6 +123,15 @@ pub trait GoalEnv {
     /// Whether having achieved `achieved` ends an episode whose goal is `desired` (success);
     /// pure, like [`GoalEnv::compute_reward`], for relabelled transitions (HER).
     fn compute_terminated(&self, achieved: &[f32], desired: &[f32]) -> bool;
+    /// [`GoalEnv::compute_reward`] and [`GoalEnv::compute_terminated`] of each
+    /// `(achieved, desired)` pair, in one call: HER relabels a batch at a time, and an env
+    /// behind a foreign call (a Python env) answers a batch in one crossing.
+    fn compute_outcomes(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<(f32, bool)>, EnvError> {
+        Ok(pairs
+            .iter()
+            .map(|(a, d)| (self.compute_reward(a, d), self.compute_terminated(a, d)))
+            .collect())
+    }
     /// The distance between two goals that ignores obstacles (the thesis's "true" distance).
     fn true_distance(&self, a: &[f32], b: &[f32]) -> f32;
     /// An action of the uniform random policy.

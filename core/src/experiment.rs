@@ -417,7 +417,7 @@ impl<B: Backend> Runner<B> {
             )));
         }
         for e in &edits {
-            e.edit.validate(self.agent.spec().goal_dim)?;
+            e.edit.validate(self.agent.spec().node_dim())?;
         }
         self.pending.extend(edits);
         // stable: the order within an episode is kept

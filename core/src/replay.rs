@@ -10,7 +10,7 @@ use rand::RngExt;
 use serde::{Deserialize, Serialize};
 
 use crate::Rng;
-use crate::env::EnvSpec;
+use crate::env::{EnvError, EnvSpec};
 use crate::error::{Error, Result, check};
 
 /// How hindsight experience replay picks the goals it relabels with.
@@ -50,16 +50,14 @@ impl HerConfig {
 
 /// What relabelling needs from the env: its pure reward and success for a goal.
 pub trait Relabel {
-    /// The reward and `terminated` for having achieved `achieved` when `desired` was asked.
-    fn outcome(&self, achieved: &[f32], desired: &[f32]) -> (f32, bool);
+    /// The reward and `terminated` for having achieved `achieved` when `desired` was asked,
+    /// for each `(achieved, desired)` pair of a batch.
+    fn outcomes(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<(f32, bool)>, EnvError>;
 }
 
 impl<E: crate::env::GoalEnv + ?Sized> Relabel for E {
-    fn outcome(&self, achieved: &[f32], desired: &[f32]) -> (f32, bool) {
-        (
-            self.compute_reward(achieved, desired),
-            self.compute_terminated(achieved, desired),
-        )
+    fn outcomes(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<(f32, bool)>, EnvError> {
+        self.compute_outcomes(pairs)
     }
 }
 
@@ -387,18 +385,21 @@ impl ReplayBuffer {
     /// `n` transitions drawn uniformly with replacement; `None` while fewer than `n` are held.
     /// With `her`, the first [`HerConfig::relabelled`] rows get, in place of their goal, the
     /// achieved goal after a step drawn uniformly from the same one to the last of their
-    /// episode, with the reward and `terminated` of that goal.
+    /// episode, with the reward and `terminated` of that goal (the env's answer for the whole
+    /// batch at once: its failure is the error).
     pub fn sample(
         &self,
         n: usize,
         rng: &mut Rng,
         her: Option<(&HerConfig, &dyn Relabel)>,
-    ) -> Option<Batch> {
+    ) -> Result<Option<Batch>, EnvError> {
         let held = self.len();
         if held < n || n == 0 {
-            return None;
+            return Ok(None);
         }
-        let w = self.widths?;
+        let Some(w) = self.widths else {
+            return Ok(None);
+        };
         let input = w.obs + w.goal;
         let mut batch = Batch {
             len: n,
@@ -409,18 +410,43 @@ impl ReplayBuffer {
             not_done: Vec::with_capacity(n),
         };
         let relabelled = her.map_or(0, |(config, _)| config.relabelled(n));
+        // the rows first, each with the future state it is relabelled to (if any): the
+        // env rewards the relabelled ones in one batch
+        let mut rows = Vec::with_capacity(n);
         for row in 0..n {
             let i = rng.random_range(0..held);
-            let t = self.slot(i);
-            let (goal, reward, terminated) = match her {
-                Some((_, env)) if row < relabelled => {
+            let future = match her {
+                Some(_) if row < relabelled => {
                     let ahead = self.to_end[i] as usize;
-                    let future = (i + rng.random_range(0..=ahead)) % held;
-                    let goal = self.slot(future).next_achieved_goal;
-                    let (reward, terminated) = env.outcome(t.next_achieved_goal, goal);
+                    Some((i + rng.random_range(0..=ahead)) % held)
+                }
+                _ => None,
+            };
+            rows.push((
+                self.slot(i),
+                future.map(|f| self.slot(f).next_achieved_goal),
+            ));
+        }
+        let outcomes = match her {
+            Some((_, env)) => {
+                let pairs: Vec<(&[f32], &[f32])> = rows
+                    .iter()
+                    .filter_map(|(t, goal)| Some((t.next_achieved_goal, (*goal)?)))
+                    .collect();
+                env.outcomes(&pairs)?
+            }
+            None => Vec::new(),
+        };
+        let mut outcomes = outcomes.into_iter();
+        for (t, relabel) in rows {
+            let (goal, reward, terminated) = match relabel {
+                Some(goal) => {
+                    let (reward, terminated) = outcomes.next().ok_or_else(|| {
+                        EnvError::Failed("fewer relabelled rewards than goals asked".into())
+                    })?;
                     (goal, reward, terminated)
                 }
-                _ => (t.goal, t.reward, t.terminated),
+                None => (t.goal, t.reward, t.terminated),
             };
             batch.obs_goal.extend_from_slice(t.obs);
             batch.obs_goal.extend_from_slice(goal);
@@ -430,7 +456,7 @@ impl ReplayBuffer {
             batch.next_obs_goal.extend_from_slice(goal);
             batch.not_done.push(if terminated { 0.0 } else { 1.0 });
         }
-        Some(batch)
+        Ok(Some(batch))
     }
 }
 
@@ -467,12 +493,12 @@ mod tests {
     fn batches_are_laid_out_for_the_networks() {
         let mut buf = ReplayBuffer::new(10);
         let mut rng = crate::rng_for(0, 0);
-        assert!(buf.sample(1, &mut rng, None).is_none());
-        buf.push(transition(4)).unwrap();
-        let b = buf.sample(2, &mut rng, None);
-        assert!(b.is_none(), "sampled more than held");
+        assert!(buf.sample(1, &mut rng, None).unwrap().is_none());
         buf.push(transition(4)).unwrap();
         let b = buf.sample(2, &mut rng, None).unwrap();
+        assert!(b.is_none(), "sampled more than held");
+        buf.push(transition(4)).unwrap();
+        let b = buf.sample(2, &mut rng, None).unwrap().unwrap();
         assert_eq!(b.obs_goal, vec![4.0, 0.0, 1.0, 2.0, 4.0, 0.0, 1.0, 2.0]);
         assert_eq!(
             b.next_obs_goal,
@@ -523,8 +549,8 @@ mod tests {
         };
         for _ in 0..20 {
             assert_eq!(
-                buf.sample(8, &mut r1, Some((&her, &Line))),
-                back.sample(8, &mut r2, Some((&her, &Line)))
+                buf.sample(8, &mut r1, Some((&her, &Line))).unwrap(),
+                back.sample(8, &mut r2, Some((&her, &Line))).unwrap()
             );
         }
     }
@@ -613,7 +639,7 @@ mod tests {
         let mut rng = crate::rng_for(1, 0);
         let mut counts = [0usize; 4];
         for _ in 0..2000 {
-            let b = buf.sample(4, &mut rng, None).unwrap();
+            let b = buf.sample(4, &mut rng, None).unwrap().unwrap();
             for row in b.obs_goal.chunks(4) {
                 counts[row[0] as usize] += 1;
             }
@@ -643,9 +669,14 @@ mod tests {
     struct Line;
 
     impl Relabel for Line {
-        fn outcome(&self, achieved: &[f32], desired: &[f32]) -> (f32, bool) {
-            let reached = (achieved[0] - desired[0]).abs() <= 0.5;
-            (if reached { 0.0 } else { -1.0 }, reached)
+        fn outcomes(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<(f32, bool)>, EnvError> {
+            Ok(pairs
+                .iter()
+                .map(|(achieved, desired)| {
+                    let reached = (achieved[0] - desired[0]).abs() <= 0.5;
+                    (if reached { 0.0 } else { -1.0 }, reached)
+                })
+                .collect())
         }
     }
 
@@ -684,7 +715,10 @@ mod tests {
         let mut rng = crate::rng_for(3, 0);
         let mut seen: Vec<(f32, f32)> = Vec::new();
         for _ in 0..400 {
-            let b = buf.sample(5, &mut rng, Some((&her, &Line))).unwrap();
+            let b = buf
+                .sample(5, &mut rng, Some((&her, &Line)))
+                .unwrap()
+                .unwrap();
             for row in 0..5 {
                 let (x, g) = (b.obs_goal[2 * row], b.obs_goal[2 * row + 1]);
                 assert_eq!(
@@ -711,7 +745,7 @@ mod tests {
             }
         }
         // without HER the same buffer gives the stored goals
-        let b = buf.sample(5, &mut rng, None).unwrap();
+        let b = buf.sample(5, &mut rng, None).unwrap().unwrap();
         assert!(b.obs_goal.chunks(2).all(|r| r[1] == 100.0));
     }
 
@@ -727,7 +761,10 @@ mod tests {
         };
         let mut rng = crate::rng_for(4, 0);
         for _ in 0..50 {
-            let b = buf.sample(2, &mut rng, Some((&her, &Line))).unwrap();
+            let b = buf
+                .sample(2, &mut rng, Some((&her, &Line)))
+                .unwrap()
+                .unwrap();
             assert_eq!(b.obs_goal[1], b.obs_goal[0] + 1.0);
         }
     }

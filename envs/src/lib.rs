@@ -17,7 +17,7 @@
 //!
 //! let mut env = PointEnv::variant("hooks-far")?;
 //! let mut rng = hgb_core::rng_for(0, 0);
-//! let obs = env.reset(&mut rng);
+//! let obs = env.reset(&mut rng)?;
 //! let step = env.step(&env.random_action(&mut rng))?;
 //! assert_eq!(obs.desired_goal, step.obs.desired_goal);
 //! # Ok::<(), Box<dyn std::error::Error>>(())

@@ -268,7 +268,7 @@ impl GoalEnv for PointEnv {
     }
 
     /// Draws a start and a goal as the config's [`Sampling`] says, each redrawn until free.
-    fn reset(&mut self, rng: &mut Rng) -> Obs {
+    fn reset(&mut self, rng: &mut Rng) -> Result<Obs, EnvError> {
         let arena = self.arena;
         let obstacles = &self.obstacles;
         let (start, goal) = match self.config.sampling {
@@ -299,7 +299,7 @@ impl GoalEnv for PointEnv {
                 (start, goal)
             }
         };
-        self.begin(start, goal)
+        Ok(self.begin(start, goal))
     }
 
     /// Moves the agent (see [`PointEnv::transition`]) and rewards the new position with

@@ -253,7 +253,7 @@ fn random_walks_never_cross_a_wall_nor_leave_the_arena() {
     let mut bounced = 0;
     for (k, name) in names.iter().enumerate() {
         let mut env = env(name);
-        env.reset(&mut rng);
+        env.reset(&mut rng).unwrap();
         // 10,000 steps in all; every third walk uses actions up to 3x too long (clipped).
         let per_env = if k == 0 { 10_000 - 5 * 1_667 } else { 1_667 };
         for i in 0..per_env {
@@ -284,7 +284,7 @@ fn random_walks_never_cross_a_wall_nor_leave_the_arena() {
             }
             steps += 1;
             if step.terminated || step.truncated {
-                env.reset(&mut rng);
+                env.reset(&mut rng).unwrap();
             }
         }
     }
@@ -343,7 +343,7 @@ fn invalid_actions_and_steps_outside_an_episode_are_refused() {
     let mut env = env("empty-far");
     assert!(matches!(env.step(&[0.1, 0.1]), Err(EnvError::NotRunning)));
     let mut rng = hgb_core::Rng::seed_from_u64(1);
-    env.reset(&mut rng);
+    env.reset(&mut rng).unwrap();
     let at = env.position();
     for bad in [
         vec![f32::NAN, 0.0],

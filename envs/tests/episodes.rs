@@ -89,7 +89,7 @@ fn episodes_truncate_after_exactly_max_episode_steps() {
     assert!(matches!(env.step(&[0.0, 0.0]), Err(EnvError::NotRunning)));
     // A reset starts over.
     let mut rng = hgb_core::Rng::seed_from_u64(0);
-    env.reset(&mut rng);
+    env.reset(&mut rng).unwrap();
     assert_eq!(env.steps(), 0);
     assert!(env.step(&[0.0, 0.0]).is_ok());
 }
@@ -150,7 +150,7 @@ fn the_nine_variants_draw_starts_and_goals_in_their_disks() {
         let (start_centre, goal_centre, radius) = disks(name);
         let (mut far_start, mut far_goal) = (0.0f64, 0.0f64);
         for _ in 0..2_000 {
-            let obs = env.reset(&mut rng);
+            let obs = env.reset(&mut rng).unwrap();
             let (start, goal) = (env.position(), env.goal());
             assert_eq!(obs.observation, start.to_f32_array().to_vec());
             assert_eq!(obs.achieved_goal, obs.observation);
@@ -186,7 +186,7 @@ fn hooks_close_goals_fall_on_both_sides_of_the_lower_hook() {
     let mut env = variant("hooks-close");
     let (mut below, mut above) = (0, 0);
     for _ in 0..1_000 {
-        env.reset(&mut rng);
+        env.reset(&mut rng).unwrap();
         if env.goal().y < 2.0 {
             below += 1;
         } else {
@@ -205,7 +205,7 @@ fn the_collection_variant_draws_goals_just_out_of_one_step() {
     let (mut min_d, mut max_d) = (f64::INFINITY, 0.0f64);
     let (mut min_x, mut max_x) = (f64::INFINITY, 0.0f64);
     for _ in 0..5_000 {
-        env.reset(&mut rng);
+        env.reset(&mut rng).unwrap();
         let (start, goal) = (env.position(), env.goal());
         let d = start.distance(goal);
         assert!(d > 1.0 && d <= 1.5 + 1e-12, "distance {d}");
@@ -223,7 +223,7 @@ fn the_collection_variant_draws_goals_just_out_of_one_step() {
 
     // Episodes truncate after 5 steps.
     for _ in 0..20 {
-        env.reset(&mut rng);
+        env.reset(&mut rng).unwrap();
         for i in 1..=5 {
             let step = env.step(&[0.0, 0.0]).expect("running");
             assert!(!step.terminated);
@@ -240,7 +240,7 @@ fn resets_are_reproducible_from_the_seed() {
     let mut ra = hgb_core::rng_for(3, 1);
     let mut rb = hgb_core::rng_for(3, 1);
     for _ in 0..100 {
-        assert_eq!(a.reset(&mut ra), b.reset(&mut rb));
+        assert_eq!(a.reset(&mut ra).unwrap(), b.reset(&mut rb).unwrap());
     }
 }
 

@@ -179,8 +179,12 @@ impl Env {
     }
 
     /// Starts an episode with the next start and goal of the generator.
-    fn reset<'py>(&mut self, py: Python<'py>) -> ObsArrays<'py> {
-        obs_arrays(py, &self.env.reset(&mut self.rng))
+    fn reset<'py>(&mut self, py: Python<'py>) -> PyResult<ObsArrays<'py>> {
+        let obs = self
+            .env
+            .reset(&mut self.rng)
+            .map_err(|e| core_err(hgb_core::Error::Env(e)))?;
+        Ok(obs_arrays(py, &obs))
     }
 
     /// One step: `(observation, achieved_goal, desired_goal, reward, terminated, truncated)`.

@@ -36,9 +36,9 @@ impl GoalEnv for Scripted {
             max_episode_steps: self.limit,
         }
     }
-    fn reset(&mut self, _rng: &mut Rng) -> Obs {
+    fn reset(&mut self, _rng: &mut Rng) -> Result<Obs, EnvError> {
         self.steps = 0;
-        self.obs()
+        Ok(self.obs())
     }
     fn step(&mut self, _action: &[f32]) -> Result<Step, EnvError> {
         self.steps += 1;
