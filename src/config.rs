@@ -18,20 +18,54 @@
 use std::path::PathBuf;
 
 use hgb_core::agent::AgentKind;
+use hgb_core::env::EnvSpec;
 use hgb_core::experiment::Config;
 use hgb_envs::PointEnvConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 
+/// A Gymnasium goal env a run trains on (`[run.gym]`), built in Python and driven through
+/// `hgb.train`: what is recorded of it, so that the run names it and its agent can be rebuilt
+/// without it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GymEnv {
+    /// Its Gymnasium id (`PointMaze_UMaze-v3`), or the class name of an unregistered env.
+    pub id: String,
+    /// The keyword arguments it was made with, as JSON (`{"continuing_task": false}`).
+    pub kwargs: String,
+    /// The sizes of its spaces and its step limit.
+    pub obs_dim: usize,
+    pub goal_dim: usize,
+    pub action_dim: usize,
+    pub action_bound: f32,
+    pub max_episode_steps: usize,
+}
+
+impl GymEnv {
+    /// The sizes of its spaces.
+    pub fn spec(&self) -> EnvSpec {
+        EnvSpec {
+            obs_dim: self.obs_dim,
+            goal_dim: self.goal_dim,
+            action_dim: self.action_dim,
+            action_bound: self.action_bound,
+            max_episode_steps: self.max_episode_steps,
+        }
+    }
+}
+
 /// Where and how a run executes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunSection {
-    /// The env variant (`hgb envs` lists them); ignored when `map` is given.
+    /// The env variant (`hgb envs` lists them); ignored when `map` or `gym` is given.
     pub env: String,
     /// A custom map instead of a named variant.
     pub map: Option<PointEnvConfig>,
+    /// A Gymnasium goal env instead of a PointEnv (runs made by `hgb.train` in Python).
+    pub gym: Option<GymEnv>,
     /// The backend (`hgb backends` lists those compiled in).
     pub backend: String,
     /// Flush subnormal floats to zero (much faster DDPG updates, same losses).
@@ -48,6 +82,7 @@ impl Default for RunSection {
         RunSection {
             env: "hooks-mid".into(),
             map: None,
+            gym: None,
             backend: "native".into(),
             flush_denormals: true,
             checkpoint_every: 25,
@@ -57,8 +92,16 @@ impl Default for RunSection {
 }
 
 impl RunSection {
-    /// The training env's config: the custom map, or the named variant.
+    /// The training env's config: the custom map, or the named variant. Refuses a run on a
+    /// Gymnasium env, which only Python can build.
     pub fn env_config(&self) -> Result<PointEnvConfig> {
+        if let Some(gym) = &self.gym {
+            return Err(Error::Config(format!(
+                "the run trains on the Gymnasium env `{}`, not a PointEnv: it is built and \
+                 stepped from Python (hgb.train, hgb.resume)",
+                gym.id
+            )));
+        }
         let config = match &self.map {
             Some(map) => map.clone(),
             None => PointEnvConfig::variant(&self.env)?,
@@ -78,7 +121,11 @@ impl RunSection {
 
     /// The env's name as it appears in files.
     pub fn env_name(&self) -> &str {
-        self.map.as_ref().map_or(&self.env, |m| &m.name)
+        match (&self.gym, &self.map) {
+            (Some(gym), _) => &gym.id,
+            (None, Some(map)) => &map.name,
+            (None, None) => &self.env,
+        }
     }
 }
 
@@ -152,10 +199,14 @@ impl RunFlags {
         set(&mut experiment.seed, self.seed);
         set(&mut run.snapshot_every, self.snapshot_every);
         match &self.env {
-            Some(map) if map.ends_with(".toml") => run.map = Some(env_config(map)?),
+            Some(map) if map.ends_with(".toml") => {
+                run.map = Some(env_config(map)?);
+                run.gym = None;
+            }
             Some(name) => {
                 run.env = name.clone();
                 run.map = None;
+                run.gym = None;
             }
             None => {}
         }
@@ -270,7 +321,9 @@ impl RunConfig {
                 "config field `run.checkpoint_every` = 0: must be >= 1".into(),
             ));
         }
-        self.run.env_config()?;
+        if self.run.gym.is_none() {
+            self.run.env_config()?;
+        }
         crate::backends::check(&self.run.backend)
     }
 

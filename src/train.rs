@@ -20,7 +20,7 @@ use crate::backends::{BackendJob, run_on};
 use crate::config::RunConfig;
 use crate::error::{Error, Result};
 use crate::live::Live;
-use crate::run_dir::{EDITS, RunDir};
+use crate::run_dir::{EDITS, RunDir, read_config};
 use crate::snapshot::{self, Snapshot};
 
 /// The checkpoint's file name in a run directory.
@@ -84,6 +84,40 @@ pub enum Outcome {
 pub fn train(config: &RunConfig, opts: &TrainOptions) -> Result<Outcome> {
     config.validate()?;
     let env = PointEnv::new(config.run.env_config()?)?;
+    fresh(config, opts, env, Some(PointEnv::collection()))
+}
+
+/// [`train`] on `env`, an env the caller built (a Gymnasium env, from Python): its
+/// collection phase runs on `env` itself, and `config.run.gym` records what it is.
+pub fn train_on<E: GoalEnv>(config: &RunConfig, opts: &TrainOptions, env: E) -> Result<Outcome> {
+    config.validate()?;
+    check_recorded(config, &env)?;
+    fresh(config, opts, env, None)
+}
+
+/// Refuses to train `env` under a config that records another env's sizes (or none).
+fn check_recorded<E: GoalEnv>(config: &RunConfig, env: &E) -> Result<()> {
+    match &config.run.gym {
+        Some(gym) if gym.spec() == env.spec() => Ok(()),
+        Some(gym) => Err(Error::Config(format!(
+            "the env's spaces are {:?}, but the run's config.toml records {:?} for `{}`",
+            env.spec(),
+            gym.spec(),
+            gym.id
+        ))),
+        None => Err(Error::Config(
+            "a run on an env of its own needs `run.gym` in its config, which records it".into(),
+        )),
+    }
+}
+
+/// A fresh run of `config` on `env`, collecting on `collection` (or on `env`).
+fn fresh<E: GoalEnv>(
+    config: &RunConfig,
+    opts: &TrainOptions,
+    env: E,
+    collection: Option<PointEnv>,
+) -> Result<Outcome> {
     if !opts.edits.is_empty() && config.algorithm.agent != AgentKind::Hgb {
         return Err(Error::Config(
             "--edits edits the graph, and only HGB-DDPG has one (--agent hgb)".into(),
@@ -91,7 +125,7 @@ pub fn train(config: &RunConfig, opts: &TrainOptions) -> Result<Outcome> {
     }
     let episodes = config.algorithm.experiment.episodes;
     for e in &opts.edits {
-        e.edit.validate(env.spec().goal_dim)?;
+        e.edit.validate(env.spec().node_dim())?;
         if e.episode >= episodes {
             return Err(Error::Config(format!(
                 "--edits: an edit for episode {}, but the run's episodes are 0 to {}: it would \
@@ -105,7 +139,13 @@ pub fn train(config: &RunConfig, opts: &TrainOptions) -> Result<Outcome> {
     snapshot::clear(dir.path())?;
     remove_if_present(&dir.path().join(EDITS))?;
     dir.write("config.toml", config.to_toml()?.as_bytes())?;
-    start(config, opts, env, StartFrom::Scratch(Box::new(dir)))
+    start(
+        config,
+        opts,
+        env,
+        collection,
+        StartFrom::Scratch(Box::new(dir)),
+    )
 }
 
 fn remove_if_present(path: &Path) -> Result<()> {
@@ -119,16 +159,31 @@ fn remove_if_present(path: &Path) -> Result<()> {
 /// hand edits the run had written to `edits.jsonl` after that checkpoint are applied again
 /// at their episodes.
 pub fn resume(dir: &Path, opts: &TrainOptions) -> Result<Outcome> {
+    let config = read_config(dir)?;
+    let env = PointEnv::new(config.run.env_config()?)?;
+    resume_from(dir, opts, &config, env, Some(PointEnv::collection()))
+}
+
+/// [`resume`] of a run made by [`train_on`], on `env`, which must have the spaces its
+/// `config.toml` records.
+pub fn resume_on<E: GoalEnv>(dir: &Path, opts: &TrainOptions, env: E) -> Result<Outcome> {
+    let config = read_config(dir)?;
+    check_recorded(&config, &env)?;
+    resume_from(dir, opts, &config, env, None)
+}
+
+fn resume_from<E: GoalEnv>(
+    dir: &Path,
+    opts: &TrainOptions,
+    config: &RunConfig,
+    env: E,
+    collection: Option<PointEnv>,
+) -> Result<Outcome> {
     if !opts.edits.is_empty() {
         return Err(Error::Config(
             "edits are scheduled into a fresh run; a resumed run keeps its own".into(),
         ));
     }
-    let text = std::fs::read_to_string(dir.join("config.toml"))
-        .map_err(Error::io(dir.join("config.toml")))?;
-    let config = RunConfig::from_toml(&text, &[])?;
-    config.validate()?;
-    let env = PointEnv::new(config.run.env_config()?)?;
     let path = dir.join(CHECKPOINT);
     let checkpoint = std::fs::read(&path).map_err(Error::io(&path))?;
     let opts = TrainOptions {
@@ -139,7 +194,7 @@ pub fn resume(dir: &Path, opts: &TrainOptions) -> Result<Outcome> {
         dir: dir.to_path_buf(),
         bytes: checkpoint,
     };
-    start(&config, &opts, env, from)
+    start(config, &opts, env, collection, from)
 }
 
 /// Where a run starts: a fresh run directory, or the checkpoint of the run in `dir`.
@@ -148,10 +203,11 @@ enum StartFrom {
     Checkpoint { dir: PathBuf, bytes: Vec<u8> },
 }
 
-fn start(
+fn start<E: GoalEnv>(
     config: &RunConfig,
     opts: &TrainOptions,
-    env: PointEnv,
+    env: E,
+    collection: Option<PointEnv>,
     from: StartFrom,
 ) -> Result<Outcome> {
     hgb_core::fpu::set_flush_denormals(config.run.flush_denormals);
@@ -161,15 +217,18 @@ fn start(
             config,
             opts,
             env,
+            collection,
             from,
         },
     )?
 }
 
-struct TrainJob<'a> {
+struct TrainJob<'a, E> {
     config: &'a RunConfig,
     opts: &'a TrainOptions,
-    env: PointEnv,
+    env: E,
+    /// The collection phase's env (PointEnv's collection variant); `None`: `env` itself.
+    collection: Option<PointEnv>,
     from: StartFrom,
 }
 
@@ -187,7 +246,7 @@ fn progress_bar(opts: &TrainOptions, len: u64, what: &str) -> ProgressBar {
     bar
 }
 
-impl BackendJob for TrainJob<'_> {
+impl<E: GoalEnv> BackendJob for TrainJob<'_, E> {
     type Output = Result<Outcome>;
 
     fn run<B: Backend>(self, backend: B) -> Result<Outcome> {
@@ -195,6 +254,7 @@ impl BackendJob for TrainJob<'_> {
             config,
             opts,
             mut env,
+            collection,
             from,
         } = self;
         let a = &config.algorithm;
@@ -230,7 +290,10 @@ impl BackendJob for TrainJob<'_> {
                 "{} episodes of the collection variant",
                 a.experiment.collect_episodes
             ));
-            runner.collect(&mut PointEnv::collection())?;
+            match collection {
+                Some(mut c) => runner.collect(&mut c)?,
+                None => runner.collect(&mut env)?,
+            };
             bar.finish_and_clear();
             save(&runner, &dir)?;
         }

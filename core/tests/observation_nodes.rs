@@ -61,9 +61,9 @@ impl GoalEnv for Sled {
         Ok(self.obs())
     }
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
-        for i in 0..2 {
-            self.vel[i] = 0.5 * self.vel[i] + action[i];
-            self.pos[i] = (self.pos[i] + self.vel[i]).clamp(0.0, 10.0);
+        for ((v, p), a) in self.vel.iter_mut().zip(&mut self.pos).zip(action) {
+            *v = 0.5 * *v + a;
+            *p = (*p + *v).clamp(0.0, 10.0);
         }
         self.steps += 1;
         let terminated = self.compute_terminated(&self.pos, &self.goal);

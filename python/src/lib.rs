@@ -33,6 +33,10 @@ use numpy::{
 use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
+mod gym_env;
+
+use gym_env::GymEnv;
+
 /// The Python exception of a library error, its causes in the message.
 fn py_err(e: hgb::Error) -> PyErr {
     use hgb::Error as E;
@@ -270,18 +274,11 @@ fn backends() -> Vec<&'static str> {
 /// How often the waiting Python thread looks for a signal (Ctrl-C) during a run.
 const SIGNAL_POLL: Duration = Duration::from_millis(50);
 
-/// Trains a run, as `hgb train` does, into `out` (`runs/AGENT-ENV-seedN` when `None`);
-/// returns the run directory and its `summary.json` as text. The run goes on in a thread of
-/// its own while this one waits for it, so that Ctrl-C stops it as SIGINT stops `hgb
-/// train`: after the current episode, with a checkpoint (`hgb train --resume` continues
-/// it), then `KeyboardInterrupt`.
-#[pyfunction]
-#[pyo3(signature = (*, agent, env, backend, out, episodes, collect_episodes, iterations, seed, config, set, progress, force))]
-#[allow(clippy::too_many_arguments)]
-fn train(
-    py: Python<'_>,
-    agent: &str,
-    env: String,
+/// `hgb train`'s flags as the Python half passes them: one dict, for either env.
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct Flags {
+    agent: String,
     backend: String,
     out: Option<PathBuf>,
     episodes: Option<usize>,
@@ -292,34 +289,58 @@ fn train(
     set: Vec<String>,
     progress: bool,
     force: bool,
-) -> PyResult<(String, String)> {
-    let agent = AgentKind::from_name(agent).ok_or_else(|| {
-        PyValueError::new_err(format!("unknown agent `{agent}`; known agents: hddpg, hgb"))
-    })?;
-    let args = ConfigArgs {
-        config,
-        set,
-        flags: RunFlags {
-            agent: Some(agent),
-            env: Some(env),
-            backend: Some(backend),
-            episodes,
-            collect_episodes,
-            iterations,
-            seed,
-            snapshot_every: None,
-        },
-    };
-    let config = args.resolve().map_err(py_err)?;
-    let out = out.unwrap_or_else(|| hgb::train::default_out(&config));
+}
+
+impl Flags {
+    /// The run's resolved config (`env`: the PointEnv variant or map; `None` leaves it to
+    /// the caller) and its options, with `stop` as the flag that stops it.
+    fn resolve(
+        self,
+        env: Option<String>,
+        stop: &Arc<AtomicUsize>,
+    ) -> PyResult<(RunConfig, TrainOptions)> {
+        let agent = AgentKind::from_name(&self.agent).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "unknown agent `{}`; known agents: hddpg, hgb",
+                self.agent
+            ))
+        })?;
+        let args = ConfigArgs {
+            config: self.config,
+            set: self.set,
+            flags: RunFlags {
+                agent: Some(agent),
+                env,
+                backend: Some(self.backend),
+                episodes: self.episodes,
+                collect_episodes: self.collect_episodes,
+                iterations: self.iterations,
+                seed: self.seed,
+                snapshot_every: None,
+            },
+        };
+        let config = args.resolve().map_err(py_err)?;
+        let opts = TrainOptions {
+            out: self.out.unwrap_or_else(|| hgb::train::default_out(&config)),
+            force: self.force,
+            progress: self.progress,
+            stop: Some(stop.clone()),
+            ..TrainOptions::default()
+        };
+        Ok((config, opts))
+    }
+}
+
+/// Trains a run, as `hgb train` does with `flags`, on the PointEnv variant or map `env` into
+/// `flags["out"]` (`runs/AGENT-ENV-seedN` when `None`); returns the run directory and its
+/// `summary.json` as text. The run goes on in a thread of its own while this one waits for
+/// it, so that Ctrl-C stops it as SIGINT stops `hgb train`: after the current episode, with
+/// a checkpoint (`hgb train --resume` continues it), then `KeyboardInterrupt`.
+#[pyfunction]
+fn train(py: Python<'_>, env: String, flags: Flags) -> PyResult<(String, String)> {
     let stop = Arc::new(AtomicUsize::new(0));
-    let opts = TrainOptions {
-        out: out.clone(),
-        force,
-        progress,
-        stop: Some(stop.clone()),
-        ..TrainOptions::default()
-    };
+    let (config, opts) = flags.resolve(Some(env), &stop)?;
+    let out = opts.out.clone();
     let run = std::thread::spawn(move || hgb::train::train(&config, &opts));
     let mut interrupted = None;
     while !run.is_finished() {
@@ -336,11 +357,6 @@ fn train(
         .map_err(|_| PyRuntimeError::new_err("the training thread panicked"))?
         .map_err(py_err)?;
     match (outcome, interrupted) {
-        (Outcome::Finished(summary), None) => {
-            let summary = serde_json::to_string(&summary)
-                .map_err(|e| PyRuntimeError::new_err(format!("summary: {e}")))?;
-            Ok((out.display().to_string(), summary))
-        }
         (Outcome::Interrupted { episodes, .. }, e) => Err(e.unwrap_or_else(|| {
             PyKeyboardInterrupt::new_err(format!(
                 "stopped after {episodes} episodes; continue with `hgb train --resume {}`",
@@ -348,7 +364,108 @@ fn train(
             ))
         })),
         (Outcome::Finished(_), Some(e)) => Err(e),
+        (outcome, None) => finished(&out, outcome),
     }
+}
+
+/// The Python result of a finished or interrupted run in `out`.
+fn finished(out: &Path, outcome: Outcome) -> PyResult<(String, String)> {
+    match outcome {
+        Outcome::Finished(summary) => {
+            let summary = serde_json::to_string(&summary)
+                .map_err(|e| PyRuntimeError::new_err(format!("summary: {e}")))?;
+            Ok((out.display().to_string(), summary))
+        }
+        Outcome::Interrupted { episodes, .. } => Err(PyKeyboardInterrupt::new_err(format!(
+            "stopped after {episodes} episodes; continue with hgb.resume({:?})",
+            out.display().to_string()
+        ))),
+    }
+}
+
+/// The outcome of a run on `env`: the env's own exception first, when it raised one (the
+/// run's error, which names the checkpoint to resume from, as its cause).
+fn on_env(failure: &gym_env::Failure, result: hgb::Result<Outcome>) -> PyResult<Outcome> {
+    result.map_err(|e| {
+        let err = py_err(e);
+        match failure.take() {
+            Some(raised) => {
+                Python::attach(|py| raised.set_cause(py, Some(err)));
+                raised
+            }
+            None => err,
+        }
+    })
+}
+
+/// Trains a run, as [`train`] does, on the Python goal env `env` (see [`gym_env`]), on this
+/// thread with the GIL held. `id` and `kwargs` (JSON) record what the env is in the run's
+/// `config.toml`. Ctrl-C stops it after the current episode, with a checkpoint.
+#[pyfunction]
+fn train_env(
+    env: Bound<'_, PyAny>,
+    id: String,
+    kwargs: String,
+    max_episode_steps: Option<usize>,
+    flags: Flags,
+) -> PyResult<(String, String)> {
+    let stop = Arc::new(AtomicUsize::new(0));
+    let bridge = GymEnv::new(env, id.clone(), max_episode_steps, stop.clone())?;
+    let (mut config, opts) = flags.resolve(None, &stop)?;
+    let s = bridge.spec();
+    config.run.gym = Some(hgb::config::GymEnv {
+        id,
+        kwargs,
+        obs_dim: s.obs_dim,
+        goal_dim: s.goal_dim,
+        action_dim: s.action_dim,
+        action_bound: s.action_bound,
+        max_episode_steps: s.max_episode_steps,
+    });
+    let failure = bridge.failure();
+    let result = hgb::train::train_on(&config, &opts, bridge);
+    finished(&opts.out, on_env(&failure, result)?)
+}
+
+/// The Gymnasium env the run in `run_dir` trained on, as `(id, kwargs JSON)`; `None` for a
+/// PointEnv run.
+#[pyfunction]
+fn run_gym_env(run_dir: PathBuf) -> PyResult<Option<(String, String)>> {
+    let config = hgb::run_dir::read_config(&run_dir).map_err(py_err)?;
+    Ok(config.run.gym.map(|g| (g.id, g.kwargs)))
+}
+
+/// Continues the checkpointed run in `run_dir` (made by [`train_env`]) on `env`.
+#[pyfunction]
+#[pyo3(signature = (run_dir, env, *, max_episode_steps=None, progress=false))]
+fn resume_env(
+    run_dir: PathBuf,
+    env: Bound<'_, PyAny>,
+    max_episode_steps: Option<usize>,
+    progress: bool,
+) -> PyResult<(String, String)> {
+    let config = hgb::run_dir::read_config(&run_dir).map_err(py_err)?;
+    let id = config
+        .run
+        .gym
+        .as_ref()
+        .map(|g| g.id.clone())
+        .ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "{} is a run on PointEnv: continue it with `hgb train --resume`",
+                run_dir.display()
+            ))
+        })?;
+    let stop = Arc::new(AtomicUsize::new(0));
+    let bridge = GymEnv::new(env, id, max_episode_steps, stop.clone())?;
+    let opts = TrainOptions {
+        progress,
+        stop: Some(stop),
+        ..TrainOptions::default()
+    };
+    let failure = bridge.failure();
+    let result = hgb::train::resume_on(&run_dir, &opts, bridge);
+    finished(&run_dir, on_env(&failure, result)?)
 }
 
 /// A finished run's agent, its networks on the native backend, and its graph. Native's
@@ -357,7 +474,8 @@ fn train(
 struct Agent {
     run_dir: PathBuf,
     config: RunConfig,
-    env: PointEnv,
+    /// The PointEnv it trained on, or what its config records of a Gymnasium env.
+    env: Box<dyn GoalEnv>,
     agent: hgb_core::agent::Agent<NativeBackend>,
     graph: Option<Graph>,
 }
@@ -366,7 +484,14 @@ struct Agent {
 /// `graph.json` (an H-DDPG run writes an empty one).
 #[pyfunction]
 fn load(run_dir: PathBuf) -> PyResult<Agent> {
-    let (config, env) = hgb::run_dir::read_env(&run_dir).map_err(py_err)?;
+    let config = hgb::run_dir::read_config(&run_dir).map_err(py_err)?;
+    let env: Box<dyn GoalEnv> = match &config.run.gym {
+        Some(recorded) => Box::new(gym_env::GoalSpace::of(recorded)),
+        None => {
+            let c = config.run.env_config().map_err(py_err)?;
+            Box::new(PointEnv::new(c).map_err(|e| py_err(e.into()))?)
+        }
+    };
     let weights = Weights::read(&run_dir).map_err(py_err)?;
     let seed = config.algorithm.experiment.seed;
     let agent = weights
@@ -432,11 +557,12 @@ impl Agent {
         self.agent.distance_kind().to_string()
     }
 
-    /// `(obs_dim, goal_dim, action_dim)`.
+    /// `(obs_dim, goal_dim, action_dim, node_dim)`: a graph node is its goal, then, where
+    /// observations are not goals, its observation (`hgb_core::env::EnvSpec::node`).
     #[getter]
-    fn dims(&self) -> (usize, usize, usize) {
+    fn dims(&self) -> (usize, usize, usize, usize) {
         let s = self.env.spec();
-        (s.obs_dim, s.goal_dim, s.action_dim)
+        (s.obs_dim, s.goal_dim, s.action_dim, s.node_dim())
     }
 
     /// The actor's actions (no noise) for `[n, obs_dim]` observations and `[n, goal_dim]`
@@ -466,27 +592,39 @@ impl Agent {
         matrix(py, actions, s.action_dim)
     }
 
-    /// The distance of each row pair (`[n, goal_dim]` each), the graph's kind: `[n]`.
+    /// The distance, the graph's kind, from each node (`[n, node_dim]`) to each goal
+    /// (`[n, goal_dim]`): `[n]`.
     fn distance<'py>(
         &self,
         py: Python<'py>,
         from: PyReadonlyArray2<'_, f32>,
         to: PyReadonlyArray2<'_, f32>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        let dim = self.env.spec().goal_dim;
-        let (a, b) = (rows("from", &from, dim)?, rows("to", &to, dim)?);
-        let pairs = pairs(a, b, dim)?;
+        let s = self.env.spec();
+        let (a, b) = (
+            rows("from", &from, s.node_dim())?,
+            rows("to", &to, s.goal_dim)?,
+        );
+        if a.len() / s.node_dim() != b.len() / s.goal_dim {
+            return Err(PyValueError::new_err(format!(
+                "{} rows and {} rows: both arguments need as many",
+                a.len() / s.node_dim(),
+                b.len() / s.goal_dim
+            )));
+        }
+        let pairs: Vec<(&[f32], &[f32])> =
+            a.chunks(s.node_dim()).zip(b.chunks(s.goal_dim)).collect();
         let d = self
             .agent
-            .distance(&self.env)
+            .distance(&*self.env)
             .batch(&pairs)
             .map_err(core_err)?;
         Ok(PyArray1::from_vec(py, d))
     }
 
-    /// The planner's waypoints from `start` to `goal` on the run's graph, as the states of
-    /// their nodes (`[k, goal_dim]`, the node nearest the start first); `None` when no node
-    /// is within reach of either or no path joins them.
+    /// The planner's waypoints from the node `start` (`node_dim` numbers) to `goal` on the
+    /// run's graph, as their nodes (`[k, node_dim]`, the node nearest the start first);
+    /// `None` when no node is within reach of either or no path joins them.
     fn plan<'py>(
         &self,
         py: Python<'py>,
@@ -494,15 +632,16 @@ impl Agent {
         goal: PyReadonlyArray2<'_, f32>,
     ) -> PyResult<Option<Bound<'py, PyArray2<f32>>>> {
         let graph = self.graph()?;
-        let dim = self.env.spec().goal_dim;
-        let (start, goal) = (rows("start", &start, dim)?, rows("goal", &goal, dim)?);
-        if start.len() != dim || goal.len() != dim {
+        let s = self.env.spec();
+        let (dim, goal_dim) = (s.node_dim(), s.goal_dim);
+        let (start, goal) = (rows("start", &start, dim)?, rows("goal", &goal, goal_dim)?);
+        if start.len() != dim || goal.len() != goal_dim {
             return Err(PyValueError::new_err(
                 "plan takes one start and one goal".to_string(),
             ));
         }
         let close_enough = self.config.algorithm.planner.close_enough;
-        let distance = self.agent.distance(&self.env);
+        let distance = self.agent.distance(&*self.env);
         let plan = Plan::new(graph, start, goal, &distance, close_enough).map_err(core_err)?;
         plan.map(|plan| {
             let states = plan
@@ -515,7 +654,7 @@ impl Agent {
         .transpose()
     }
 
-    /// The run's graph as `(nodes [n, goal_dim], edges [e, 2] (row indices into nodes,
+    /// The run's graph as `(nodes [n, node_dim], edges [e, 2] (row indices into nodes,
     /// from then to), weights [e])`.
     #[allow(clippy::type_complexity)]
     fn graph_arrays<'py>(
@@ -527,7 +666,7 @@ impl Agent {
         Bound<'py, PyArray1<f32>>,
     )> {
         let graph = self.graph()?;
-        let dim = self.env.spec().goal_dim;
+        let dim = self.env.spec().node_dim();
         let mut row = std::collections::HashMap::new();
         let mut states = Vec::with_capacity(graph.node_count() * dim);
         for (i, (n, s)) in graph.nodes().enumerate() {
@@ -556,6 +695,9 @@ fn _hgb(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(variants, m)?)?;
     m.add_function(wrap_pyfunction!(backends, m)?)?;
     m.add_function(wrap_pyfunction!(train, m)?)?;
+    m.add_function(wrap_pyfunction!(train_env, m)?)?;
+    m.add_function(wrap_pyfunction!(resume_env, m)?)?;
+    m.add_function(wrap_pyfunction!(run_gym_env, m)?)?;
     m.add_function(wrap_pyfunction!(load, m)?)?;
     Ok(())
 }

@@ -2,7 +2,9 @@
 
 - ``hgb.PointEnv(variant_or_map, seed=None)``: the PointEnv as a Gymnasium goal env (Dict
   observations, a vectorised ``compute_reward``), registered as ``hgb/PointEnv-{variant}-v0``;
-- ``hgb.train(agent, env, ...)``: a whole run, as ``hgb train`` makes it, into a run directory;
+- ``hgb.train(agent, env, ...)``: a whole run, as ``hgb train`` makes it, into a run directory,
+  on a PointEnv variant or map, or on any Gymnasium goal env (an env object or an id);
+- ``hgb.resume(run_dir, env=None)``: continues a stopped run from its checkpoint;
 - ``hgb.load(run_dir)``: a finished run's agent: actions, plans, its graph and its distance.
 
 Nothing here trains or plans: every number comes from the same Rust code as the ``hgb``
@@ -24,7 +26,17 @@ from gymnasium import spaces
 from . import _hgb
 from ._hgb import backends, variants
 
-__all__ = ["PointEnv", "Run", "Agent", "Graph", "train", "load", "variants", "backends"]
+__all__ = [
+    "PointEnv",
+    "Run",
+    "Agent",
+    "Graph",
+    "train",
+    "resume",
+    "load",
+    "variants",
+    "backends",
+]
 
 PathLike = Union[str, pathlib.Path]
 
@@ -165,9 +177,59 @@ class Run:
         return load(self.path)
 
 
+#: Random steps of a Gymnasium run's collection phase, when ``collect_episodes`` is not given
+#: (PointEnv's 3,000 collection episodes give about 13,700).
+GYM_COLLECT_STEPS = 10_000
+
+
+def _is_point_env(env: Any) -> bool:
+    return isinstance(env, (str, pathlib.Path)) and (
+        str(env) in variants() or str(env).endswith(".toml")
+    )
+
+
+def _make(env_id: str, kwargs: dict) -> gymnasium.Env:
+    """``gymnasium.make(env_id, **kwargs)``, registering Gymnasium-Robotics' envs first when
+    the id is not known and that package is installed."""
+    if env_id not in gymnasium.registry:
+        try:
+            import gymnasium_robotics
+
+            gymnasium.register_envs(gymnasium_robotics)
+        except ImportError:
+            pass
+    if env_id not in gymnasium.registry:
+        known = ", ".join(variants())
+        raise ValueError(
+            f"unknown env `{env_id}`: neither a PointEnv variant ({known}), a map file "
+            "(.toml), nor a registered Gymnasium id"
+        )
+    return gymnasium.make(env_id, **kwargs)
+
+
+def _gym_env(env: Any, env_kwargs: Optional[dict]) -> tuple[Any, str, str]:
+    """The env object of a Gymnasium env given as an id or an object, its id (or class name)
+    and the keyword arguments it was made with, as JSON."""
+    if isinstance(env, str):
+        kwargs = dict(env_kwargs or {})
+        return _make(env, kwargs), env, json.dumps(kwargs, sort_keys=True, default=repr)
+    if env_kwargs:
+        raise ValueError("env_kwargs= goes with an env id; this env is already made")
+    spec = getattr(env, "spec", None)
+    if spec is not None:
+        kwargs = json.dumps(dict(spec.kwargs), sort_keys=True, default=repr)
+        return env, spec.id, kwargs
+    return env, type(getattr(env, "unwrapped", env)).__name__, "{}"
+
+
+def _step_limit(env: Any, max_episode_steps: Optional[int]) -> Optional[int]:
+    spec = getattr(env, "spec", None)
+    return max_episode_steps or (spec.max_episode_steps if spec is not None else None)
+
+
 def train(
     agent: str,
-    env: str,
+    env: Any,
     backend: str = "native",
     out: Optional[PathLike] = None,
     *,
@@ -176,22 +238,31 @@ def train(
     iterations: Optional[int] = None,
     seed: Optional[int] = None,
     config: Optional[PathLike] = None,
+    env_kwargs: Optional[dict] = None,
+    max_episode_steps: Optional[int] = None,
     progress: bool = False,
     force: bool = False,
     **overrides: Any,
 ) -> Run:
     """Trains ``agent`` (``"hddpg"`` or ``"hgb"``) on ``env`` as ``hgb train`` does.
 
+    ``env`` is a PointEnv variant or map file, or a Gymnasium goal env: an env object
+    (``gymnasium.make("PointMaze_Medium-v3", continuing_task=False)``) or a registered id
+    with ``env_kwargs``. A Gymnasium env is stepped from Rust on this thread; its step limit
+    is ``env.spec.max_episode_steps`` or ``max_episode_steps``; its collection phase is
+    ``collect_episodes`` random episodes of the env itself (by default as many as make
+    ``GYM_COLLECT_STEPS`` steps), and it is checkpointed after every episode (``run.
+    checkpoint_every``), so that a run whose env raises keeps its last complete episode.
+
     The keywords are ``hgb train``'s flags; any other keyword is a config field in dotted
     form, as ``--set`` takes it: ``hgb.train("hgb", "empty-mid", **{"ddpg.gamma": 0.98})``.
     The run is written to ``out`` (``runs/AGENT-ENV-seedN`` by default; an existing,
     non-empty one only with ``force``). Ctrl-C stops it after the current episode with a
-    checkpoint (``hgb train --resume`` continues it) and raises ``KeyboardInterrupt``.
+    checkpoint (``hgb.resume`` or ``hgb train --resume`` continues it) and raises
+    ``KeyboardInterrupt``.
     """
-    sets = [f"{key}={_toml(value)}" for key, value in overrides.items()]
-    path, summary = _hgb.train(
+    flags = dict(
         agent=agent,
-        env=str(env),
         backend=backend,
         out=None if out is None else str(out),
         episodes=episodes,
@@ -199,16 +270,54 @@ def train(
         iterations=iterations,
         seed=seed,
         config=None if config is None else str(config),
-        set=sets,
+        set=[],
         progress=progress,
         force=force,
+    )
+    if _is_point_env(env):
+        if env_kwargs is not None or max_episode_steps is not None:
+            raise ValueError(
+                "env_kwargs= and max_episode_steps= are for Gymnasium envs; a PointEnv takes "
+                "its settings from its variant or map"
+            )
+        flags["set"] = [f"{key}={_toml(value)}" for key, value in overrides.items()]
+        path, summary = _hgb.train(str(env), flags)
+        return Run(pathlib.Path(path), json.loads(summary))
+    env, env_id, kwargs = _gym_env(env, env_kwargs)
+    steps = _step_limit(env, max_episode_steps)
+    if collect_episodes is None and steps:
+        flags["collect_episodes"] = math.ceil(GYM_COLLECT_STEPS / steps)
+    overrides.setdefault("run.checkpoint_every", 1)
+    flags["set"] = [f"{key}={_toml(value)}" for key, value in overrides.items()]
+    path, summary = _hgb.train_env(env, env_id, kwargs, max_episode_steps, flags)
+    return Run(pathlib.Path(path), json.loads(summary))
+
+
+def resume(
+    run_dir: PathLike,
+    env: Any = None,
+    *,
+    max_episode_steps: Optional[int] = None,
+    progress: bool = False,
+) -> Run:
+    """Continues the stopped run on a Gymnasium env in ``run_dir`` from its checkpoint, on
+    ``env``, or, without one, on the env its ``config.toml`` records, made again from its id
+    and keyword arguments. (A PointEnv run continues with ``hgb train --resume``.)"""
+    recorded = _hgb.run_gym_env(str(run_dir))
+    if recorded is None:
+        raise ValueError(f"{run_dir} is a run on PointEnv: continue it with `hgb train --resume`")
+    if env is None:
+        env_id, kwargs = recorded
+        env = _make(env_id, json.loads(kwargs))
+    path, summary = _hgb.resume_env(
+        str(run_dir), env, max_episode_steps=max_episode_steps, progress=progress
     )
     return Run(pathlib.Path(path), json.loads(summary))
 
 
 class Graph(NamedTuple):
-    """A run's graph: node states ``[n, goal_dim]``, edges ``[e, 2]`` (rows of ``nodes``,
-    from then to) and their weights ``[e]``."""
+    """A run's graph: nodes ``[n, node_dim]`` (``Agent.node``), edges ``[e, 2]`` (rows of
+    ``nodes``, from then to) and their weights ``[e]``."""
 
     nodes: np.ndarray
     edges: np.ndarray
@@ -221,7 +330,7 @@ class Agent:
 
     def __init__(self, inner: "_hgb.Agent"):
         self._agent = inner
-        self._obs_dim, self._goal_dim, self._action_dim = inner.dims
+        self._obs_dim, self._goal_dim, self._action_dim, self._node_dim = inner.dims
 
     @property
     def run_dir(self) -> pathlib.Path:
@@ -248,17 +357,29 @@ class Agent:
         g, _ = _rows(goals, self._goal_dim, "goals")
         return self._agent.act(obs, g).reshape(*shape, self._action_dim)
 
+    def node(self, observation: dict) -> np.ndarray:
+        """The graph node of a goal-env observation dict: its ``achieved_goal``, then, where
+        observations are not goals (PointMaze, AntMaze), its ``observation``. Nodes are what
+        ``plan`` starts from, ``distance`` measures from and ``graph`` holds."""
+        goal = _f32(observation["achieved_goal"], "achieved_goal").reshape(-1)
+        if self._node_dim == self._goal_dim:
+            return goal
+        return np.concatenate([goal, _f32(observation["observation"], "observation").reshape(-1)])
+
     def distance(self, a, b):
-        """The graph's distance from each ``a`` to each ``b`` (``[..., goal_dim]``)."""
-        x, shape = _rows(a, self._goal_dim, "a")
+        """The graph's distance from each node ``a`` (``[..., node_dim]``; see ``node``) to
+        each goal ``b`` (``[..., goal_dim]``)."""
+        x, shape = _rows(a, self._node_dim, "a")
         y, _ = _rows(b, self._goal_dim, "b")
         d = self._agent.distance(x, y).reshape(shape)
         return float(d) if d.ndim == 0 else d
 
     def plan(self, start, goal) -> Optional[np.ndarray]:
-        """The waypoints from ``start`` to ``goal`` on the run's graph (``[k, goal_dim]``, the
-        node nearest the start first), or ``None`` when the graph has no way there."""
-        s, _ = _rows(start, self._goal_dim, "start")
+        """The waypoints from the node ``start`` (see ``node``) to the goal ``goal`` on the
+        run's graph, as nodes (``[k, node_dim]``, the one nearest the start first; a
+        waypoint's goal is its first ``goal_dim`` numbers), or ``None`` when the graph has
+        no way there."""
+        s, _ = _rows(start, self._node_dim, "start")
         g, _ = _rows(goal, self._goal_dim, "goal")
         return self._agent.plan(s, g)
 

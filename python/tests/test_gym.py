@@ -1,0 +1,227 @@
+"""hgb.train on Gymnasium goal envs: a small one defined here, and Gymnasium-Robotics'
+PointMaze; the run's files, seeds, resume after the env raised, and the refusals."""
+
+import csv
+import json
+import pathlib
+
+import gymnasium
+import gymnasium_robotics
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+import hgb
+
+gymnasium.register_envs(gymnasium_robotics)
+
+
+class Slide(gymnasium.Env):
+    """A point on [0, 5]^2 that slides: the action (in [-2, 2]^2, halved) accelerates it and
+    its velocity halves each step. Observation (x, y, vx, vy), goal (x, y); the reward is
+    -1, or 0 within 0.5 of the goal, and the episode terminates there.
+
+    ``fail`` makes it misbehave from its ``fail_after``-th reset on: ``"raise"`` raises in
+    ``step``, ``"nan"`` observes NaN."""
+
+    def __init__(self, fail=None, fail_after=0):
+        self.observation_space = spaces.Dict(
+            {
+                "observation": spaces.Box(-np.inf, np.inf, (4,), np.float64),
+                "achieved_goal": spaces.Box(0.0, 5.0, (2,), np.float64),
+                "desired_goal": spaces.Box(0.0, 5.0, (2,), np.float64),
+            }
+        )
+        self.action_space = spaces.Box(-2.0, 2.0, (2,), np.float32)
+        self.fail, self.fail_after, self.resets = fail, fail_after, 0
+
+    def _obs(self):
+        return {
+            "observation": np.concatenate([self.pos, self.vel]),
+            "achieved_goal": self.pos.copy(),
+            "desired_goal": self.goal.copy(),
+        }
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.resets += 1
+        self.pos = self.np_random.uniform(0.0, 2.0, 2)
+        self.goal = self.np_random.uniform(0.0, 2.0, 2)
+        self.vel = np.zeros(2)
+        return self._obs(), {}
+
+    def step(self, action):
+        failing = self.fail is not None and self.resets > self.fail_after
+        if failing and self.fail == "raise":
+            raise RuntimeError("the slide broke")
+        self.vel = 0.5 * self.vel + 0.5 * np.asarray(action, np.float64)
+        self.pos = np.clip(self.pos + self.vel, 0.0, 5.0)
+        obs = self._obs()
+        if failing and self.fail == "nan":
+            obs["observation"][0] = np.nan
+        reward = float(self.compute_reward(self.pos, self.goal, {}))
+        return obs, reward, reward == 0.0, False, {"is_success": reward == 0.0}
+
+    def compute_reward(self, achieved_goal, desired_goal, info):
+        d = np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
+        return -(d > 0.5).astype(np.float64)
+
+
+gymnasium.register("hgbtest/Slide-v0", entry_point=Slide, max_episode_steps=25)
+
+SMALL = {"collect_episodes": 20, "episodes": 6, "iterations": 20, "seed": 3}
+HER = {"ddpg.her": {"strategy": "future", "k": 4}}
+CRITIC = {"distance.kind": "critic", "ddpg.hidden": [32, 32]}
+
+
+def episodes(run_dir):
+    """episodes.csv without its wall-time column."""
+    with open(pathlib.Path(run_dir) / "episodes.csv") as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        del r["wall_seconds"]
+    return rows
+
+
+def test_a_run_on_a_gymnasium_env_writes_every_file(tmp_path):
+    run = hgb.train("hgb", "hgbtest/Slide-v0", out=tmp_path / "run", **SMALL, **HER, **CRITIC)
+    for name in [
+        "config.toml",
+        "episodes.csv",
+        "summary.json",
+        "actor.safetensors",
+        "critic.safetensors",
+        "graph.json",
+        "checkpoint.safetensors",
+    ]:
+        assert (run.path / name).is_file(), name
+    assert run.summary["env"] == "hgbtest/Slide-v0"
+    assert run.summary["episodes"] == 6
+    # 20 collection episodes of at most 25 steps
+    assert 20 <= run.summary["collect_steps"] <= 500
+    config = (run.path / "config.toml").read_text()
+    assert 'id = "hgbtest/Slide-v0"' in config and "obs_dim = 4" in config
+    # every node is a goal (2 numbers) and then its observation (4)
+    graph = json.loads((run.path / "graph.json").read_text())
+    assert graph["nodes"], graph
+    for node in graph["nodes"]:
+        state = node["state"]
+        assert len(state) == 6, node
+        assert state[:2] == state[2:4], "the goal is the observation's position"
+
+
+def test_a_gymnasium_run_loads_at_its_own_sizes(tmp_path):
+    run = hgb.train("hgb", "hgbtest/Slide-v0", out=tmp_path / "run", **SMALL, **HER)
+    agent = hgb.load(run.path)
+    env = gymnasium.make("hgbtest/Slide-v0")
+    obs, _ = env.reset(seed=0)
+    action = agent.act(obs["observation"], obs["desired_goal"])
+    assert action.shape == (2,) and np.all(np.abs(action) <= 1.0)
+    node = agent.node(obs)
+    assert node.shape == (6,) and np.array_equal(node[2:], obs["observation"].astype(np.float32))
+    nodes, edges, weights = agent.graph
+    assert nodes.shape[1] == 6 and edges.shape == (len(weights), 2)
+    # the true distance between a node and a goal is the euclidean one between goals
+    d = agent.distance(nodes[:3], nodes[:3, :2] + np.float32([3.0, 4.0]))
+    assert np.allclose(d, 5.0)
+    # a plan from a node to its own goal is that node
+    assert np.array_equal(agent.plan(nodes[0], nodes[0, :2]), nodes[:1])
+
+
+def test_the_same_seed_gives_the_same_episodes(tmp_path):
+    a = hgb.train("hgb", "hgbtest/Slide-v0", out=tmp_path / "a", **SMALL, **HER)
+    b = hgb.train("hgb", "hgbtest/Slide-v0", out=tmp_path / "b", **SMALL, **HER)
+    c = hgb.train("hgb", "hgbtest/Slide-v0", out=tmp_path / "c", **{**SMALL, "seed": 4}, **HER)
+    assert episodes(a.path) == episodes(b.path)
+    assert episodes(a.path) != episodes(c.path)
+
+
+def test_a_run_whose_env_raises_resumes_from_its_last_complete_episode(tmp_path):
+    whole = hgb.train("hddpg", Slide(), out=tmp_path / "whole", max_episode_steps=25, **SMALL)
+    # 20 collection resets, then training episodes 0-3 run whole, and episode 4 raises
+    broken = Slide(fail="raise", fail_after=SMALL["collect_episodes"] + 4)
+    with pytest.raises(RuntimeError, match="the slide broke") as raised:
+        hgb.train("hddpg", broken, out=tmp_path / "run", max_episode_steps=25, **SMALL)
+    # the run's own error, naming its checkpoint, is the cause
+    assert "checkpoint" in str(raised.value.__cause__)
+    assert len(episodes(tmp_path / "run")) == 4
+    resumed = hgb.resume(tmp_path / "run", Slide(), max_episode_steps=25)
+    assert resumed.summary["episodes"] == 6
+    assert episodes(resumed.path) == episodes(whole.path)
+
+
+def test_a_run_resumes_on_the_env_its_config_records(tmp_path):
+    run = hgb.train("hddpg", "hgbtest/Slide-v0", out=tmp_path / "run", **SMALL)
+    # a finished run's checkpoint continues nowhere: it has all its episodes
+    again = hgb.resume(run.path)
+    assert again.summary["episodes"] == run.summary["episodes"]
+    assert episodes(again.path) == episodes(run.path)
+
+
+class NoDict(Slide):
+    def __init__(self):
+        super().__init__()
+        self.observation_space = spaces.Box(-np.inf, np.inf, (4,), np.float64)
+
+
+class Discrete(Slide):
+    def __init__(self):
+        super().__init__()
+        self.action_space = spaces.Discrete(4)
+
+
+class ScalarReward(Slide):
+    def compute_reward(self, achieved_goal, desired_goal, info):
+        return -1.0
+
+
+class DenseReward(Slide):
+    def compute_reward(self, achieved_goal, desired_goal, info):
+        d = np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
+        return -d
+
+
+@pytest.mark.parametrize(
+    "env, message",
+    [
+        (NoDict(), "must be a Dict with `observation`, `achieved_goal` and `desired_goal`"),
+        (Discrete(), "the action space must be a one-dimensional Box; got Discrete"),
+        (ScalarReward(), r"returned shape \[\], not \[2\]: it must be vectorised"),
+        (DenseReward(), "neither its reward at the goal"),
+        (Slide(fail="nan"), "the observation's `observation` holds NaN"),
+    ],
+    ids=["no-dict", "discrete", "reward-shape", "dense-reward", "nan"],
+)
+def test_an_env_outside_the_convention_is_refused_by_name(tmp_path, env, message):
+    with pytest.raises(ValueError, match=message):
+        hgb.train("hgb", env, out=tmp_path / "run", max_episode_steps=25, **SMALL, **HER)
+
+
+def test_an_env_without_a_step_limit_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="max_episode_steps"):
+        hgb.train("hddpg", Slide(), out=tmp_path / "run", **SMALL)
+    assert not (tmp_path / "run").exists()
+
+
+def test_pointmaze_trains_plans_and_repeats_itself(tmp_path):
+    kwargs = {"continuing_task": False}
+    budget = {"collect_episodes": 2, "episodes": 2, "iterations": 20, "seed": 0}
+    runs = [
+        hgb.train(
+            "hgb",
+            "PointMaze_UMaze-v3",
+            out=tmp_path / name,
+            env_kwargs=kwargs,
+            **budget,
+            **HER,
+            **CRITIC,
+        )
+        for name in ["a", "b"]
+    ]
+    assert runs[0].summary["collect_steps"] == 600, "two episodes of the 300-step limit"
+    assert episodes(runs[0].path) == episodes(runs[1].path)
+    graph = json.loads((runs[0].path / "graph.json").read_text())
+    # a PointMaze node: its position, then its observation (position and velocity)
+    assert {len(n["state"]) for n in graph["nodes"]} == {6}
+    config = (runs[0].path / "config.toml").read_text()
+    assert """kwargs = '{"continuing_task": false}'""" in config
