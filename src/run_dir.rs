@@ -13,7 +13,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use hgb_core::edits::Edit;
-use hgb_core::experiment::EpisodeRecord;
+use hgb_core::experiment::{EpisodeRecord, EvalRecord};
 use hgb_envs::PointEnv;
 use serde::Serialize;
 
@@ -197,6 +197,26 @@ impl RunDir {
         self.events.append(record)
     }
 }
+
+impl RunDir {
+    /// Writes `evals.csv` whole (a row an evaluation), atomically: rewritten from the run's
+    /// records, it holds after a resume exactly the evaluations of the checkpoint and after.
+    pub fn write_evals(&self, evals: &[EvalRecord]) -> Result<()> {
+        let path = self.path.join(EVALS);
+        let mut w = csv::Writer::from_writer(Vec::new());
+        for e in evals {
+            w.serialize(e).map_err(|e| csv_error(&path, e))?;
+        }
+        let bytes = w.into_inner().map_err(|e| Error::Io {
+            path: path.clone(),
+            source: e.into_error(),
+        })?;
+        write_atomic(&path, &bytes)
+    }
+}
+
+/// The evaluations' file of a run directory (`experiment.eval_every_steps`).
+pub const EVALS: &str = "evals.csv";
 
 /// The columns of `episodes.csv`, in the order of [`EpisodeRecord`]'s fields.
 pub const EPISODE_COLUMNS: [&str; 9] = [

@@ -20,7 +20,7 @@ use crate::backends::{BackendJob, run_on};
 use crate::config::RunConfig;
 use crate::error::{Error, Result};
 use crate::live::Live;
-use crate::run_dir::{EDITS, RunDir, read_config};
+use crate::run_dir::{EDITS, EVALS, RunDir, read_config};
 use crate::snapshot::{self, Snapshot};
 
 /// The checkpoint's file name in a run directory.
@@ -138,6 +138,7 @@ fn fresh<E: GoalEnv>(
     let dir = RunDir::create(&opts.out, opts.force)?;
     snapshot::clear(dir.path())?;
     remove_if_present(&dir.path().join(EDITS))?;
+    remove_if_present(&dir.path().join(EVALS))?;
     dir.write("config.toml", config.to_toml()?.as_bytes())?;
     start(
         config,
@@ -270,6 +271,9 @@ impl<E: GoalEnv> BackendJob for TrainJob<'_, E> {
                 if written || !runner.edits().is_empty() {
                     dir.write(EDITS, hgb_core::edits::to_jsonl(runner.edits())?.as_bytes())?;
                 }
+                if !runner.evals().is_empty() || dir.path().join(EVALS).exists() {
+                    dir.write_evals(runner.evals())?;
+                }
                 tracing::info!(episode = runner.next_episode(), "resuming");
                 (runner, dir)
             }
@@ -352,8 +356,12 @@ impl<E: GoalEnv> BackendJob for TrainJob<'_, E> {
                     episodes: runner.next_episode(),
                 });
             }
+            let evals = runner.evals().len();
             let (record, outcome) = runner.episode(&mut env, Phase::Train).map_err(stopped)?;
             dir.append_episode(&record)?;
+            if runner.evals().len() > evals {
+                dir.write_evals(runner.evals())?;
+            }
             let due = snapshot::is_due(episode, config.run.snapshot_every, total);
             let watched = live.is_some_and(Live::watched);
             let picture = (due || watched).then(|| {

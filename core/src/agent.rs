@@ -98,6 +98,16 @@ impl EpisodeOptions {
         grow_graph: true,
         cleanup: true,
     };
+
+    /// An evaluation episode: the actor without noise, planning with cleanup, nothing stored
+    /// and the graph not grown.
+    pub const EVALUATE: EpisodeOptions = EpisodeOptions {
+        policy: Policy::Actor { noise: false },
+        store: false,
+        plan: true,
+        grow_graph: false,
+        cleanup: true,
+    };
 }
 
 /// The random generators an episode draws from.
@@ -540,6 +550,31 @@ impl<B: Backend> Agent<B> {
                 actor: sum.actor / done as f32,
             }),
         })
+    }
+
+    /// `episodes` evaluation episodes ([`EpisodeOptions::EVALUATE`]) on `env`, their starts
+    /// and goals drawn from `rng`. The graph is left as it was, the edges its cleanups
+    /// removed included, and nothing else of the agent changes, so that evaluating changes
+    /// nothing of the run.
+    pub fn evaluate<E: GoalEnv>(
+        &mut self,
+        env: &mut E,
+        episodes: usize,
+        rng: &mut Rng,
+    ) -> Result<Vec<EpisodeOutcome>> {
+        let memory = self.memory.clone();
+        // an evaluation episode draws neither noise nor random actions
+        let (mut noise, mut policy) = (rng.clone(), rng.clone());
+        let mut rngs = EpisodeRngs {
+            env: rng,
+            noise: &mut noise,
+            policy: &mut policy,
+        };
+        let outcomes = (0..episodes)
+            .map(|_| self.run_episode(env, EpisodeOptions::EVALUATE, &mut rngs))
+            .collect();
+        self.memory = memory;
+        outcomes
     }
 
     /// The action for `obs` heading for `goal` under `policy`, clipped to the action space.

@@ -51,6 +51,11 @@ pub struct ExperimentConfig {
     pub iterations: usize,
     /// Rebuild the graph from the replay buffer every this many episodes (and at the start).
     pub graph_reconstruct_freq: usize,
+    /// Evaluate after the training episode in which the run's env steps (collection
+    /// included) pass each multiple of this many; 0: never.
+    pub eval_every_steps: usize,
+    /// Episodes of each evaluation.
+    pub eval_episodes: usize,
 }
 
 impl Default for ExperimentConfig {
@@ -63,6 +68,8 @@ impl Default for ExperimentConfig {
             episodes: 300,
             iterations: 200,
             graph_reconstruct_freq: 50,
+            eval_every_steps: 0,
+            eval_episodes: 10,
         }
     }
 }
@@ -129,6 +136,12 @@ impl Config {
             "experiment.graph_reconstruct_freq",
             e.graph_reconstruct_freq,
             "must be >= 1",
+        )?;
+        check(
+            e.eval_every_steps == 0 || e.eval_episodes >= 1,
+            "experiment.eval_episodes",
+            e.eval_episodes,
+            "must be >= 1 when experiment.eval_every_steps is set",
         )?;
         self.ddpg.validate()?;
         self.noise.validate()?;
@@ -212,6 +225,27 @@ pub struct EpisodeRecord {
     pub actor_loss: Option<f32>,
 }
 
+/// One row of `evals.csv`: an evaluation ([`Runner::evaluate`]) between training episodes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalRecord {
+    /// Env steps of the run before it, collection included.
+    pub env_steps: usize,
+    /// Training episodes before it.
+    pub episodes: usize,
+    /// Its episodes.
+    pub eval_episodes: usize,
+    /// The fraction of them that succeeded.
+    pub success_rate: f64,
+    /// Their mean length in steps.
+    pub mean_steps: f64,
+    /// Seconds since the run started, at its end.
+    pub wall_seconds: f64,
+}
+
+/// The random stream of evaluation episodes: every evaluation of a run draws the same starts
+/// and goals from it, so that its curve compares like with like.
+const EVAL_STREAM: u64 = 5;
+
 /// A run in progress: the agent, its generators, the schedule, the counters and the records
 /// of the episodes so far.
 #[derive(Debug)]
@@ -231,6 +265,8 @@ pub struct Runner<B: Backend> {
     edits: Vec<Edit>,
     /// Hand edits scheduled for coming episodes ([`Runner::schedule`]), by episode.
     pending: Vec<Edit>,
+    /// The evaluations so far.
+    evals: Vec<EvalRecord>,
 }
 
 /// Everything of a run but its tensors, as a checkpoint stores it.
@@ -248,6 +284,8 @@ struct RunState {
     edits: Vec<Edit>,
     #[serde(default)]
     pending: Vec<Edit>,
+    #[serde(default)]
+    evals: Vec<EvalRecord>,
 }
 
 /// The metadata key under which a checkpoint holds its [`RunState`] as JSON.
@@ -280,6 +318,7 @@ impl<B: Backend> Runner<B> {
             graph_rebuilt_at: None,
             edits: Vec::new(),
             pending: Vec::new(),
+            evals: Vec::new(),
         })
     }
 
@@ -300,6 +339,7 @@ impl<B: Backend> Runner<B> {
             agent: self.agent.save(&mut file)?,
             edits: self.edits.clone(),
             pending: self.pending.clone(),
+            evals: self.evals.clone(),
         };
         let json = serde_json::to_string(&state).map_err(Error::json("writing a run state"))?;
         // a blob, not metadata: the header is capped at 100 MB, and the graph of a run with
@@ -365,6 +405,7 @@ impl<B: Backend> Runner<B> {
         }
         runner.edits = state.edits;
         runner.pending = state.pending;
+        runner.evals = state.evals;
         runner.rngs = state.rngs;
         runner.next_episode = state.next_episode;
         runner.updates = state.updates;
@@ -484,6 +525,43 @@ impl<B: Backend> Runner<B> {
         &self.records
     }
 
+    /// The evaluations so far.
+    pub fn evals(&self) -> &[EvalRecord] {
+        &self.evals
+    }
+
+    /// Env steps so far: the collection phase's and the training episodes'.
+    pub fn env_steps(&self) -> usize {
+        self.collected.map_or(0, |c| c.steps) + self.records.iter().map(|r| r.steps).sum::<usize>()
+    }
+
+    /// Runs `experiment.eval_episodes` evaluation episodes on `env` now
+    /// ([`Agent::evaluate`]: the run itself is unchanged), the same starts and goals at every
+    /// evaluation of the run, and records them.
+    pub fn evaluate<E: GoalEnv>(&mut self, env: &mut E) -> Result<&EvalRecord> {
+        let e = &self.config.experiment;
+        let mut rng = rng_for(e.seed, EVAL_STREAM);
+        let outcomes = self.agent.evaluate(env, e.eval_episodes, &mut rng)?;
+        let n = outcomes.len().max(1) as f64;
+        self.evals.push(EvalRecord {
+            env_steps: self.env_steps(),
+            episodes: self.next_episode,
+            eval_episodes: outcomes.len(),
+            success_rate: outcomes.iter().filter(|o| o.success).count() as f64 / n,
+            mean_steps: outcomes.iter().map(|o| o.steps).sum::<usize>() as f64 / n,
+            wall_seconds: self.started.elapsed().as_secs_f64(),
+        });
+        Ok(&self.evals[self.evals.len() - 1])
+    }
+
+    /// Whether the schedule (`experiment.eval_every_steps`) asks for an evaluation now: the
+    /// run's env steps have passed a multiple of it since the last one.
+    fn evaluation_due(&self) -> bool {
+        let every = self.config.experiment.eval_every_steps;
+        let last = self.evals.last().map_or(0, |r| r.env_steps);
+        every > 0 && self.env_steps() / every > last / every
+    }
+
     /// The agent.
     pub fn agent(&self) -> &Agent<B> {
         &self.agent
@@ -541,7 +619,8 @@ impl<B: Backend> Runner<B> {
 
     /// One training-phase episode on `env`: the scheduled hand edits due now are applied
     /// first, then the graph is rebuilt when the schedule says so, and in [`Phase::Train`]
-    /// the DDPG updates follow.
+    /// the DDPG updates follow; then an evaluation, when one is due
+    /// (`experiment.eval_every_steps`; [`Runner::evals`] has it).
     pub fn episode<E: GoalEnv>(
         &mut self,
         env: &mut E,
@@ -590,6 +669,9 @@ impl<B: Backend> Runner<B> {
         };
         self.next_episode += 1;
         self.records.push(record.clone());
+        if self.evaluation_due() {
+            self.evaluate(env)?;
+        }
         Ok((record, out))
     }
 }

@@ -3,94 +3,15 @@
 //! (`EnvSpec::node`), the actor is handed the goal part of a waypoint, and a learned distance
 //! plans there too.
 
-use hgb_core::Rng;
+mod common;
+
+use common::Sled;
 use hgb_core::agent::AgentKind;
 use hgb_core::distance::DistanceKind;
-use hgb_core::env::{EnvError, EnvSpec, GoalEnv, Obs, Step};
+use hgb_core::env::{EnvSpec, GoalEnv};
 use hgb_core::experiment::{Config, Phase, Runner};
 use hgb_core::graph::euclidean;
 use hgb_core::native::NativeBackend;
-use rand::RngExt;
-
-/// A sled on `[0, 10]^2`: the action accelerates it, its velocity halves each step; the
-/// observation is `(x, y, vx, vy)`, the goal `(x, y)`; success within 0.5 of the goal.
-struct Sled {
-    pos: [f32; 2],
-    vel: [f32; 2],
-    goal: [f32; 2],
-    steps: usize,
-}
-
-impl Sled {
-    fn new() -> Self {
-        Sled {
-            pos: [0.0; 2],
-            vel: [0.0; 2],
-            goal: [0.0; 2],
-            steps: 0,
-        }
-    }
-
-    fn obs(&self) -> Obs {
-        Obs {
-            observation: vec![self.pos[0], self.pos[1], self.vel[0], self.vel[1]],
-            achieved_goal: self.pos.to_vec(),
-            desired_goal: self.goal.to_vec(),
-        }
-    }
-}
-
-impl GoalEnv for Sled {
-    fn name(&self) -> &str {
-        "sled"
-    }
-    fn spec(&self) -> EnvSpec {
-        EnvSpec {
-            obs_dim: 4,
-            goal_dim: 2,
-            action_dim: 2,
-            action_bound: 1.0,
-            max_episode_steps: 30,
-        }
-    }
-    fn reset(&mut self, rng: &mut Rng) -> Result<Obs, EnvError> {
-        self.pos = [rng.random_range(0.0..3.0), rng.random_range(0.0..3.0)];
-        self.goal = [rng.random_range(0.0..3.0), rng.random_range(0.0..3.0)];
-        self.vel = [0.0; 2];
-        self.steps = 0;
-        Ok(self.obs())
-    }
-    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
-        for ((v, p), a) in self.vel.iter_mut().zip(&mut self.pos).zip(action) {
-            *v = 0.5 * *v + a;
-            *p = (*p + *v).clamp(0.0, 10.0);
-        }
-        self.steps += 1;
-        let terminated = self.compute_terminated(&self.pos, &self.goal);
-        Ok(Step {
-            obs: self.obs(),
-            reward: self.compute_reward(&self.pos, &self.goal),
-            terminated,
-            truncated: self.steps == self.spec().max_episode_steps,
-        })
-    }
-    fn compute_reward(&self, a: &[f32], d: &[f32]) -> f32 {
-        if self.compute_terminated(a, d) {
-            0.0
-        } else {
-            -1.0
-        }
-    }
-    fn compute_terminated(&self, a: &[f32], d: &[f32]) -> bool {
-        euclidean(a, d) <= 0.5
-    }
-    fn true_distance(&self, a: &[f32], b: &[f32]) -> f32 {
-        euclidean(a, b)
-    }
-    fn random_action(&self, rng: &mut Rng) -> Vec<f32> {
-        vec![rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)]
-    }
-}
 
 fn config(kind: DistanceKind) -> Config {
     let mut c = Config::with_distance(AgentKind::Hgb, kind);

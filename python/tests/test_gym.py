@@ -4,6 +4,7 @@ PointMaze; the run's files, seeds, resume after the env raised, and the refusals
 import csv
 import json
 import pathlib
+from unittest.mock import ANY
 
 import gymnasium
 import gymnasium_robotics
@@ -225,3 +226,46 @@ def test_pointmaze_trains_plans_and_repeats_itself(tmp_path):
     assert {len(n["state"]) for n in graph["nodes"]} == {6}
     config = (runs[0].path / "config.toml").read_text()
     assert """kwargs = '{"continuing_task": false}'""" in config
+
+
+def test_antmaze_trains_resumes_and_loads(tmp_path):
+    budget = {"collect_episodes": 1, "episodes": 2, "iterations": 10, "seed": 0}
+    run = hgb.train(
+        "hgb",
+        "AntMaze_UMaze-v5",
+        out=tmp_path / "run",
+        env_kwargs={"continuing_task": False},
+        **budget,
+        **HER,
+        **CRITIC,
+    )
+    assert run.summary["collect_steps"] == 700, "one episode of the 700-step limit"
+    # an AntMaze node: the torso's position, then the whole observation
+    agent = hgb.load(run.path)
+    nodes, _, _ = agent.graph
+    obs_dim = gymnasium.make("AntMaze_UMaze-v5").observation_space["observation"].shape[0]
+    assert nodes.shape[1] == 2 + obs_dim
+    env = gymnasium.make("AntMaze_UMaze-v5", continuing_task=False)
+    obs, _ = env.reset(seed=5)
+    assert agent.act(obs["observation"], obs["desired_goal"]).shape == (8,)
+    plan = agent.plan(agent.node(obs), obs["desired_goal"])
+    assert plan is None or plan.shape[1] == 2 + obs_dim
+    assert hgb.resume(run.path).summary == {**run.summary, "wall_seconds": ANY}
+
+
+def test_evaluations_land_in_evals_csv_and_change_nothing(tmp_path):
+    plain = hgb.train("hgb", "hgbtest/Slide-v0", out=tmp_path / "plain", **SMALL, **HER)
+    run = hgb.train(
+        "hgb",
+        "hgbtest/Slide-v0",
+        out=tmp_path / "run",
+        **SMALL,
+        **HER,
+        **{"experiment.eval_every_steps": 50, "experiment.eval_episodes": 3},
+    )
+    assert episodes(run.path) == episodes(plain.path)
+    with open(run.path / "evals.csv") as f:
+        evals = list(csv.DictReader(f))
+    assert evals and all(int(e["eval_episodes"]) == 3 for e in evals)
+    steps = [int(e["env_steps"]) for e in evals]
+    assert steps == sorted(steps) and len({s // 50 for s in steps}) == len(steps)
