@@ -316,7 +316,7 @@ impl<E: GoalEnv> BackendJob for TrainJob<'_, E> {
                 .map(|s| s.load(Ordering::SeqCst))
                 .filter(|&s| s != 0)
         };
-        while runner.next_episode() < total {
+        while !runner.finished() {
             let episode = runner.next_episode();
             let stopped = |e: hgb_core::Error| Error::Stopped {
                 episode,

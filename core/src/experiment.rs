@@ -47,6 +47,9 @@ pub struct ExperimentConfig {
     pub reference_random_steps: usize,
     /// Training episodes.
     pub episodes: usize,
+    /// Stop training after the episode in which the run's env steps (collection included)
+    /// reach this many, if that comes before `episodes`; 0: no such limit.
+    pub max_env_steps: usize,
     /// DDPG updates after each training episode.
     pub iterations: usize,
     /// Rebuild the graph from the replay buffer every this many episodes (and at the start).
@@ -66,6 +69,7 @@ impl Default for ExperimentConfig {
             collection: CollectionProtocol::Random,
             reference_random_steps: 10_000,
             episodes: 300,
+            max_env_steps: 0,
             iterations: 200,
             graph_reconstruct_freq: 50,
             eval_every_steps: 0,
@@ -528,6 +532,14 @@ impl<B: Backend> Runner<B> {
     /// The evaluations so far.
     pub fn evals(&self) -> &[EvalRecord] {
         &self.evals
+    }
+
+    /// Whether the training schedule is done: `experiment.episodes` episodes run, or the env
+    /// steps have reached `experiment.max_env_steps`.
+    pub fn finished(&self) -> bool {
+        let e = &self.config.experiment;
+        self.next_episode >= e.episodes
+            || (e.max_env_steps > 0 && self.env_steps() >= e.max_env_steps)
     }
 
     /// Env steps so far: the collection phase's and the training episodes'.

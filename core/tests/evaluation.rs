@@ -86,3 +86,23 @@ fn every_evaluation_runs_the_same_episodes_and_resumes() {
     let back = Runner::resume(NativeBackend, runner.config().clone(), spec, &bytes).unwrap();
     assert_eq!(back.evals(), runner.evals());
 }
+
+#[test]
+fn an_env_step_budget_ends_training_after_the_episode_that_reaches_it() {
+    let spec = Sled::new().spec();
+    let mut c = config(0);
+    c.experiment.episodes = 1000;
+    c.experiment.max_env_steps = 400;
+    let mut runner = Runner::new(NativeBackend, c, spec).unwrap();
+    let mut env = Sled::new();
+    runner.collect(&mut env).unwrap();
+    let mut before = runner.env_steps();
+    assert!(before < 400, "the collection alone is within the budget");
+    while !runner.finished() {
+        assert!(before < 400);
+        runner.episode(&mut env, Phase::Train).unwrap();
+        before = runner.env_steps();
+    }
+    assert!(runner.env_steps() >= 400);
+    assert!(runner.records().len() < 1000);
+}

@@ -1,0 +1,251 @@
+#!/usr/bin/env python3
+"""hgb beside Stable-Baselines3 on Gymnasium-Robotics' PointMaze, the same env steps each.
+
+    python bench-suite/python/pointmaze.py --out bench-suite/results-pointmaze \\
+        [--mazes UMaze,Medium,Large] [--contenders sac-her,ddpg-her,hddpg-her,hgb-critic-her] \\
+        [--seeds 0-4] [--steps UMaze=100000] [--table]
+
+Envs: ``PointMaze_{UMaze,Medium,Large}-v3`` with ``continuing_task=False`` (an episode ends
+at success; 300, 600 and 800 steps at most). Contenders, each on one core
+(``torch.set_num_threads(1)``; hgb's native backend is single-threaded):
+
+- ``sac-her``: SB3's SAC with its defaults (learning rate 3e-4, 1,000,000-transition buffer,
+  batch 256, tau 0.005, gamma 0.99, one gradient step per env step, 256x256 networks,
+  automatic entropy) plus what rl-baselines3-zoo uses for goal envs: ``MultiInputPolicy``,
+  ``HerReplayBuffer`` with the ``future`` strategy and ``n_sampled_goal=4``, and 1,000 random
+  steps first (``learning_starts``; SB3's default of 100 cannot sample HER before the first
+  episode ends, and says so);
+- ``ddpg-her``: SB3's DDPG with its defaults (learning rate 1e-3, the same buffer, batch,
+  tau, gamma and gradient steps) plus the same, and Gaussian action noise of 0.1 (SB3's DDPG
+  has none by default; the zoo's DDPG settings all add it);
+- ``hddpg-her`` and ``hgb-critic-her``: ``hgb.train`` (H-DDPG, and HGB-DDPG with the critic's
+  distance), both with HER (future, 4), the SPEC's other defaults (200 updates of batch 64
+  after each episode), a collection phase of 10,000 random steps, and the env-step budget
+  as ``experiment.max_env_steps``.
+
+Every run is wrapped so that SB3 logs success (``info["success"]`` copied to
+``info["is_success"]``; hgb reads either). Every ``--eval-every`` env steps (10,000), 20
+evaluation episodes with the deterministic policy (hgb: no noise, the planner on, with
+cleanup on a copy of the graph); SB3's on an evaluation env reset with the seeds 10**6 + i,
+hgb's from its run's evaluation stream, the same episodes at each evaluation of a run.
+
+Per job (``OUT/MAZE/CONTENDER/seedN/``): ``evals.csv`` (``env_steps, success_rate``) and
+``result.json`` (the budget, wall time, env steps to 0.8 success: the first evaluation at
+or above it, ``null`` if none). A job whose ``result.json`` exists is not run again, and a
+job being run is claimed by a ``claim`` file, so several processes may share ``--out`` (start
+one per core). ``--table`` alone writes ``table.md`` and ``curves-MAZE.png`` (mean +- s.e.
+over the seeds every contender has finished).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import pathlib
+import statistics
+import time
+
+import gymnasium
+import numpy as np
+
+MAZES = {"UMaze": 300, "Medium": 600, "Large": 800}
+STEPS = {"UMaze": 100_000, "Medium": 300_000, "Large": 600_000}
+CONTENDERS = ["sac-her", "ddpg-her", "hddpg-her", "hgb-critic-her"]
+EVAL_EPISODES = 20
+TARGET = 0.8
+
+
+def make(maze: str) -> gymnasium.Env:
+    import gymnasium_robotics
+
+    gymnasium.register_envs(gymnasium_robotics)
+    return IsSuccess(gymnasium.make(f"PointMaze_{maze}-v3", continuing_task=False))
+
+
+class IsSuccess(gymnasium.Wrapper):
+    """Copies PointMaze's ``info["success"]`` to ``info["is_success"]``, which SB3 logs."""
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        info["is_success"] = bool(info.get("success", False))
+        return obs, reward, terminated, truncated, info
+
+    def compute_reward(self, achieved_goal, desired_goal, info):
+        return self.env.unwrapped.compute_reward(achieved_goal, desired_goal, info)
+
+
+def run_sb3(algo: str, maze: str, seed: int, steps: int, every: int) -> list[tuple[int, float]]:
+    import torch
+    from stable_baselines3 import DDPG, SAC, HerReplayBuffer
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    torch.set_num_threads(1)
+    env, eval_env = make(maze), make(maze)
+    her = dict(replay_buffer_class=HerReplayBuffer, learning_starts=1000,
+               replay_buffer_kwargs=dict(goal_selection_strategy="future", n_sampled_goal=4))
+    if algo == "sac":
+        model = SAC("MultiInputPolicy", env, seed=seed, verbose=0, **her)
+    else:
+        n = env.action_space.shape[0]
+        noise = NormalActionNoise(np.zeros(n), 0.1 * np.ones(n))
+        model = DDPG("MultiInputPolicy", env, seed=seed, verbose=0, action_noise=noise, **her)
+    evals: list[tuple[int, float]] = []
+
+    class Evaluate(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps % every == 0:
+                evals.append((self.num_timesteps, sb3_success(model, eval_env)))
+            return True
+
+    model.learn(total_timesteps=steps, callback=Evaluate())
+    return evals
+
+
+def sb3_success(model, env) -> float:
+    wins = 0
+    for i in range(EVAL_EPISODES):
+        obs, _ = env.reset(seed=10**6 + i)
+        while True:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                wins += bool(info["is_success"])
+                break
+    return wins / EVAL_EPISODES
+
+
+def run_hgb(contender: str, maze: str, seed: int, steps: int, every: int, out: pathlib.Path):
+    import hgb
+
+    agent = "hddpg" if contender == "hddpg-her" else "hgb"
+    overrides = {
+        "ddpg.her": {"strategy": "future", "k": 4},
+        "experiment.max_env_steps": steps,
+        "experiment.eval_every_steps": every,
+        "experiment.eval_episodes": EVAL_EPISODES,
+    }
+    if contender == "hgb-critic-her":
+        overrides["distance.kind"] = "critic"
+    run = hgb.train(agent, make(maze), out=out / "run", seed=seed, episodes=10**6,
+                    collect_episodes=math.ceil(10_000 / MAZES[maze]), force=True,
+                    **overrides)
+    if not (run.path / "evals.csv").exists():  # a budget spent before any evaluation
+        return []
+    with open(run.path / "evals.csv") as f:
+        return [(int(r["env_steps"]), float(r["success_rate"])) for r in csv.DictReader(f)]
+
+
+def run_job(maze: str, contender: str, seed: int, steps: int, every: int, job: pathlib.Path):
+    start = time.time()
+    if contender in ("sac-her", "ddpg-her"):
+        evals = run_sb3(contender.split("-")[0], maze, seed, steps, every)
+    else:
+        evals = run_hgb(contender, maze, seed, steps, every, job)
+    wall = time.time() - start
+    with open(job / "evals.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["env_steps", "success_rate"])
+        w.writerows(evals)
+    reached = next((s for s, r in evals if r >= TARGET), None)
+    result = {"maze": maze, "contender": contender, "seed": seed, "env_steps": steps,
+              "eval_every": every, "eval_episodes": EVAL_EPISODES, "wall_seconds": wall,
+              "final_success": evals[-1][1] if evals else None,
+              "steps_to_0.8": reached}
+    tmp = job / "result.json.tmp"
+    tmp.write_text(json.dumps(result, indent=1) + "\n")
+    tmp.replace(job / "result.json")
+
+
+def claim(job: pathlib.Path) -> bool:
+    job.mkdir(parents=True, exist_ok=True)
+    if (job / "result.json").exists():
+        return False
+    try:
+        os.close(os.open(job / "claim", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        return True
+    except FileExistsError:
+        return False
+
+
+def table(out: pathlib.Path, mazes, contenders) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lines = ["| maze | contender | seeds | final success | env steps to 0.8 | wall time (s) |",
+             "|---|---|---|---|---|---|"]
+    for maze in mazes:
+        results = {c: {json.loads(p.read_text())["seed"]: p.parent
+                       for p in (out / maze / c).glob("seed*/result.json")}
+                   for c in contenders}
+        seeds = sorted(set.intersection(*(set(r) for r in results.values()))) if results else []
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for c in contenders:
+            jobs = [results[c][s] for s in seeds]
+            if not jobs:
+                continue
+            res = [json.loads((j / "result.json").read_text()) for j in jobs]
+            curves = [list(csv.DictReader(open(j / "evals.csv"))) for j in jobs]
+            finals = [r["final_success"] or 0.0 for r in res]
+            hit = [r["steps_to_0.8"] for r in res if r["steps_to_0.8"] is not None]
+            to08 = (f"{statistics.mean(hit):,.0f} ({len(hit)} of {len(res)})" if hit
+                    else f"not reached (0 of {len(res)})")
+            lines.append(f"| {maze} | {c} | {len(res)} | {mean_se(finals)} | {to08} | "
+                         f"{statistics.mean(r['wall_seconds'] for r in res):,.0f} |")
+            n = min(len(cv) for cv in curves)
+            if n:
+                xs = [int(curves[0][i]["env_steps"]) for i in range(n)]
+                ys = np.array([[float(cv[i]["success_rate"]) for i in range(n)] for cv in curves])
+                m = ys.mean(axis=0)
+                se = ys.std(axis=0, ddof=1) / math.sqrt(len(curves)) if len(curves) > 1 else 0
+                ax.plot(xs, m, label=c)
+                ax.fill_between(xs, m - se, m + se, alpha=0.2)
+        ax.set(title=f"PointMaze_{maze}-v3", xlabel="env steps", ylabel="success (eval)",
+               ylim=(0, 1.05))
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(out / f"curves-{maze}.png", dpi=100)
+        plt.close(fig)
+    (out / "table.md").write_text("\n".join(lines) + "\n")
+
+
+def mean_se(xs):
+    if len(xs) < 2:
+        return f"{xs[0]:.3f}" if xs else "-"
+    return f"{statistics.mean(xs):.3f} ± {statistics.stdev(xs) / math.sqrt(len(xs)):.3f}"
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", type=pathlib.Path, required=True)
+    parser.add_argument("--mazes", default=",".join(MAZES))
+    parser.add_argument("--contenders", default=",".join(CONTENDERS))
+    parser.add_argument("--seeds", default="0-4")
+    parser.add_argument("--steps", action="append", default=[], metavar="MAZE=N")
+    parser.add_argument("--eval-every", type=int, default=10_000)
+    parser.add_argument("--table", action="store_true")
+    args = parser.parse_args()
+    mazes, contenders = args.mazes.split(","), args.contenders.split(",")
+    budget = dict(STEPS, **{k: int(v) for k, v in (s.split("=") for s in args.steps)})
+    lo, _, hi = args.seeds.partition("-")
+    seeds = range(int(lo), int(hi or lo) + 1)
+    if not args.table:
+        for maze in mazes:
+            for seed in seeds:
+                for c in contenders:
+                    job = args.out / maze / c / f"seed{seed}"
+                    if claim(job):
+                        try:
+                            run_job(maze, c, seed, budget[maze], args.eval_every, job)
+                        finally:
+                            (job / "claim").unlink()
+    table(args.out, mazes, contenders)
+
+
+if __name__ == "__main__":
+    main()
