@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use hgb_core::agent::{Agent, GraphDistance};
 use hgb_core::distance::Distance;
 use hgb_core::env::GoalEnv;
+use hgb_core::normalizer::Normalizer;
 use hgb_core::planner::PlannerConfig;
 use hgb_core::rng_for;
 use hgb_core::sgm::SgmConfig;
@@ -18,21 +19,37 @@ use crate::config::RunConfig;
 use crate::error::{Error, Result};
 use crate::run_dir::{read_config, read_file};
 
+/// The file of a run's input statistics (`ddpg.normalize`), beside its weights.
+pub const NORMALIZER: &str = "normalizer.json";
+
 /// A run's weights, read from its directory.
 #[derive(Debug, Clone)]
 pub struct Weights {
     pub run_dir: PathBuf,
     pub actor: Vec<u8>,
     pub critic: Vec<u8>,
+    /// `normalizer.json`, the inputs' statistics of a run with `ddpg.normalize`.
+    pub normalizer: Option<Normalizer>,
 }
 
 impl Weights {
-    /// Reads `actor.safetensors` and `critic.safetensors` of `run_dir`.
+    /// Reads `actor.safetensors` and `critic.safetensors` of `run_dir`, and its
+    /// `normalizer.json` where there is one.
     pub fn read(run_dir: &Path) -> Result<Self> {
+        let path = run_dir.join(NORMALIZER);
+        let normalizer = match std::fs::read(&path) {
+            Ok(bytes) => Some(serde_json::from_slice(&bytes).map_err(|e| Error::Run {
+                path: run_dir.to_path_buf(),
+                reason: format!("its {NORMALIZER}: {e}"),
+            })?),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+            Err(e) => return Err(Error::io(path)(e)),
+        };
         Ok(Weights {
             run_dir: run_dir.to_path_buf(),
             actor: read_file(run_dir, "actor.safetensors")?,
             critic: read_file(run_dir, "critic.safetensors")?,
+            normalizer,
         })
     }
 
@@ -63,6 +80,22 @@ impl Weights {
                 path: self.run_dir.clone(),
                 reason: format!("its weights (actor.safetensors, critic.safetensors): {e}"),
             })?;
+        match (&self.normalizer, agent.ddpg().normalizer().is_some()) {
+            (Some(n), _) => agent
+                .ddpg_mut()
+                .set_normalizer(n.clone())
+                .map_err(|e| Error::Run {
+                    path: self.run_dir.clone(),
+                    reason: format!("its {NORMALIZER}: {e}"),
+                })?,
+            (None, true) => {
+                return Err(Error::Run {
+                    path: self.run_dir.clone(),
+                    reason: format!("its config normalises inputs, but it has no {NORMALIZER}"),
+                });
+            }
+            (None, false) => {}
+        }
         Ok(agent)
     }
 }

@@ -413,6 +413,9 @@ fn write_results<B: Backend>(
         "critic.safetensors",
         &agent.ddpg().critics_to_safetensors()?,
     )?;
+    if let Some(n) = agent.ddpg().normalizer() {
+        dir.write_json(crate::run_agent::NORMALIZER, n)?;
+    }
     let graph = agent
         .memory()
         .map(|m| m.sgm.graph().clone())

@@ -15,6 +15,7 @@ use crate::error::{Error, Result};
 use crate::graph::Graph;
 use crate::graph_file::GraphFile;
 use crate::noise::{NoiseConfig, OuNoise};
+use crate::normalizer::Normalizer;
 use crate::planner::{Ends, Fallback, Plan, PlannerConfig, Reached};
 use crate::replay::{Relabel, ReplayBuffer, Transition};
 use crate::reservoir::Reservoir;
@@ -168,6 +169,9 @@ pub struct AgentState {
     /// The reservoir of visited states (with `sgm.rebuild_from = "reservoir"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub visited: Option<Reservoir>,
+    /// The inputs' normaliser (with `ddpg.normalize`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub normalizer: Option<Normalizer>,
 }
 
 /// The checkpoint tensor of the graph's node-to-node distances, `[N, N]`.
@@ -329,6 +333,7 @@ impl<B: Backend> Agent<B> {
                 .map(|m| m.sgm.vetoes().clone())
                 .filter(|v| !v.is_empty()),
             visited: self.visited.clone(),
+            normalizer: self.ddpg.normalizer().cloned(),
         })
     }
 
@@ -379,7 +384,20 @@ impl<B: Backend> Agent<B> {
                 sgm.set_table(DistanceTable { ids, d })?;
             }
         }
-        self.ddpg.load_from(file, state.optimiser_steps)?;
+        let mut ddpg = self.ddpg.clone();
+        ddpg.load_from(file, state.optimiser_steps)?;
+        match (state.normalizer, ddpg.normalizer().is_some()) {
+            (Some(n), _) => ddpg.set_normalizer(n)?,
+            (None, false) => {}
+            (None, true) => {
+                return Err(Error::Checkpoint(
+                    "the config normalises inputs (ddpg.normalize), but the checkpoint holds \
+                     no normaliser"
+                        .into(),
+                ));
+            }
+        }
+        self.ddpg = ddpg;
         self.noise = state.noise;
         self.replay = state.replay;
         self.visited = state.visited;
@@ -720,6 +738,13 @@ impl<B: Backend> Agent<B> {
                     r.push(&here);
                 }
                 r.push(&next);
+            }
+            if opts.store {
+                if out.steps == 1 {
+                    self.ddpg.observe(&obs.observation, &obs.achieved_goal);
+                }
+                self.ddpg
+                    .observe(&step.obs.observation, &step.obs.achieved_goal);
             }
             if opts.store {
                 let (reward, terminated) = match (reached, &self.memory) {

@@ -14,6 +14,7 @@ use crate::distance::{Critics, distributional_target, expected_bin, softmax, ste
 use crate::env::EnvSpec;
 use crate::error::{Error, Result, check};
 use crate::nn::{AdamConfig, AdamW, Init, Mlp, Output, scalar};
+use crate::normalizer::{NormalizeConfig, Normalizer};
 use crate::replay::{Batch, HerConfig};
 use crate::tensor::Backend;
 use crate::tensor_file::TensorFile;
@@ -40,6 +41,9 @@ pub struct DdpgConfig {
     pub init: Init,
     /// Hindsight experience replay (off when absent): `her = { strategy = "future", k = 4 }`.
     pub her: Option<HerConfig>,
+    /// Running normalisation of the inputs (off when absent): `normalize = {}` takes its
+    /// defaults ([`NormalizeConfig`]).
+    pub normalize: Option<NormalizeConfig>,
 }
 
 impl Default for DdpgConfig {
@@ -54,6 +58,7 @@ impl Default for DdpgConfig {
             buffer_capacity: 10_000,
             init: Init::Pytorch,
             her: None,
+            normalize: None,
         }
     }
 }
@@ -104,6 +109,9 @@ impl DdpgConfig {
         if let Some(her) = &self.her {
             her.validate()?;
         }
+        if let Some(n) = &self.normalize {
+            n.validate()?;
+        }
         Ok(())
     }
 }
@@ -151,6 +159,8 @@ pub struct Ddpg<B: Backend> {
     actor_opt: AdamW<B>,
     /// One critic, or an ensemble; the first is SPEC §2's.
     critics: Vec<Critic<B>>,
+    /// The inputs' running normalisation (`ddpg.normalize`).
+    normalizer: Option<Normalizer>,
 }
 
 impl<B: Backend> Ddpg<B> {
@@ -206,7 +216,11 @@ impl<B: Backend> Ddpg<B> {
                 })
             })
             .collect::<Result<Vec<_>>>()?;
+        let normalizer = config
+            .normalize
+            .map(|c| Normalizer::new(c, spec.obs_dim, spec.goal_dim));
         Ok(Ddpg {
+            normalizer,
             actor_target: actor.detached(b),
             actor_opt: AdamW::new(b, &actor, config.actor_optimizer)?,
             actor,
@@ -231,6 +245,46 @@ impl<B: Backend> Ddpg<B> {
     /// The sizes of the env the networks were made for.
     pub fn spec(&self) -> EnvSpec {
         self.spec
+    }
+
+    /// The inputs' normaliser (`ddpg.normalize`).
+    pub fn normalizer(&self) -> Option<&Normalizer> {
+        self.normalizer.as_ref()
+    }
+
+    /// Replaces the normaliser's statistics (from a checkpoint or a run's
+    /// `normalizer.json`); refuses one of other sizes, or one for a learner without.
+    pub fn set_normalizer(&mut self, n: Normalizer) -> Result<()> {
+        check(
+            self.normalizer.is_some(),
+            "normalizer",
+            "given",
+            "needs ddpg.normalize in the config",
+        )?;
+        n.validate(self.spec.obs_dim, self.spec.goal_dim)?;
+        self.normalizer = Some(n);
+        Ok(())
+    }
+
+    /// Takes a stored state (its observation and achieved goal) into the normaliser's
+    /// statistics; nothing without one.
+    pub fn observe(&mut self, observation: &[f32], achieved_goal: &[f32]) {
+        if let Some(n) = &mut self.normalizer {
+            n.observe(observation, achieved_goal);
+        }
+    }
+
+    /// `[observation | goal]` rows as the networks take them: normalised, when the learner
+    /// normalises.
+    fn inputs<'a>(&self, rows: &'a [f32]) -> std::borrow::Cow<'a, [f32]> {
+        match &self.normalizer {
+            Some(n) => {
+                let mut rows = rows.to_vec();
+                n.apply(&mut rows);
+                std::borrow::Cow::Owned(rows)
+            }
+            None => std::borrow::Cow::Borrowed(rows),
+        }
     }
 
     /// What the critics are.
@@ -345,7 +399,7 @@ impl<B: Backend> Ddpg<B> {
     pub fn act_batch(&self, obs_goal: &[f32]) -> Result<Vec<f32>> {
         let b = &self.backend;
         let input = self.spec.obs_dim + self.spec.goal_dim;
-        let x = b.from_slice(obs_goal, obs_goal.len() / input, input)?;
+        let x = b.from_slice(&self.inputs(obs_goal), obs_goal.len() / input, input)?;
         let a = b.to_vec(&self.actor.forward(b, &x)?)?;
         if let Some(bad) = a.iter().find(|v| !v.is_finite()) {
             return Err(Error::NonFinite {
@@ -403,6 +457,9 @@ impl<B: Backend> Ddpg<B> {
             rows.extend_from_slice(spec.node_goal(to));
         }
         let n = pairs.len();
+        if let Some(norm) = &self.normalizer {
+            norm.apply(&mut rows);
+        }
         let x = b.from_slice(&rows, n, width)?;
         let mu = self.actor.forward(b, &x)?;
         let xa = b.concat_cols(&[&x, &mu])?;
@@ -443,9 +500,9 @@ impl<B: Backend> Ddpg<B> {
         let b = &self.backend;
         let n = batch.len;
         let input = self.spec.obs_dim + self.spec.goal_dim;
-        let s = b.from_slice(&batch.obs_goal, n, input)?;
+        let s = b.from_slice(&self.inputs(&batch.obs_goal), n, input)?;
         let a = b.from_slice(&batch.action, n, self.spec.action_dim)?;
-        let s2 = b.from_slice(&batch.next_obs_goal, n, input)?;
+        let s2 = b.from_slice(&self.inputs(&batch.next_obs_goal), n, input)?;
         let a2 = self.actor_target.forward(b, &s2)?;
         let s2a2 = b.concat_cols(&[&s2, &a2])?;
         let sa = b.concat_cols(&[&s, &a])?;

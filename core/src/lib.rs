@@ -21,6 +21,7 @@ pub mod graph_file;
 pub mod native;
 pub mod nn;
 pub mod noise;
+pub mod normalizer;
 pub mod planner;
 pub mod replay;
 pub mod reservoir;

@@ -269,3 +269,21 @@ def test_evaluations_land_in_evals_csv_and_change_nothing(tmp_path):
     assert evals and all(int(e["eval_episodes"]) == 3 for e in evals)
     steps = [int(e["env_steps"]) for e in evals]
     assert steps == sorted(steps) and len({s // 50 for s in steps}) == len(steps)
+
+
+def test_normalised_inputs_are_kept_and_loaded(tmp_path):
+    plain = hgb.train("hddpg", "hgbtest/Slide-v0", out=tmp_path / "plain", **SMALL, **HER)
+    run = hgb.train(
+        "hddpg", "hgbtest/Slide-v0", out=tmp_path / "run", **SMALL, **HER, **{"ddpg.normalize": {}}
+    )
+    stats = json.loads((run.path / "normalizer.json").read_text())
+    assert stats["config"] == {"clip": 5.0, "eps": 0.01}
+    assert len(stats["observations"]["mean"]) == 4 and len(stats["goals"]["mean"]) == 2
+    assert episodes(run.path) != episodes(plain.path), "the networks see other inputs"
+    assert not (plain.path / "normalizer.json").exists()
+    obs, goal = np.zeros(4, np.float32), np.ones(2, np.float32)
+    loaded = hgb.load(run.path)
+    assert loaded.act(obs, goal).shape == (2,)
+    (run.path / "normalizer.json").unlink()
+    with pytest.raises(RuntimeError, match="no normalizer.json"):
+        hgb.load(run.path)
