@@ -41,6 +41,21 @@ pub struct GymEnv {
     pub action_dim: usize,
     pub action_bound: f32,
     pub max_episode_steps: usize,
+    /// The maze of a Gymnasium-Robotics maze env (PointMaze, AntMaze), for the pictures.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub maze: Option<MazeMap>,
+}
+
+/// A Gymnasium-Robotics maze (`env.unwrapped.maze`): its `maze_map` as rows of `#` (wall) and
+/// `.` (free), top row first; its cell size (`maze_size_scaling`); and its centre
+/// (`x_map_center`, `y_map_center`), which the env's coordinates are relative to.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MazeMap {
+    pub rows: Vec<String>,
+    pub scale: f64,
+    pub x_center: f64,
+    pub y_center: f64,
 }
 
 impl GymEnv {

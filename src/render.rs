@@ -18,7 +18,6 @@ use std::path::{Path, PathBuf};
 use hgb_core::distance::Distance;
 use hgb_core::graph::{Graph, NodeIndex, euclidean};
 use hgb_core::planner::Plan;
-use hgb_envs::PointEnv;
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -111,15 +110,18 @@ fn xy(state: &[f32]) -> Xy {
 pub fn scene(
     snap: &Snapshot,
     graph: &Graph,
-    env: &PointEnv,
+    env: &EnvPicture,
     replan: Option<(f32, &str, &dyn Distance)>,
 ) -> Result<Scene> {
-    if graph.node_count() > 0 && graph.state_dim() != 2 {
-        return Err(Error::Render(format!(
-            "the graph's states have dimension {}; PointEnv states are (x, y)",
-            graph.state_dim()
-        )));
-    }
+    let crosses = env.crossings(graph)?;
+    let mut env = env.clone();
+    env.fit(
+        snap.trajectory
+            .iter()
+            .chain(&snap.buffer)
+            .map(Vec::as_slice)
+            .chain(graph.nodes().map(|(_, s)| s)),
+    );
     let state = |id: usize| graph.state(NodeIndex::new(id)).map(xy);
     let (plan, plan_note) = match replan {
         None => (
@@ -138,7 +140,6 @@ pub fn scene(
     };
     let mut edges = Vec::new();
     let mut crossing_count = 0;
-    let crosses = crate::graph_cmd::wall_crossings(graph, env)?;
     for ((a, b, _), crossing) in graph.edges().zip(crosses) {
         let (Some(sa), Some(sb)) = (graph.state(a), graph.state(b)) else {
             continue;
@@ -166,7 +167,7 @@ pub fn scene(
     };
     Ok(Scene {
         title: format!("{}, training episode {}: {outcome}", snap.env, snap.episode),
-        env: EnvPicture::of(env),
+        env,
         trajectory: snap.trajectory.iter().map(|s| xy(s)).collect(),
         goal: Some(xy(&snap.goal)),
         plan,
@@ -191,7 +192,7 @@ pub fn render(opts: &RenderOptions) -> Result<PathBuf> {
             SIZES.end()
         )));
     }
-    let (config, env) = crate::run_dir::read_env(&opts.run_dir)?;
+    let (config, env) = crate::run_dir::read_picture(&opts.run_dir)?;
     let (episode, path) = pick(&opts.run_dir, opts.episode)?;
     let out = opts.out.clone().unwrap_or_else(|| {
         opts.run_dir
@@ -375,7 +376,10 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, scene: &Scene) -> Res
             .margin(px(0.008))
             .x_label_area_size(px(0.025))
             .y_label_area_size(px(0.025))
-            .build_cartesian_2d(0.0..scene.env.width, 0.0..scene.env.height)
+            .build_cartesian_2d(
+                scene.env.x0..scene.env.x0 + scene.env.width,
+                scene.env.y0..scene.env.y0 + scene.env.height,
+            )
             .map_err(fail)?;
         chart
             .configure_mesh()
@@ -559,6 +563,7 @@ mod tests {
     use super::*;
     use hgb_core::agent::EpisodeOutcome;
     use hgb_core::replay::ReplayBuffer;
+    use hgb_envs::PointEnv;
 
     /// A graph on oneline with a path round the wall and one edge through it, and an
     /// episode whose first plan used that edge.
@@ -599,7 +604,8 @@ mod tests {
     #[test]
     fn the_scene_marks_the_edges_across_the_wall_and_replans_on_a_pruned_graph() {
         let (snap, g, env) = case();
-        let s = scene(&snap, &g, &env, None).unwrap();
+        let picture = EnvPicture::of(&env);
+        let s = scene(&snap, &g, &picture, None).unwrap();
         assert_eq!(s.edge_count, 7);
         assert_eq!(s.crossing_count, 2);
         // pairs drawn once: 0-1 (crossing), 0-2, 2-3, and the one-way 3 -> 1
@@ -610,7 +616,8 @@ mod tests {
 
         let mut pruned = g.clone();
         crate::graph_cmd::prune_walls(&mut pruned, &env).unwrap();
-        let s = scene(&snap, &pruned, &env, Some((0.5, "pruned.json", &euclidean))).unwrap();
+        let replan = Some((0.5, "pruned.json", &euclidean as &dyn Distance));
+        let s = scene(&snap, &pruned, &picture, replan).unwrap();
         assert_eq!(s.crossing_count, 0);
         // the plan now goes round the end of the wall
         assert_eq!(s.plan, vec![(1.0, 4.5), (8.5, 4.5), (8.5, 5.5), (1.0, 5.5)]);
@@ -620,7 +627,7 @@ mod tests {
     #[test]
     fn svg_and_png_pictures_are_written() {
         let (snap, g, env) = case();
-        let s = scene(&snap, &g, &env, None).unwrap();
+        let s = scene(&snap, &g, &EnvPicture::of(&env), None).unwrap();
         let svg = String::from_utf8(picture(&s, Format::Svg, 600).unwrap()).unwrap();
         assert!(
             svg.starts_with("<svg") && svg.contains("training episode 0"),

@@ -12,6 +12,7 @@ use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use crate::env_picture::EnvPicture;
 use hgb_core::edits::Edit;
 use hgb_core::experiment::{EpisodeRecord, EvalRecord};
 use hgb_envs::PointEnv;
@@ -42,6 +43,20 @@ pub fn read_env(dir: &Path) -> Result<(RunConfig, PointEnv)> {
     let config = read_config(dir)?;
     let env = PointEnv::new(config.run.env_config()?)?;
     Ok((config, env))
+}
+
+/// The run's config ([`read_config`]) and the picture of the env it trained on: a PointEnv's,
+/// a Gymnasium maze's, or a Gymnasium env's goal space.
+pub fn read_picture(dir: &Path) -> Result<(RunConfig, EnvPicture)> {
+    let config = read_config(dir)?;
+    let picture = match &config.run.gym {
+        Some(gym) => match &gym.maze {
+            Some(maze) => EnvPicture::of_maze(&gym.id, maze),
+            None => EnvPicture::goal_space(&gym.id),
+        },
+        None => EnvPicture::of(&PointEnv::new(config.run.env_config()?)?),
+    };
+    Ok((config, picture))
 }
 
 /// Writes `bytes` to `path` atomically: temporary file, fsync, rename, fsync of the directory.

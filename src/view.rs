@@ -91,7 +91,7 @@ impl Frame {
     pub fn of_snapshot(
         snap: Snapshot,
         graph: &Graph,
-        env: &PointEnv,
+        env: &EnvPicture,
         source: String,
         download: String,
     ) -> Result<Frame> {
@@ -124,7 +124,7 @@ impl Frame {
         Frame::of_snapshot(
             picture.clone(),
             &graph,
-            env,
+            &EnvPicture::of(env),
             "the running training".into(),
             format!("{}-episode-{:04}-graph.json", picture.env, picture.episode),
         )
@@ -132,8 +132,9 @@ impl Frame {
 }
 
 /// The indices of the edges of `graph` (in its file's order) that cross a wall of `env`.
-fn crossing(graph: &Graph, env: &PointEnv) -> Result<Vec<usize>> {
-    Ok(crate::graph_cmd::wall_crossings(graph, env)?
+fn crossing(graph: &Graph, env: &EnvPicture) -> Result<Vec<usize>> {
+    Ok(env
+        .crossings(graph)?
         .into_iter()
         .enumerate()
         .filter_map(|(i, crosses)| crosses.then_some(i))
@@ -149,7 +150,7 @@ fn relative(path: &Path, run_dir: &Path) -> String {
 
 /// The page's data for `opts`.
 fn page(opts: &ViewOptions) -> Result<Page> {
-    let (config, env) = crate::run_dir::read_env(&opts.run_dir)?;
+    let (config, mut env) = crate::run_dir::read_picture(&opts.run_dir)?;
     let env_name = config.run.env_name().to_string();
     let mut frames = Vec::new();
     for (episode, path) in snapshot::list(&opts.run_dir)? {
@@ -194,9 +195,13 @@ fn page(opts: &ViewOptions) -> Result<Page> {
             reason: "nothing to show: no snapshots and no graph.json".into(),
         });
     }
+    env.fit(frames.iter().flat_map(|f| {
+        let nodes = f.graph.nodes.iter().map(|n| n.state.as_slice());
+        f.trajectory.iter().map(Vec::as_slice).chain(nodes)
+    }));
     Ok(Page {
         run: opts.run_dir.display().to_string(),
-        env: EnvPicture::of(&env),
+        env,
         frames,
         records: crate::run_dir::read_episodes(&opts.run_dir)?,
         live: false,

@@ -398,14 +398,19 @@ fn on_env(failure: &gym_env::Failure, result: hgb::Result<Outcome>) -> PyResult<
     })
 }
 
+/// A Gymnasium-Robotics maze as the Python half reads it: rows of `#` and `.`, the cell
+/// size, and the map's centre.
+type Maze = (Vec<String>, f64, f64, f64);
+
 /// Trains a run, as [`train`] does, on the Python goal env `env` (see [`gym_env`]), on this
-/// thread with the GIL held. `id` and `kwargs` (JSON) record what the env is in the run's
-/// `config.toml`. Ctrl-C stops it after the current episode, with a checkpoint.
+/// thread with the GIL held. `id`, `kwargs` (JSON) and `maze` record what the env is in the
+/// run's `config.toml`. Ctrl-C stops it after the current episode, with a checkpoint.
 #[pyfunction]
 fn train_env(
     env: Bound<'_, PyAny>,
     id: String,
     kwargs: String,
+    maze: Option<Maze>,
     max_episode_steps: Option<usize>,
     flags: Flags,
 ) -> PyResult<(String, String)> {
@@ -421,6 +426,12 @@ fn train_env(
         action_dim: s.action_dim,
         action_bound: s.action_bound,
         max_episode_steps: s.max_episode_steps,
+        maze: maze.map(|(rows, scale, x_center, y_center)| hgb::config::MazeMap {
+            rows,
+            scale,
+            x_center,
+            y_center,
+        }),
     });
     let failure = bridge.failure();
     let result = hgb::train::train_on(&config, &opts, bridge);

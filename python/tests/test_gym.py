@@ -287,3 +287,37 @@ def test_normalised_inputs_are_kept_and_loaded(tmp_path):
     (run.path / "normalizer.json").unlink()
     with pytest.raises(RuntimeError, match="no normalizer.json"):
         hgb.load(run.path)
+
+
+def test_a_maze_run_is_drawn_over_its_maze(tmp_path):
+    import os
+    import subprocess
+
+    run = hgb.train(
+        "hgb",
+        "PointMaze_UMaze-v3",
+        out=tmp_path / "run",
+        env_kwargs={"continuing_task": False},
+        collect_episodes=3,
+        episodes=2,
+        iterations=10,
+        **HER,
+    )
+    config = (run.path / "config.toml").read_text()
+    assert 'rows = [\n    "#####",\n    "#...#",\n    "###.#",' in config, config
+    binary = os.environ["HGB_BIN"]
+    png = tmp_path / "maze.png"
+    done = subprocess.run(
+        [binary, "render", str(run.path), "--out", str(png), "--size", "400"],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    page = tmp_path / "page.html"
+    done = subprocess.run(
+        [binary, "view", str(run.path), "--out", str(page)], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    # the page draws the maze in the env's coordinates: its arena from (-2.5, -2.5)
+    assert '"x0":-2.5,"y0":-2.5,"width":5.0,"height":5.0' in page.read_text()

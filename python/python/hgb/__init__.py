@@ -222,6 +222,17 @@ def _gym_env(env: Any, env_kwargs: Optional[dict]) -> tuple[Any, str, str]:
     return env, type(getattr(env, "unwrapped", env)).__name__, "{}"
 
 
+def _maze(env: Any) -> Optional[tuple[list[str], float, float, float]]:
+    """A Gymnasium-Robotics maze env's map (``env.unwrapped.maze``) for the pictures: its rows
+    as ``#`` (wall) and ``.`` (free), its cell size and its centre; ``None`` for other envs."""
+    maze = getattr(getattr(env, "unwrapped", env), "maze", None)
+    if maze is None or not hasattr(maze, "maze_map"):
+        return None
+    rows = ["".join("#" if cell == 1 else "." for cell in row) for row in maze.maze_map]
+    scale = float(maze.maze_size_scaling)
+    return rows, scale, float(maze.x_map_center), float(maze.y_map_center)
+
+
 def _step_limit(env: Any, max_episode_steps: Optional[int]) -> Optional[int]:
     spec = getattr(env, "spec", None)
     return max_episode_steps or (spec.max_episode_steps if spec is not None else None)
@@ -289,7 +300,7 @@ def train(
         flags["collect_episodes"] = math.ceil(GYM_COLLECT_STEPS / steps)
     overrides.setdefault("run.checkpoint_every", 1)
     flags["set"] = [f"{key}={_toml(value)}" for key, value in overrides.items()]
-    path, summary = _hgb.train_env(env, env_id, kwargs, max_episode_steps, flags)
+    path, summary = _hgb.train_env(env, env_id, kwargs, _maze(env), max_episode_steps, flags)
     return Run(pathlib.Path(path), json.loads(summary))
 
 
