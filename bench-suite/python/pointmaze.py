@@ -1,12 +1,15 @@
 #!/usr/bin/env python3
-"""hgb beside Stable-Baselines3 on Gymnasium-Robotics' PointMaze, the same env steps each.
+"""hgb beside Stable-Baselines3 on Gymnasium-Robotics' PointMaze (and FetchReach, a second
+family), the same env steps each.
 
     python bench-suite/python/pointmaze.py --out bench-suite/results-pointmaze \\
         [--mazes UMaze,Medium,Large] [--contenders sac-her,ddpg-her,hddpg-her,hgb-critic-her] \\
         [--seeds 0-4] [--steps UMaze=100000] [--table]
 
 Envs: ``PointMaze_{UMaze,Medium,Large}-v3`` with ``continuing_task=False`` (an episode ends
-at success; 300, 600 and 800 steps at most). Contenders, each on one core
+at success; 300, 600 and 800 steps at most), and ``--mazes FetchReach``: ``FetchReach-v4``
+(50 steps; MuJoCo below 3.12: gymnasium-robotics 1.4.2's Fetch fails to load on later
+versions). Contenders, each on one core
 (``torch.set_num_threads(1)``; hgb's native backend is single-threaded):
 
 - ``sac-her``: SB3's SAC with its defaults (learning rate 3e-4, 1,000,000-transition buffer,
@@ -41,36 +44,43 @@ from __future__ import annotations
 
 import argparse
 import csv
+import importlib.metadata
 import json
 import math
 import os
 import pathlib
 import statistics
 import time
+from typing import Optional
 
 import gymnasium
 import numpy as np
 
-MAZES = {"UMaze": 300, "Medium": 600, "Large": 800}
-STEPS = {"UMaze": 100_000, "Medium": 300_000, "Large": 600_000}
+MAZES = {"UMaze": 300, "Medium": 600, "Large": 800, "FetchReach": 50}
+STEPS = {"UMaze": 100_000, "Medium": 300_000, "Large": 600_000, "FetchReach": 20_000}
 CONTENDERS = ["sac-her", "ddpg-her", "hddpg-her", "hgb-critic-her"]
 EVAL_EPISODES = 20
 TARGET = 0.8
+#: Recorded with every result: what made it.
+PACKAGES = ["hgb", "stable-baselines3", "torch", "gymnasium", "gymnasium-robotics", "mujoco"]
 
 
 def make(maze: str) -> gymnasium.Env:
     import gymnasium_robotics
 
     gymnasium.register_envs(gymnasium_robotics)
+    if maze == "FetchReach":
+        return IsSuccess(gymnasium.make("FetchReach-v4"))
     return IsSuccess(gymnasium.make(f"PointMaze_{maze}-v3", continuing_task=False))
 
 
 class IsSuccess(gymnasium.Wrapper):
-    """Copies PointMaze's ``info["success"]`` to ``info["is_success"]``, which SB3 logs."""
+    """Copies PointMaze's ``info["success"]`` to ``info["is_success"]``, which SB3 logs
+    (Fetch's own ``is_success`` is kept)."""
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
-        info["is_success"] = bool(info.get("success", False))
+        info["is_success"] = bool(info.get("is_success", info.get("success", False)))
         return obs, reward, terminated, truncated, info
 
     def compute_reward(self, achieved_goal, desired_goal, info):
@@ -151,13 +161,21 @@ def run_job(maze: str, contender: str, seed: int, steps: int, every: int, job: p
         w.writerow(["env_steps", "success_rate"])
         w.writerows(evals)
     reached = next((s for s, r in evals if r >= TARGET), None)
+    versions = {name: version(name) for name in PACKAGES}
     result = {"maze": maze, "contender": contender, "seed": seed, "env_steps": steps,
               "eval_every": every, "eval_episodes": EVAL_EPISODES, "wall_seconds": wall,
               "final_success": evals[-1][1] if evals else None,
-              "steps_to_0.8": reached}
+              "steps_to_0.8": reached, "versions": versions}
     tmp = job / "result.json.tmp"
     tmp.write_text(json.dumps(result, indent=1) + "\n")
     tmp.replace(job / "result.json")
+
+
+def version(package: str) -> Optional[str]:
+    try:
+        return importlib.metadata.version(package)
+    except importlib.metadata.PackageNotFoundError:
+        return None
 
 
 def claim(job: pathlib.Path) -> bool:
@@ -205,7 +223,8 @@ def table(out: pathlib.Path, mazes, contenders) -> None:
                 se = ys.std(axis=0, ddof=1) / math.sqrt(len(curves)) if len(curves) > 1 else 0
                 ax.plot(xs, m, label=c)
                 ax.fill_between(xs, m - se, m + se, alpha=0.2)
-        ax.set(title=f"PointMaze_{maze}-v3", xlabel="env steps", ylabel="success (eval)",
+        title = "FetchReach-v4" if maze == "FetchReach" else f"PointMaze_{maze}-v3"
+        ax.set(title=title, xlabel="env steps", ylabel="success (eval)",
                ylim=(0, 1.05))
         ax.legend()
         fig.tight_layout()
