@@ -52,6 +52,9 @@ pub struct ExperimentConfig {
     pub max_env_steps: usize,
     /// DDPG updates after each training episode.
     pub iterations: usize,
+    /// When set, the updates after each training episode are this many per step of it
+    /// (rounded) in place of `iterations`: SB3's `train_freq = 1, gradient_steps = 1` is 1.
+    pub updates_per_step: Option<f32>,
     /// Rebuild the graph from the replay buffer every this many episodes (and at the start).
     pub graph_reconstruct_freq: usize,
     /// Evaluate after the training episode in which the run's env steps (collection
@@ -71,6 +74,7 @@ impl Default for ExperimentConfig {
             episodes: 300,
             max_env_steps: 0,
             iterations: 200,
+            updates_per_step: None,
             graph_reconstruct_freq: 50,
             eval_every_steps: 0,
             eval_episodes: 10,
@@ -141,6 +145,14 @@ impl Config {
             e.graph_reconstruct_freq,
             "must be >= 1",
         )?;
+        if let Some(r) = e.updates_per_step {
+            check(
+                r.is_finite() && r > 0.0,
+                "experiment.updates_per_step",
+                r,
+                "must be > 0",
+            )?;
+        }
         check(
             e.eval_every_steps == 0 || e.eval_episodes >= 1,
             "experiment.eval_episodes",
@@ -659,9 +671,11 @@ impl<B: Backend> Runner<B> {
             .run_episode(env, opts, &mut self.rngs.episode())?;
         let losses = match phase {
             Phase::Train => {
-                let stats = self
-                    .agent
-                    .train(e.iterations, &mut self.rngs.replay, &*env)?;
+                let iterations = match e.updates_per_step {
+                    Some(r) => (out.steps as f32 * r).round() as usize,
+                    None => e.iterations,
+                };
+                let stats = self.agent.train(iterations, &mut self.rngs.replay, &*env)?;
                 self.updates += stats.updates;
                 stats.mean
             }

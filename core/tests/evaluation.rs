@@ -106,3 +106,25 @@ fn an_env_step_budget_ends_training_after_the_episode_that_reaches_it() {
     assert!(runner.env_steps() >= 400);
     assert!(runner.records().len() < 1000);
 }
+
+#[test]
+fn updates_per_step_scales_the_updates_with_the_episode() {
+    let spec = Sled::new().spec();
+    let mut c = config(0);
+    c.experiment.updates_per_step = Some(1.5);
+    let mut runner = Runner::new(NativeBackend, c, spec).unwrap();
+    let mut env = Sled::new();
+    runner.collect(&mut env).unwrap();
+    for _ in 0..4 {
+        let before = runner.updates();
+        let (record, _) = runner.episode(&mut env, Phase::Train).unwrap();
+        let want = (record.steps as f32 * 1.5).round() as usize;
+        assert_eq!(runner.updates() - before, want, "{} steps", record.steps);
+    }
+    let mut bad = config(0);
+    bad.experiment.updates_per_step = Some(0.0);
+    let e = Runner::new(NativeBackend, bad, spec)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("experiment.updates_per_step"), "{e}");
+}
