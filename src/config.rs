@@ -348,7 +348,30 @@ impl RunConfig {
         let mut table = toml::Table::try_from(&self.algorithm).map_err(Error::ConfigWrite)?;
         let run = toml::Table::try_from(&self.run).map_err(Error::ConfigWrite)?;
         table.insert("run".into(), toml::Value::Table(run));
-        toml::to_string_pretty(&table).map_err(Error::ConfigWrite)
+        let mut value = toml::Value::Table(table);
+        shortest_floats(&mut value);
+        toml::to_string_pretty(&value).map_err(Error::ConfigWrite)
+    }
+}
+
+/// Writes every float that is an `f32` widened (`gamma = 0.99` arrives as
+/// 0.9900000095367432) as the shortest decimal that reads back to that `f32`: the value as
+/// it was given. It reads back to the same `f32`, and to the same `f64` where the field is
+/// an `f64` that holds a value of `f32` precision.
+fn shortest_floats(value: &mut toml::Value) {
+    match value {
+        toml::Value::Float(x) => {
+            let narrow = *x as f32;
+            if f64::from(narrow) == *x
+                && let Ok(shortest) = narrow.to_string().parse::<f64>()
+                && shortest as f32 == narrow
+            {
+                *x = shortest;
+            }
+        }
+        toml::Value::Array(items) => items.iter_mut().for_each(shortest_floats),
+        toml::Value::Table(table) => table.iter_mut().for_each(|(_, v)| shortest_floats(v)),
+        _ => {}
     }
 }
 
@@ -421,6 +444,30 @@ mod tests {
         assert_eq!(c.algorithm.sgm.tau, 0.4);
         let back = RunConfig::from_toml(&c.to_toml().unwrap(), &[]).unwrap();
         assert_eq!(back, c);
+    }
+
+    #[test]
+    fn f32_fields_are_written_as_they_were_given() {
+        let c = RunConfig::from_toml("", &["ddpg.tau=0.007".into()]).unwrap();
+        let text = c.to_toml().unwrap();
+        for line in [
+            "gamma = 0.99\n",
+            "tau = 0.007\n",
+            "tau = 0.4\n",
+            "lr = 0.0003\n",
+        ] {
+            assert!(text.contains(line), "{line:?} not in\n{text}");
+        }
+        assert!(!text.contains("0.99000000"), "{text}");
+        assert_eq!(RunConfig::from_toml(&text, &[]).unwrap(), c);
+    }
+
+    #[test]
+    fn her_s_strategy_alone_takes_sb3_s_four_goals() {
+        let c = RunConfig::from_toml("", &["ddpg.her.strategy=future".into()]).unwrap();
+        assert_eq!(c.algorithm.ddpg.her.map(|h| h.k), Some(4));
+        let c = RunConfig::from_toml("", &["ddpg.her={strategy=\"future\", k=2}".into()]);
+        assert_eq!(c.unwrap().algorithm.ddpg.her.map(|h| h.k), Some(2));
     }
 
     #[test]

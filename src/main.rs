@@ -225,6 +225,10 @@ fn signal_status(signal: usize) -> u8 {
 }
 
 fn main() -> ExitCode {
+    // A closed pipe (`hgb graph show FILE | head`) ends the process quietly, as it ends any
+    // Unix tool, instead of a panic at the next print (Rust ignores SIGPIPE by default).
+    // SAFETY: no other thread exists yet, and SIG_DFL is a valid disposition.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
     // SAFETY: no other thread exists yet.
     if let Err(e) = unsafe { hgb::backends::init_process(true) } {
         eprintln!("warning: {:#}; burn will run slower", anyhow::Error::new(e));

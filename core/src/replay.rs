@@ -22,15 +22,22 @@ pub enum HerStrategy {
 }
 
 /// Hindsight experience replay (`[ddpg] her = { strategy = "future", k = 4 }`): `k`
-/// relabelled goals per real one, so `k / (k + 1)` of each batch is relabelled.
+/// relabelled goals per real one, so `k / (k + 1)` of each batch is relabelled; `k` is 4
+/// when not given, SB3's `n_sampled_goal`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HerConfig {
     pub strategy: HerStrategy,
+    #[serde(default = "HerConfig::default_k")]
     pub k: usize,
 }
 
 impl HerConfig {
+    /// SB3's `n_sampled_goal`.
+    const fn default_k() -> usize {
+        4
+    }
+
     /// Refuses values out of range.
     pub fn validate(&self) -> Result<()> {
         check(
