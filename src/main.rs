@@ -263,7 +263,7 @@ fn report(outcome: Outcome, out: &std::path::Path) -> ExitCode {
     match outcome {
         Outcome::Finished(s) => {
             println!(
-                "{} on {} ({} backend, seed {}): success rate {:.3} over {} episodes ({:.3} over the last 50); {:.1} s; files in {}",
+                "{} on {} ({} backend, seed {}): success rate {:.3} over {} episodes ({:.3} over the last {}); {:.1} s; files in {}",
                 s.agent,
                 s.env,
                 s.backend,
@@ -271,6 +271,7 @@ fn report(outcome: Outcome, out: &std::path::Path) -> ExitCode {
                 s.success_rate,
                 s.episodes,
                 s.success_rate_last_50,
+                s.episodes.min(50),
                 s.wall_seconds,
                 out.display()
             );

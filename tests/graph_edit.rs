@@ -34,7 +34,9 @@ fn run() -> &'static Path {
         let out = dir.path().join("run");
         let mut a = common::hgb_run(out.to_str().unwrap(), "300", "12", "30", "4");
         a.extend(["--snapshot-every", "5"]);
-        ok(&a);
+        let line = ok(&a);
+        // fewer than 50 episodes: the summary says over how many its last-50 rate is
+        assert!(line.contains("over 12 episodes (") && line.contains("over the last 12)"));
         dir
     })
     .path()
