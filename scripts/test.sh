@@ -7,7 +7,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 eval "$(scripts/setup-tch.sh --full)"
-cargo test --release --workspace --features all-backends "$@"
+# hgb-python is Python's to test (scripts/test-python.sh); cargo would otherwise run its empty
+# test binary under a name filter, and that binary has no rpath to libtorch.
+cargo test --release --workspace --exclude hgb-python --features all-backends "$@"
 if [[ $# -eq 0 ]]; then
     scripts/test-python.sh
 fi
