@@ -5,9 +5,12 @@
 # compares runs with (HGB_BIN), then runs pytest; arguments go to pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-eval "$(scripts/setup-tch.sh --full)"
+# shellcheck source=scripts/step.sh
+source scripts/step.sh
+tch_env="$(step scripts/setup-tch.sh --full)"
+eval "$tch_env"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
-"$HGB_TORCH_PYTHON" -m pip install --no-input --disable-pip-version-check --quiet "./python[test]"
-cargo build --release --bin hgb
+step "$HGB_TORCH_PYTHON" -m pip install --no-input --disable-pip-version-check --quiet "./python[test]"
+step cargo build --release --bin hgb
 export HGB_BIN="$CARGO_TARGET_DIR/release/hgb"
-exec "$HGB_TORCH_PYTHON" -m pytest -q python/tests "$@"
+step "$HGB_TORCH_PYTHON" -m pytest -q python/tests "$@"

@@ -6,10 +6,13 @@
 # skip the Python ones. Without tch, `cargo test --release` tests the default build.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-eval "$(scripts/setup-tch.sh --full)"
+# shellcheck source=scripts/step.sh
+source scripts/step.sh
+tch_env="$(step scripts/setup-tch.sh --full)"
+eval "$tch_env"
 # hgb-python is Python's to test (scripts/test-python.sh); cargo would otherwise run its empty
 # test binary under a name filter, and that binary has no rpath to libtorch.
-cargo test --release --workspace --exclude hgb-python --features all-backends "$@"
+step cargo test --release --workspace --exclude hgb-python --features all-backends "$@"
 if [[ $# -eq 0 ]]; then
-    scripts/test-python.sh
+    step scripts/test-python.sh
 fi
