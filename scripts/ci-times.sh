@@ -25,12 +25,12 @@ git clone --quiet --no-hardlinks . "$clone"
 log="$cache/ci-times.log"
 
 registry="${CARGO_HOME:-$HOME/.cargo}/registry/cache"
-crates=$(find "$registry" -name '*.crate' 2>/dev/null | wc -l)
+crates=$( (find "$registry" -name "*.crate" 2>/dev/null || true) | wc -l)
 echo "ci-times: $(git rev-parse --short HEAD), cache $cache"
 echo "ci-times: before: $crates crates in cargo's registry;" \
     "chromium $(command -v chromium >/dev/null && echo installed || echo absent);" \
     "slurm $(command -v slurmctld >/dev/null && echo installed || echo absent);" \
-    "pip cache $(du -sh "$HOME/.cache/pip" 2>/dev/null | cut -f1 || echo empty)"
+    "pip cache $( (du -sh "$HOME/.cache/pip" 2>/dev/null || echo "0 empty") | cut -f1)"
 start=$SECONDS
 status=0
 CARGO_TARGET_DIR="$cache/target" HGB_TORCH_VENV="$cache/torch-venv" \
