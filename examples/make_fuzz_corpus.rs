@@ -24,8 +24,9 @@ fn write(dir: &str, name: &str, bytes: &[u8]) {
 fn main() {
     let defaults = RunConfig::default().to_toml().expect("toml");
     write("config", "defaults.toml", defaults.as_bytes());
-    let readme = include_str!("../README.md");
-    for (i, block) in readme.split("```toml\n").skip(1).enumerate() {
+    // the guide's config and custom map (the files keep the names of when the README had them)
+    let guide = include_str!("../docs/guide/configuration.md");
+    for (i, block) in guide.split("```toml\n").skip(1).enumerate() {
         let text = block.split("```").next().unwrap_or("");
         write("config", &format!("readme-{i}.toml"), text.as_bytes());
     }

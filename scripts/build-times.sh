@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The two cold builds the README times, each into an empty target directory of its own:
+# The two cold builds the guide times (docs/guide/backends.md, "Build times"), each into an empty target directory of its own:
 #
 #     scripts/build-times.sh [DIR]     # DIR: where the builds go (default: a fresh temp dir)
 #

@@ -159,9 +159,15 @@ pub fn check(name: &str) -> Result<(), Error> {
     }
 }
 
-/// Why `name` cannot run: the feature that compiles it, or the names that can.
+/// Why `name` cannot run in this build: the feature that compiles it, or the names that can.
 fn refusal(name: &str) -> Error {
-    match KNOWN.iter().find(|k| k.name == name) {
+    refusal_among(KNOWN, name)
+}
+
+/// Why `name` cannot run among the backends `known` (this build's, or a test's stand-in for
+/// another build's).
+fn refusal_among(known: &[Known], name: &str) -> Error {
+    match known.iter().find(|k| k.name == name) {
         Some(Known {
             feature: Some(feature),
             compiled: false,
@@ -172,7 +178,12 @@ fn refusal(name: &str) -> Error {
         },
         _ => Error::UnknownBackend {
             name: name.to_string(),
-            compiled: compiled().join(", "),
+            compiled: known
+                .iter()
+                .filter(|k| k.compiled)
+                .map(|k| k.name)
+                .collect::<Vec<_>>()
+                .join(", "),
         },
     }
 }
@@ -211,5 +222,31 @@ mod tests {
             run_on("jax", Name),
             Err(Error::UnknownBackend { .. })
         ));
+    }
+
+    /// The default build's table (burn and tch left out), whatever this build compiled: the
+    /// refusal a user of `cargo run --release` meets names the feature to turn on.
+    #[test]
+    fn a_backend_left_out_is_refused_with_its_feature_and_an_unknown_one_with_the_compiled() {
+        let default_build: Vec<Known> = KNOWN
+            .iter()
+            .map(|k| Known {
+                compiled: matches!(k.feature, None | Some("candle")),
+                ..*k
+            })
+            .collect();
+        let message = refusal_among(&default_build, "tch").to_string();
+        assert!(
+            message.contains("tch") && message.contains("--features tch"),
+            "{message}"
+        );
+        let message = refusal_among(&default_build, "burn-flex").to_string();
+        assert!(message.contains("--features burn"), "{message}");
+        let message = refusal_among(&default_build, "jax").to_string();
+        assert!(
+            message.contains("jax") && message.contains("native, candle"),
+            "{message}"
+        );
+        assert!(!message.contains("tch"), "{message}");
     }
 }

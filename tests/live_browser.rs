@@ -3,8 +3,8 @@
 //! starts it again; an edge deleted by clicking it is gone from the next pushed graph, from
 //! the final `graph.json`, and is in `edits.jsonl` with its episode; and a SIGKILL after the
 //! edit, then `--resume`, gives the same `episodes.csv` (all columns but wall time) as an
-//! uninterrupted run given that `edits.jsonl`. The screenshot in the README is this test's
-//! (`HGB_SCREENSHOT=docs/live-view.png` writes it there).
+//! uninterrupted run given that `edits.jsonl`. The screenshot in docs/guide/live-view.md is
+//! this test's (`HGB_SCREENSHOT=docs/live-view.png` writes it there).
 
 mod common;
 

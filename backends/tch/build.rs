@@ -42,10 +42,13 @@ fn main() {
 
 /// The version of the libtorch at `root` (the directory holding `lib` and `include`).
 fn libtorch_version(root: &Path) -> Option<String> {
+    // Only a file that exists is watched: cargo reruns a build script on every build while a
+    // path it watches is missing, and every crate above hgb-tch would compile again each time.
     let read = |p: &str| {
         let path = root.join(p);
+        let text = std::fs::read_to_string(&path).ok()?;
         println!("cargo:rerun-if-changed={}", path.display());
-        std::fs::read_to_string(path).ok()
+        Some(text)
     };
     if let Some(v) = read("build-version") {
         return Some(v.trim().to_owned());

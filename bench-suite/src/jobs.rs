@@ -345,7 +345,7 @@ struct Progress {
 }
 
 /// A job's lock: the file `seedN.lock` beside its directory, held with an advisory lock
-/// ([`File::try_lock`]: `flock(2)` on Linux, which Linux's NFS client maps to a lock the
+/// ([`File::try_lock`](std::fs::File::try_lock): `flock(2)` on Linux, which Linux's NFS client maps to a lock the
 /// server holds) while the job runs, so that two shards on one output directory never run
 /// one job at the same time. The kernel releases such a lock when the process holding it
 /// exits, however it exits (SIGKILL, a cancelled Slurm task, a crash): a dead holder cannot

@@ -13,6 +13,7 @@
 //! and actions that stay within [`DRIFT_BOUND_200`], [`ACTION_MEAN_BOUND_200`] and
 //! [`ACTION_MAX_BOUND_200`] of native's over 200 updates.
 
+#![warn(missing_docs)]
 use hgb_core::native::NativeBackend;
 use hgb_core::tensor::{AdamStep, Backend, BackendError, BackendResult};
 
@@ -748,9 +749,14 @@ pub fn synthetic_replay(n: usize, seed: u64) -> hgb_core::replay::ReplayBuffer {
 /// What a fixed DDPG run leaves behind: the initial parameters by name, every update's
 /// losses, and the trained actor (its actions on [`probe_states`], its safetensors bytes).
 pub struct DdpgRun {
+    /// The actor's and the critic's parameters before the first update, by name
+    /// (`actor.fc0.weight`, `critic.fc2.bias`, ...).
     pub initial: std::collections::HashMap<String, Vec<f32>>,
+    /// The losses of each update, in order.
     pub losses: Vec<hgb_core::ddpg::Losses>,
+    /// The trained actor's actions on [`probe_states`], row-major `[32, 2]`.
     pub actions: Vec<f32>,
+    /// The trained actor as safetensors bytes (tensors named `actor.*`).
     pub actor: Vec<u8>,
 }
 

@@ -63,7 +63,9 @@ impl AgentKind {
 /// The graph memory of HGB-DDPG: the SGM and the planner's parameters.
 #[derive(Debug, Clone)]
 pub struct Memory {
+    /// The Sparse Graphical Memory: the graph, its TWC insertion, cleanup and rebuilds.
     pub sgm: Sgm,
+    /// How plans are made and followed on the graph.
     pub planner: PlannerConfig,
 }
 
@@ -73,12 +75,17 @@ pub enum Policy {
     /// The env's uniform random policy.
     Random,
     /// The actor, with or without exploration noise.
-    Actor { noise: bool },
+    Actor {
+        /// Add the Ornstein-Uhlenbeck noise to the actor's action (training), or act
+        /// deterministically (evaluation).
+        noise: bool,
+    },
 }
 
 /// What an episode does besides acting.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct EpisodeOptions {
+    /// How actions are chosen.
     pub policy: Policy,
     /// Store transitions in the replay buffer.
     pub store: bool,
@@ -129,6 +136,7 @@ pub struct EpisodeOutcome {
     pub success: bool,
     /// The sum of the env's rewards.
     pub ret: f32,
+    /// Steps taken (at most the env's `max_episode_steps`).
     pub steps: usize,
     /// Plans made (at the start, after cleanups, and at each step while there was none).
     pub plans: usize,
@@ -153,7 +161,9 @@ pub struct EpisodeOutcome {
 /// The agent's state besides its tensors: everything a checkpoint needs to continue exactly.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct AgentState {
+    /// The exploration noise, its current value included.
     pub noise: OuNoise,
+    /// The replay buffer, every stored transition included.
     pub replay: ReplayBuffer,
     /// The graph, removed edges gone (HGB-DDPG only).
     pub graph: Option<GraphFile>,
@@ -161,6 +171,8 @@ pub struct AgentState {
     /// [`GRAPH_DISTANCES`] (a learned distance's, which the critic has moved on from since).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub graph_table: Option<Vec<usize>>,
+    /// The optimisers' step counts (they set AdamW's bias corrections); the moments are in
+    /// the tensor file.
     pub optimiser_steps: OptimiserSteps,
     /// The SGM's vetoes: the hand edits' and the cleanups kept for good (absent when there
     /// are none, and in checkpoints older than the field, whose vetoes come from the edits).
@@ -222,7 +234,14 @@ fn reservoir_for(sgm: &SgmConfig) -> Option<Reservoir> {
 /// ([`EnvSpec::node`]): the env's true distance between their goals, or the learner's.
 #[derive(Debug)]
 pub enum GraphDistance<'a, B: Backend, E: ?Sized> {
-    True { env: &'a E, spec: EnvSpec },
+    /// The env's [`GoalEnv::true_distance`] between the nodes' goals.
+    True {
+        /// The env that measures.
+        env: &'a E,
+        /// Its spaces, to find the goal part of a node ([`EnvSpec::node_goal`]).
+        spec: EnvSpec,
+    },
+    /// The learner's estimate of the steps between them ([`Ddpg::distances`]).
     Learned(&'a Ddpg<B>),
 }
 

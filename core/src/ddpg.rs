@@ -120,7 +120,9 @@ impl DdpgConfig {
 /// ensemble steps with each update, so one count serves them all.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct OptimiserSteps {
+    /// AdamW steps the actor's optimiser has taken.
     pub actor: u64,
+    /// AdamW steps each critic's optimiser has taken.
     pub critic: u64,
 }
 
@@ -423,7 +425,7 @@ impl<B: Backend> Ddpg<B> {
     /// of `from` and the goal of `to`. With the actor's action `mu(from, to)`, the steps to
     /// go of each critic's Q ([`steps_from_q`], clipped to `[0, max_episode_steps]`), the
     /// largest over an ensemble; or the distributional critic's expected bin. One forward
-    /// per [`DISTANCE_CHUNK`] pairs.
+    /// per 4096 pairs (`DISTANCE_CHUNK`).
     pub fn distances(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>> {
         let mut out = Vec::with_capacity(pairs.len());
         for chunk in pairs.chunks(DISTANCE_CHUNK) {

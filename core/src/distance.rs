@@ -14,6 +14,28 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Result, check};
 
 /// `d(from, to)` for many pairs at once; `d` may be asymmetric.
+///
+/// # Example
+///
+/// Any `Fn(from, to) -> f32` is a distance. This one, along a river, costs 1 per unit
+/// downstream (rightwards) and 2 per unit upstream: asymmetric, as a learned distance may be.
+///
+/// ```
+/// use hgb_core::distance::{Distance, all_pairs};
+///
+/// let river = |from: &[f32], to: &[f32]| {
+///     let dx = to[0] - from[0];
+///     if dx >= 0.0 { dx } else { -2.0 * dx }
+/// };
+/// let (a, b): (&[f32], &[f32]) = (&[1.0], &[4.0]);
+/// assert_eq!(river.batch(&[(a, b), (b, a)])?, [3.0, 6.0]);
+/// assert_eq!(river.one(b, b)?, 0.0);
+/// // every pair in one batch: row i holds d(points[i], .)
+/// assert_eq!(all_pairs(&[a, b], &river)?, [[0.0, 3.0], [6.0, 0.0]]);
+/// // a function is one too: the euclidean distance (SPEC §1's true distance)
+/// assert_eq!(hgb_core::graph::euclidean.one(&[0.0, 0.0], &[3.0, 4.0])?, 5.0);
+/// # Ok::<(), hgb_core::Error>(())
+/// ```
 pub trait Distance {
     /// `d(from, to)` of each pair, in order: one network forward for a learned distance.
     fn batch(&self, pairs: &[(&[f32], &[f32])]) -> Result<Vec<f32>>;
@@ -236,9 +258,13 @@ impl std::fmt::Display for DistanceKind {
 /// `planner.close_enough`, and `sgm.clip_twc`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Thresholds {
+    /// [`SgmConfig::tau`](crate::sgm::SgmConfig::tau), the TWC threshold.
     pub tau: f32,
+    /// [`SgmConfig::max_distance`](crate::sgm::SgmConfig::max_distance), MAXDIST.
     pub max_distance: f32,
+    /// [`PlannerConfig::close_enough`](crate::planner::PlannerConfig::close_enough).
     pub close_enough: f32,
+    /// [`SgmConfig::clip_twc`](crate::sgm::SgmConfig::clip_twc).
     pub clip_twc: bool,
 }
 
@@ -289,7 +315,10 @@ impl DistanceConfig {
 pub enum Critics {
     /// `count` critics of one output each (SPEC §2's critic when `count` is 1), each with
     /// its own initialisation, target network and optimiser; the actor follows their mean.
-    Scalar { count: usize },
+    Scalar {
+        /// Critics in the ensemble (1, or `distance.ensemble` in `[2, 16]`).
+        count: usize,
+    },
     /// One critic over the distance bins `1..=max_episode_steps` (SoRB).
     Distributional,
 }

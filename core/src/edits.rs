@@ -21,21 +21,30 @@ use crate::error::{Error, Result};
 pub enum GraphEdit {
     /// Removes `from -> to`, and `to -> from` too when `both`, and keeps them out.
     RemoveEdge {
+        /// A state of the edge's start node.
         from: Vec<f32>,
+        /// A state of the edge's end node.
         to: Vec<f32>,
+        /// Remove the reverse edge too (default `false`).
         #[serde(default)]
         both: bool,
     },
     /// Adds `from -> to` with `weight`, or the graph's distance between the two nodes when
     /// absent.
     AddEdge {
+        /// A state of the edge's start node.
         from: Vec<f32>,
+        /// A state of the edge's end node.
         to: Vec<f32>,
+        /// The edge's weight, finite and `>= 0`.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         weight: Option<f32>,
     },
     /// Removes the node at `state` with its edges, and keeps it out.
-    RemoveNode { state: Vec<f32> },
+    RemoveNode {
+        /// A state of the node.
+        state: Vec<f32>,
+    },
 }
 
 impl GraphEdit {
@@ -82,7 +91,9 @@ impl GraphEdit {
 /// one before it. A line of `edits.jsonl`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Edit {
+    /// The training episode (0-based) the edit is applied before.
     pub episode: usize,
+    /// The change.
     #[serde(flatten)]
     pub edit: GraphEdit,
 }
@@ -178,8 +189,9 @@ impl Vetoes {
         }
     }
 
-    /// Counts a removal of the edge `from -> to` against the strike of the same places
-    /// ([`Vetoes::find_strike`]), or a new one; returns that strike's count.
+    /// Counts a removal of the edge `from -> to` against the strike of the same places (both
+    /// ends the same as its ends: equal, or within `tau` both ways under `d`), or a new one;
+    /// returns that strike's count.
     pub fn strike(
         &mut self,
         from: &[f32],

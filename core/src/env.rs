@@ -9,15 +9,20 @@ use crate::Rng;
 /// and the goal it should reach.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Obs {
+    /// The observation, `obs_dim` numbers (PointEnv: the position `(x, y)`).
     pub observation: Vec<f32>,
+    /// The goal the current state achieves, `goal_dim` numbers.
     pub achieved_goal: Vec<f32>,
+    /// The episode's goal, `goal_dim` numbers.
     pub desired_goal: Vec<f32>,
 }
 
 /// The outcome of one step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Step {
+    /// What the agent sees after the step.
     pub obs: Obs,
+    /// The step's reward (PointEnv: 0 when the goal is reached, else -1).
     pub reward: f32,
     /// The episode ended in success.
     pub terminated: bool,
@@ -30,7 +35,12 @@ pub struct Step {
 pub enum EnvError {
     /// An action that is not a finite vector of the right length.
     #[error("invalid action {action:?}: {reason}")]
-    InvalidAction { action: Vec<f32>, reason: String },
+    InvalidAction {
+        /// The action refused.
+        action: Vec<f32>,
+        /// Why (its length, a NaN).
+        reason: String,
+    },
     /// `step` before `reset`, or after the episode ended.
     #[error("step called on an episode that is not running (call reset first)")]
     NotRunning,
@@ -42,8 +52,11 @@ pub enum EnvError {
 /// Sizes and bounds of an environment's spaces.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EnvSpec {
+    /// Numbers in an observation.
     pub obs_dim: usize,
+    /// Numbers in a goal (achieved or desired).
     pub goal_dim: usize,
+    /// Numbers in an action.
     pub action_dim: usize,
     /// Actions live in `[-action_bound, action_bound]^action_dim`.
     pub action_bound: f32,
@@ -108,6 +121,74 @@ impl EnvSpec {
 }
 
 /// A goal-conditioned environment.
+///
+/// # Example
+///
+/// A point on the line `[0, 10]` that moves at most 1 a step, from 0 towards a goal drawn
+/// in `[5, 9)`; success within 0.5 of the goal:
+///
+/// ```
+/// use hgb_core::Rng;
+/// use hgb_core::env::{EnvError, EnvSpec, GoalEnv, Obs, Step};
+/// use rand::RngExt;
+///
+/// #[derive(Default)]
+/// struct Line { x: f32, goal: f32, steps: usize }
+///
+/// impl GoalEnv for Line {
+///     fn name(&self) -> &str { "line" }
+///     fn spec(&self) -> EnvSpec {
+///         EnvSpec {
+///             obs_dim: 1, goal_dim: 1, action_dim: 1,
+///             action_bound: 1.0, max_episode_steps: 20,
+///         }
+///     }
+///     fn reset(&mut self, rng: &mut Rng) -> Result<Obs, EnvError> {
+///         (self.x, self.goal, self.steps) = (0.0, rng.random_range(5.0..9.0), 0);
+///         Ok(self.obs())
+///     }
+///     fn step(&mut self, a: &[f32]) -> Result<Step, EnvError> {
+///         if a.len() != 1 || !a[0].is_finite() {
+///             let reason = "not one finite number".into();
+///             return Err(EnvError::InvalidAction { action: a.to_vec(), reason });
+///         }
+///         self.x = (self.x + a[0].clamp(-1.0, 1.0)).clamp(0.0, 10.0);
+///         self.steps += 1;
+///         let obs = self.obs();
+///         let reward = self.compute_reward(&obs.achieved_goal, &obs.desired_goal);
+///         let terminated = self.compute_terminated(&obs.achieved_goal, &obs.desired_goal);
+///         Ok(Step { obs, reward, terminated, truncated: !terminated && self.steps == 20 })
+///     }
+///     fn compute_reward(&self, achieved: &[f32], desired: &[f32]) -> f32 {
+///         if self.compute_terminated(achieved, desired) { 0.0 } else { -1.0 }
+///     }
+///     fn compute_terminated(&self, achieved: &[f32], desired: &[f32]) -> bool {
+///         self.true_distance(achieved, desired) <= 0.5
+///     }
+///     fn true_distance(&self, a: &[f32], b: &[f32]) -> f32 { (a[0] - b[0]).abs() }
+///     fn random_action(&self, rng: &mut Rng) -> Vec<f32> { vec![rng.random_range(-1.0..=1.0)] }
+/// }
+///
+/// impl Line {
+///     fn obs(&self) -> Obs {
+///         let (x, goal) = (vec![self.x], vec![self.goal]);
+///         Obs { observation: x.clone(), achieved_goal: x, desired_goal: goal }
+///     }
+/// }
+///
+/// let mut env = Line::default();
+/// let obs = env.reset(&mut hgb_core::rng_for(0, 0))?;
+/// assert!((5.0..9.0).contains(&obs.desired_goal[0]));
+/// assert!(env.step(&[f32::NAN]).is_err());
+/// let mut step = env.step(&[3.0])?; // clipped to the action bound
+/// assert_eq!(step.obs.achieved_goal, [1.0]);
+/// while !step.terminated {
+///     step = env.step(&[1.0])?;
+/// }
+/// assert_eq!(step.reward, 0.0);
+/// assert!(env.true_distance(&step.obs.achieved_goal, &obs.desired_goal) <= 0.5);
+/// # Ok::<(), EnvError>(())
+/// ```
 pub trait GoalEnv {
     /// The variant's name (`hooks-far`, `collection`, ...).
     fn name(&self) -> &str;

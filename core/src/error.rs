@@ -6,20 +6,30 @@ use crate::tensor::BackendError;
 /// Everything the core can refuse or fail at.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
+    /// A tensor operation the backend could not carry out.
     #[error(transparent)]
     Backend(#[from] BackendError),
+    /// Something the env refused or failed at.
     #[error(transparent)]
     Env(#[from] EnvError),
     /// A config value out of its range; `field` is its dotted path (`ddpg.gamma`).
     #[error("config field `{field}` = {value}: {allowed}")]
     Config {
+        /// The field's dotted path.
         field: String,
+        /// The value refused, as written.
         value: String,
+        /// What the field allows (`must be in [0, 1]`).
         allowed: String,
     },
     /// A network, loss or env produced NaN or infinity.
     #[error("{what} is not finite ({value})")]
-    NonFinite { what: String, value: f32 },
+    NonFinite {
+        /// The quantity (`the actor's action`, the env's step).
+        what: String,
+        /// Its value: NaN or an infinity.
+        value: f32,
+    },
     /// A weights file that does not fit the network (a tensor missing, of another shape or
     /// dtype, non-finite) or whose checksum does not match.
     #[error("weights: {0}")]
@@ -27,7 +37,9 @@ pub enum Error {
     /// Bytes the safetensors format refuses, or tensors it cannot write.
     #[error("weights: {what}")]
     Safetensors {
+        /// What was being read or written.
         what: &'static str,
+        /// The format's error.
         #[source]
         source: safetensors::SafeTensorError,
     },
@@ -41,14 +53,18 @@ pub enum Error {
     /// A checkpoint whose tensors or state cannot be read or restored; `source` says why.
     #[error("checkpoint: {what}")]
     CheckpointPart {
+        /// The part of the checkpoint.
         what: &'static str,
+        /// The error met reading it.
         #[source]
         source: Box<Error>,
     },
     /// JSON that cannot be written or read (a checkpoint's run state).
     #[error("{what}")]
     Json {
+        /// What was being written or read.
         what: &'static str,
+        /// The JSON error.
         #[source]
         source: serde_json::Error,
     },
@@ -59,7 +75,9 @@ pub enum Error {
     /// which JSON cannot hold), and `source` says where the parser stopped.
     #[error("graph: not a valid graph file{hint}")]
     GraphJson {
+        /// A likely cause in parentheses, after a space (NaN or infinity in the text), or empty.
         hint: String,
+        /// Where and why the parser stopped.
         #[source]
         source: serde_json::Error,
     },

@@ -88,14 +88,19 @@ impl Default for ExperimentConfig {
 pub struct Config {
     /// `hgb` (HGB-DDPG) or `hddpg` (H-DDPG).
     pub agent: AgentKind,
+    /// The schedule (`[experiment]`).
     #[serde(default)]
     pub experiment: ExperimentConfig,
+    /// The learner (`[ddpg]`).
     #[serde(default)]
     pub ddpg: DdpgConfig,
+    /// The exploration noise (`[noise]`).
     #[serde(default)]
     pub noise: NoiseConfig,
+    /// The graph memory (`[sgm]`; HGB-DDPG only).
     #[serde(default)]
     pub sgm: SgmConfig,
+    /// The planner (`[planner]`; HGB-DDPG only).
     #[serde(default)]
     pub planner: PlannerConfig,
     /// The distance the graph and the planner use (`[distance] kind = "true"`).
@@ -207,8 +212,11 @@ impl Rngs {
 /// What the collection phase gathered.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct CollectStats {
+    /// Episodes run.
     pub episodes: usize,
+    /// Env steps over all of them (each a transition stored).
     pub steps: usize,
+    /// Episodes that ended in success.
     pub successes: usize,
 }
 
@@ -225,13 +233,18 @@ pub enum Phase {
 /// One row of `episodes.csv`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeRecord {
+    /// The training episode's index, from 0.
     pub episode: usize,
     /// 1 on success, else 0.
     pub success: u8,
+    /// The sum of the env's rewards (`return` in the files).
     #[serde(rename = "return")]
     pub ret: f32,
+    /// Env steps taken.
     pub steps: usize,
+    /// Nodes of the graph after the episode (0 for H-DDPG).
     pub graph_nodes: usize,
+    /// Edges of the graph after the episode (0 for H-DDPG).
     pub graph_edges: usize,
     /// Seconds since the run started, at the end of this episode's updates.
     pub wall_seconds: f64,
@@ -264,6 +277,78 @@ const EVAL_STREAM: u64 = 5;
 
 /// A run in progress: the agent, its generators, the schedule, the counters and the records
 /// of the episodes so far.
+///
+/// # Example
+///
+/// A tiny HGB-DDPG run on the one-dimensional env of [`GoalEnv`]'s example: five collection
+/// episodes, then three training episodes of ten updates each, with a hidden layer of 16.
+///
+/// ```
+/// use hgb_core::agent::AgentKind;
+/// use hgb_core::env::GoalEnv;
+/// use hgb_core::experiment::{Config, Phase, Runner};
+/// use hgb_core::native::NativeBackend;
+/// # use hgb_core::Rng;
+/// # use hgb_core::env::{EnvError, EnvSpec, Obs, Step};
+/// # use rand::RngExt;
+/// # #[derive(Default)]
+/// # struct Line { x: f32, goal: f32, steps: usize }
+/// # impl GoalEnv for Line {
+/// #     fn name(&self) -> &str { "line" }
+/// #     fn spec(&self) -> EnvSpec {
+/// #         EnvSpec {
+/// #             obs_dim: 1, goal_dim: 1, action_dim: 1,
+/// #             action_bound: 1.0, max_episode_steps: 20,
+/// #         }
+/// #     }
+/// #     fn reset(&mut self, rng: &mut Rng) -> Result<Obs, EnvError> {
+/// #         (self.x, self.goal, self.steps) = (0.0, rng.random_range(5.0..9.0), 0);
+/// #         Ok(self.obs())
+/// #     }
+/// #     fn step(&mut self, a: &[f32]) -> Result<Step, EnvError> {
+/// #         self.x = (self.x + a[0].clamp(-1.0, 1.0)).clamp(0.0, 10.0);
+/// #         self.steps += 1;
+/// #         let obs = self.obs();
+/// #         let reward = self.compute_reward(&obs.achieved_goal, &obs.desired_goal);
+/// #         let terminated = self.compute_terminated(&obs.achieved_goal, &obs.desired_goal);
+/// #         Ok(Step { obs, reward, terminated, truncated: !terminated && self.steps == 20 })
+/// #     }
+/// #     fn compute_reward(&self, achieved: &[f32], desired: &[f32]) -> f32 {
+/// #         if self.compute_terminated(achieved, desired) { 0.0 } else { -1.0 }
+/// #     }
+/// #     fn compute_terminated(&self, achieved: &[f32], desired: &[f32]) -> bool {
+/// #         self.true_distance(achieved, desired) <= 0.5
+/// #     }
+/// #     fn true_distance(&self, a: &[f32], b: &[f32]) -> f32 { (a[0] - b[0]).abs() }
+/// #     fn random_action(&self, rng: &mut Rng) -> Vec<f32> { vec![rng.random_range(-1.0..=1.0)] }
+/// # }
+/// # impl Line {
+/// #     fn obs(&self) -> Obs {
+/// #         let (x, goal) = (vec![self.x], vec![self.goal]);
+/// #         Obs { observation: x.clone(), achieved_goal: x, desired_goal: goal }
+/// #     }
+/// # }
+///
+/// let mut config = Config::new(AgentKind::Hgb);
+/// config.ddpg.hidden = vec![16];
+/// config.ddpg.batch_size = 16;
+/// config.experiment.collect_episodes = 5;
+/// config.experiment.episodes = 3;
+/// config.experiment.iterations = 10;
+///
+/// let mut env = Line::default();
+/// let mut runner = Runner::new(NativeBackend, config, env.spec())?;
+/// assert_eq!(runner.collect(&mut env)?.episodes, 5);
+/// while !runner.finished() {
+///     let (record, _outcome) = runner.episode(&mut env, Phase::Train)?;
+///     assert!(record.steps <= 20);
+/// }
+/// assert_eq!(runner.records().len(), 3);
+/// // every episode lasts at least 5 steps, so the buffer held a batch from the start
+/// assert_eq!(runner.updates(), 3 * 10);
+/// assert!(runner.agent().memory().is_some_and(|m| m.sgm.graph().node_count() > 0));
+/// # Ok::<(), hgb_core::Error>(())
+/// ```
 #[derive(Debug)]
 pub struct Runner<B: Backend> {
     config: Config,

@@ -27,7 +27,10 @@ use crate::graph::{Graph, NodeIndex};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NodeRecord {
+    /// The node's id in the graph ([`NodeIndex::index`]).
     pub id: usize,
+    /// The node's state: its goal, then its observation where nodes keep one
+    /// ([`EnvSpec::node`](crate::env::EnvSpec::node)).
     pub state: Vec<f32>,
 }
 
@@ -35,8 +38,12 @@ pub struct NodeRecord {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EdgeRecord {
+    /// The id of the node the edge leaves.
     pub from: usize,
+    /// The id of the node the edge enters.
     pub to: usize,
+    /// `d(from, to)` when the edge was made, in the unit of [`GraphFile::distance`], or a
+    /// hand edit's weight; `>= 0`.
     pub weight: f32,
 }
 
@@ -49,7 +56,9 @@ pub struct GraphFile {
     /// The distance the weights come from (`"true"`: the env's euclidean distance; `"critic"`,
     /// `"ensemble"`, `"distributional"`: learned, in steps). Planning on the graph uses it.
     pub distance: DistanceKind,
+    /// The nodes, each id at most once.
     pub nodes: Vec<NodeRecord>,
+    /// The edges, in the graph's edge order, each `(from, to)` at most once.
     pub edges: Vec<EdgeRecord>,
 }
 

@@ -8,6 +8,8 @@
 //! The data flow of one episode: env -> agent (plan on the graph, actor + noise) ->
 //! replay / graph -> learner.
 
+#![warn(missing_docs)]
+
 pub mod agent;
 pub mod ddpg;
 pub mod distance;

@@ -24,7 +24,10 @@ pub enum Output {
     /// Nothing (the critic).
     Linear,
     /// `scale * tanh(x)` (the actor, scaled to the action bound).
-    Tanh { scale: f32 },
+    Tanh {
+        /// The factor, the env's action bound (1.0 for PointEnv).
+        scale: f32,
+    },
 }
 
 /// How a linear layer's weights are drawn; its bias is uniform in `±1/sqrt(fan_in)` either way.

@@ -100,8 +100,12 @@ impl RunningStats {
 /// The normaliser of a learner's inputs: observation and goal statistics.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Normalizer {
+    /// The clip and the smallest standard deviation.
     pub config: NormalizeConfig,
+    /// Statistics of the stored observations, `obs_dim` coordinates.
     pub observations: RunningStats,
+    /// Statistics of the stored achieved goals, `goal_dim` coordinates; desired and
+    /// relabelled goals are normalised with them.
     pub goals: RunningStats,
 }
 

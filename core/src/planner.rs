@@ -52,8 +52,11 @@ pub struct PlannerConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Reached {
+    /// Within `close_enough` of the waypoint by the planner's distance (the SPEC's; the
+    /// default).
     #[default]
     Distance,
+    /// Within `close_enough` and the env's success test passes for a goal at the waypoint.
     Success,
 }
 
@@ -61,8 +64,11 @@ pub enum Reached {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Fallback {
+    /// Head for the goal itself, as H-DDPG does (the SPEC's; the default).
     #[default]
     Goal,
+    /// Follow the graph to the node reachable from the start node that is nearest to the
+    /// goal, then head for the goal.
     Nearest,
 }
 
@@ -123,7 +129,9 @@ pub struct Plan {
 /// the goal, each `None` when no node is within `close_enough` ([`Plan::localise`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Ends {
+    /// The node nearest to the state.
     pub start: Option<NodeIndex>,
+    /// The node nearest to the goal.
     pub goal: Option<NodeIndex>,
 }
 

@@ -27,7 +27,9 @@ pub enum HerStrategy {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HerConfig {
+    /// Where the relabelled goals come from.
     pub strategy: HerStrategy,
+    /// Relabelled goals per real one, in `[1, 64]` (4 when not given).
     #[serde(default = "HerConfig::default_k")]
     pub k: usize,
 }
@@ -72,37 +74,62 @@ impl<E: crate::env::GoalEnv + ?Sized> Relabel for E {
 /// episode's goal), and `reward` is the reward for that goal.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Transition {
+    /// The observation the step started from, `obs_dim` numbers.
     pub obs: Vec<f32>,
+    /// The goal it achieved, `goal_dim` numbers.
     pub achieved_goal: Vec<f32>,
+    /// The goal the agent was heading for, `goal_dim` numbers.
     pub goal: Vec<f32>,
+    /// The action taken, `action_dim` numbers.
     pub action: Vec<f32>,
+    /// The reward for `goal`.
     pub reward: f32,
+    /// The observation the step ended in.
     pub next_obs: Vec<f32>,
+    /// The goal achieved at the end of the step.
     pub next_achieved_goal: Vec<f32>,
+    /// The step reached its goal and ends the episode (the env's success, or a waypoint
+    /// with `planner.waypoint_terminal`): the critic does not bootstrap from `next_obs`.
     pub terminated: bool,
 }
 
 /// A stored transition, borrowed from the buffer (serialised as a [`Transition`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct TransitionRef<'a> {
+    /// The observation the step started from, `obs_dim` numbers.
     pub obs: &'a [f32],
+    /// The goal it achieved, `goal_dim` numbers.
     pub achieved_goal: &'a [f32],
+    /// The goal the agent was heading for, `goal_dim` numbers.
     pub goal: &'a [f32],
+    /// The action taken, `action_dim` numbers.
     pub action: &'a [f32],
+    /// The reward for `goal`.
     pub reward: f32,
+    /// The observation the step ended in.
     pub next_obs: &'a [f32],
+    /// The goal achieved at the end of the step.
     pub next_achieved_goal: &'a [f32],
+    /// The step reached its goal and ends the episode (the env's success, or a waypoint
+    /// with `planner.waypoint_terminal`): the critic does not bootstrap from `next_obs`.
     pub terminated: bool,
 }
 
 /// A sampled batch, laid out for the networks (see the module's `# Shapes`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Batch {
+    /// Rows `n`.
     pub len: usize,
+    /// `[n, obs_dim + goal_dim]`: each row's observation, then its (perhaps relabelled) goal.
     pub obs_goal: Vec<f32>,
+    /// `[n, action_dim]`: the actions taken.
     pub action: Vec<f32>,
+    /// `[n, 1]`: the rewards for the rows' goals.
     pub reward: Vec<f32>,
+    /// `[n, obs_dim + goal_dim]`: the next observation, then the same goal.
     pub next_obs_goal: Vec<f32>,
+    /// `[n, 1]`: 0 where the transition terminated, else 1 (`1 - terminated` of the critic
+    /// target).
     pub not_done: Vec<f32>,
 }
 

@@ -45,8 +45,12 @@ pub struct SgmConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RebuildFrom {
+    /// Every state a transition in the replay buffer starts or ends in (the SPEC's; the
+    /// default).
     #[default]
     Buffer,
+    /// The reservoir's uniform sample of every state stored in the run
+    /// ([`SgmConfig::reservoir_capacity`] of them).
     Reservoir,
 }
 

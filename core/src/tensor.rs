@@ -21,11 +21,18 @@ use std::fmt::{Debug, Display};
 pub enum BackendError {
     /// Operands of incompatible shapes; `detail` names them.
     #[error("shape mismatch in {op}: {detail}")]
-    Shape { op: &'static str, detail: String },
+    Shape {
+        /// The operation (`matmul_t`, `add_row`, ...).
+        op: &'static str,
+        /// The shapes that do not fit.
+        detail: String,
+    },
     /// The framework underneath refused the operation.
     #[error("{backend} backend: {message}")]
     Framework {
+        /// The backend's [`Backend::name`].
         backend: &'static str,
+        /// The framework's error message.
         message: String,
     },
 }
@@ -70,12 +77,19 @@ impl<T, E: Display> FrameworkResult<T> for Result<T, E> {
 /// where `bias_correction_i = 1 - beta_i^t`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AdamStep {
+    /// Learning rate ([`AdamConfig::lr`](crate::nn::AdamConfig::lr), 3e-4 by default).
     pub lr: f32,
+    /// Decay of the first moment estimate (0.9 by default).
     pub beta1: f32,
+    /// Decay of the second moment estimate (0.999 by default).
     pub beta2: f32,
+    /// Added to the denominator (1e-8 by default).
     pub eps: f32,
+    /// Decoupled weight decay, scaled by `lr` (0.01 by default).
     pub weight_decay: f32,
+    /// `1 - beta1^t` at step `t`.
     pub bias_correction1: f32,
+    /// `1 - beta2^t` at step `t`.
     pub bias_correction2: f32,
 }
 
@@ -89,6 +103,31 @@ pub struct AdamStep {
 /// Gradients: [`Backend::require_grad`] makes a leaf whose gradient [`Backend::grads`] can
 /// report; operations on tensors that do not (transitively) depend on such a leaf need not
 /// record anything, and [`Backend::detach`] cuts a tensor from the graph.
+///
+/// # Example
+///
+/// A linear layer forward on the native backend, then the gradient of its mean output with
+/// respect to the weights:
+///
+/// ```
+/// use hgb_core::native::NativeBackend;
+/// use hgb_core::tensor::Backend;
+///
+/// let b = NativeBackend;
+/// let x = b.from_slice(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0], 2, 3)?; // [batch 2, in 3]
+/// let w = b.from_slice(&[1.0, 0.0, -1.0, 0.5, 0.5, 0.5], 2, 3)?; // [out 2, in 3]
+/// let bias = b.from_slice(&[0.5, -1.0], 1, 2)?; // [1, out 2]
+/// let y = b.linear(&x, &w, &bias)?; // x · wᵀ + bias
+/// assert_eq!(b.shape(&y), (2, 2));
+/// assert_eq!(b.to_vec(&y)?, [-1.5, 2.0, -1.5, 6.5]);
+///
+/// // d mean(y) / d w[j][k] = (x[0][k] + x[1][k]) / 4, the same for both rows j
+/// let w = b.require_grad(&w)?;
+/// let loss = b.mean(&b.linear(&x, &w, &bias)?)?;
+/// let g = b.grads(&loss, &[&w])?;
+/// assert_eq!(b.to_vec(&g[0])?, [1.25, 1.75, 2.25, 1.25, 1.75, 2.25]);
+/// # Ok::<(), hgb_core::tensor::BackendError>(())
+/// ```
 pub trait Backend: Clone + Debug {
     /// A rank-2 `f32` tensor. Cloning must be cheap (a reference count).
     type Tensor: Clone + Debug;

@@ -1,6 +1,6 @@
 //! `hgb._hgb`: the Rust half of the Python package `hgb`. It binds what the package needs
-//! and nothing more: the PointEnv ([`Env`]), a whole run ([`train`], the library's
-//! `hgb::train::train`) and a finished run's agent ([`load`], rebuilt on the native backend).
+//! and nothing more: the PointEnv (`Env`), a whole run (`train`, the library's
+//! `hgb::train::train`) and a finished run's agent (`load`, rebuilt on the native backend).
 //! The Gymnasium env, the keyword arguments and the result types are Python, in
 //! `python/hgb/__init__.py`.
 //!

@@ -1,20 +1,24 @@
-"""The README's Python example runs as written (in a scratch directory)."""
+"""The Python examples run as written (in a scratch directory): the README's (PointEnv) and
+the Python guide page's (PointMaze)."""
 
 import pathlib
 
 import numpy as np
 
-README = pathlib.Path(__file__).resolve().parents[2] / "README.md"
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+README = ROOT / "README.md"
+GUIDE = ROOT / "docs" / "guide" / "python.md"
 
 
-def examples():
-    blocks = README.read_text().split("```python\n")[1:]
-    assert len(blocks) == 2, "the README has two Python examples: PointEnv and PointMaze"
-    return [b.split("```")[0] for b in blocks]
+def example(path):
+    """The one ```python block of `path`."""
+    blocks = path.read_text().split("```python\n")[1:]
+    assert len(blocks) == 1, f"{path.relative_to(ROOT)} has one Python example"
+    return blocks[0].split("```")[0]
 
 
 def test_the_readme_example_trains_and_plans(tmp_path, monkeypatch):
-    code = examples()[0]
+    code = example(README)
     assert len(code.strip().splitlines()) <= 12
     monkeypatch.chdir(tmp_path)
     scope = {}
@@ -25,12 +29,12 @@ def test_the_readme_example_trains_and_plans(tmp_path, monkeypatch):
     assert scope["action"].shape == (2,) and np.all(np.abs(scope["action"]) <= 1.0)
 
 
-def test_the_readme_pointmaze_example_trains_and_plans(tmp_path, monkeypatch):
-    code = examples()[1]
+def test_the_guide_pointmaze_example_trains_and_plans(tmp_path, monkeypatch):
+    code = example(GUIDE)
     assert len(code.strip().splitlines()) <= 10
     monkeypatch.chdir(tmp_path)
     scope = {}
-    exec(compile(code, str(README), "exec"), scope)
+    exec(compile(code, str(GUIDE), "exec"), scope)
     assert scope["run"].summary["episodes"] == 4
     # a PointMaze node: its position, then its observation (position and velocity)
     assert scope["waypoints"] is None or scope["waypoints"].shape[1] == 6

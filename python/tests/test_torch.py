@@ -1,5 +1,5 @@
 """A run's actor is usable by PyTorch as it is: its safetensors file loads, strictly, into
-the ``nn.Sequential`` of the README, and acts as ``hgb.load(run).act`` does."""
+the ``nn.Sequential`` of docs/guide/python.md, and acts as ``hgb.load(run).act`` does."""
 
 import numpy as np
 import torch
@@ -9,7 +9,7 @@ import hgb
 
 
 def torch_actor(run_dir, action_bound):
-    """README: ``actor.fc{i}.weight`` / ``.bias`` are layer ``2 i`` of ``Linear, ReLU, ...,
+    """docs/guide/python.md: ``actor.fc{i}.weight`` / ``.bias`` are layer ``2 i`` of ``Linear, ReLU, ...,
     Linear, Tanh``; the output is scaled by the action bound."""
     weights = load_file(str(run_dir / "actor.safetensors"))
     layers = sorted({int(k.split(".")[1][2:]) for k in weights})

@@ -60,6 +60,8 @@
 //! what burn itself refuses comes back as [`BackendError::Framework`] with the backend's name.
 //! Tensors of one kind must not be mixed with a backend of the other kind.
 
+#![warn(missing_docs)]
+
 mod raw;
 mod threads;
 

@@ -46,6 +46,8 @@
 //! [`BackendError::Shape`]: hgb_core::tensor::BackendError::Shape
 //! [`BackendError::Framework`]: hgb_core::tensor::BackendError::Framework
 
+#![warn(missing_docs)]
+
 mod fused;
 
 use candle_core::{DType, Device, Tensor, Var};

@@ -53,6 +53,8 @@
 //! that its refusals ([`BackendError::Shape`]) are every backend's; what libtorch itself
 //! refuses comes back as [`BackendError::Framework`] with `backend: "tch"`.
 
+#![warn(missing_docs)]
+
 mod host;
 mod threads;
 
