@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use hgb::config::RunConfig;
+use hgb::run::config::RunConfig;
 use hgb_core::distance::DistanceKind;
 use hgb_core::env::GoalEnv;
 use hgb_core::experiment::{Phase, Runner};

@@ -5,11 +5,11 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
-use hgb::config::ConfigArgs;
+use hgb::run::config::ConfigArgs;
 use std::sync::Arc;
 use std::sync::atomic::AtomicUsize;
 
-use hgb::train::{Outcome, TrainOptions, default_out, train};
+use hgb::run::train::{Outcome, TrainOptions, default_out, train};
 use signal_hook::consts::{SIGINT, SIGTERM};
 
 #[derive(Parser)]
@@ -58,7 +58,7 @@ struct ServeFlags {
     /// Serve a live view of the run at this address (a loopback one, a free port, by
     /// default) and print its URL: the env, the episode, the plan, the graph and the learning
     /// curves, pushed as the run trains; edits of the graph and pause from the page.
-    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = hgb::server::DEFAULT_ADDR)]
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = hgb::live::server::DEFAULT_ADDR)]
     serve: Option<std::net::SocketAddr>,
     /// Allow --serve on an address that is not a loopback one (the page is then reachable
     /// from other machines, guarded by the URL's token alone).
@@ -78,7 +78,7 @@ struct ServeArgs {
     #[arg(long)]
     edit: bool,
     /// The address to listen on.
-    #[arg(long, value_name = "ADDR", default_value = hgb::server::DEFAULT_ADDR)]
+    #[arg(long, value_name = "ADDR", default_value = hgb::live::server::DEFAULT_ADDR)]
     addr: std::net::SocketAddr,
     /// Allow an address that is not a loopback one.
     #[arg(long)]
@@ -148,7 +148,7 @@ struct EditFiles {
 #[derive(Args)]
 struct EvalArgs {
     #[command(flatten)]
-    options: hgb::eval::EvalOptions,
+    options: hgb::commands::eval::EvalOptions,
     /// Print the result as JSON.
     #[arg(long)]
     json: bool,
@@ -158,7 +158,7 @@ struct EvalArgs {
 #[derive(Args)]
 struct DistanceArgs {
     #[command(flatten)]
-    options: hgb::distance_cmd::DistanceOptions,
+    options: hgb::commands::distance::DistanceOptions,
     /// Print the result as JSON.
     #[arg(long)]
     json: bool,
@@ -168,7 +168,7 @@ struct DistanceArgs {
 #[derive(Args)]
 struct DiagnoseArgs {
     #[command(flatten)]
-    options: hgb::diagnose::DiagnoseOptions,
+    options: hgb::commands::diagnose::DiagnoseOptions,
     /// Print the windows as JSON.
     #[arg(long)]
     json: bool,
@@ -179,7 +179,7 @@ enum Command {
     /// Collect with the random policy, then train; writes a run directory.
     Train(Box<TrainArgs>),
     /// Draw a snapshot of a run: env and trajectory, plan, replay buffer, graph (SVG or PNG).
-    Render(hgb::render::RenderOptions),
+    Render(hgb::picture::render::RenderOptions),
     /// Inspect and edit graph files; every edit writes a new file.
     #[command(subcommand)]
     Graph(GraphCommand),
@@ -192,7 +192,7 @@ enum Command {
     /// graph and buffer coverage, plans found, wall edges, waypoints reached, per episode.
     Diagnose(DiagnoseArgs),
     /// Write one self-contained HTML page to browse the snapshots and edit the graph.
-    View(hgb::view::ViewOptions),
+    View(hgb::live::view::ViewOptions),
     /// Serve the page of `hgb view` over a run's snapshots, until stopped (Ctrl-C).
     Serve(ServeArgs),
     /// List the env variants.
@@ -304,19 +304,21 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Command::Train(args) => train_command(*args),
         Command::Render(options) => {
-            let out = hgb::render::render(&options)?;
+            let out = hgb::picture::render::render(&options)?;
             println!("wrote {}", out.display());
             Ok(ExitCode::SUCCESS)
         }
         Command::Graph(command) => graph_command(command),
-        Command::Distance(args) => {
-            print_report(&hgb::distance_cmd::distance(&args.options)?, args.json)
-        }
-        Command::Diagnose(args) => {
-            print_report(&hgb::diagnose::diagnose(&args.options)?, args.json)
-        }
+        Command::Distance(args) => print_report(
+            &hgb::commands::distance::distance(&args.options)?,
+            args.json,
+        ),
+        Command::Diagnose(args) => print_report(
+            &hgb::commands::diagnose::diagnose(&args.options)?,
+            args.json,
+        ),
         Command::Eval(args) => {
-            let report = hgb::eval::eval(&args.options)?;
+            let report = hgb::commands::eval::eval(&args.options)?;
             if args.json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -325,7 +327,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::View(options) => {
-            let frames = hgb::view::view(&options)?;
+            let frames = hgb::live::view::view(&options)?;
             println!("wrote {} ({frames} frames)", options.out.display());
             Ok(ExitCode::SUCCESS)
         }
@@ -334,23 +336,23 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
 }
 
 /// Prints a server's URL on its own line of stdout, at once (scripts read it).
-fn announce(what: &str, server: &hgb::server::Server) {
+fn announce(what: &str, server: &hgb::live::server::Server) {
     use std::io::Write;
     println!("{what}: {}", server.url());
     let _ = std::io::stdout().flush();
 }
 
 fn serve_command(args: ServeArgs) -> anyhow::Result<ExitCode> {
-    let options = hgb::view::ViewOptions {
+    let options = hgb::live::view::ViewOptions {
         run_dir: args.run_dir,
         out: PathBuf::new(),
         graph: args.graph,
     };
-    let listen = hgb::server::Listen {
+    let listen = hgb::live::server::Listen {
         addr: args.addr,
         allow_remote: args.serve_allow_remote,
     };
-    let server = hgb::server::page(&listen, hgb::view::html(&options, args.edit)?)?;
+    let server = hgb::live::server::page(&listen, hgb::live::view::html(&options, args.edit)?)?;
     announce("serving", &server);
     let stop = stop_flag()?;
     while stop.load(std::sync::atomic::Ordering::SeqCst) == 0 {
@@ -362,34 +364,36 @@ fn serve_command(args: ServeArgs) -> anyhow::Result<ExitCode> {
 /// Starts the live view of a run of `config` into `out` when `--serve` asks for it.
 fn live_view(
     flags: &ServeFlags,
-    config: &hgb::config::RunConfig,
+    config: &hgb::run::config::RunConfig,
     out: &std::path::Path,
-) -> anyhow::Result<Option<(hgb::server::Server, Arc<hgb::live::Live>)>> {
+) -> anyhow::Result<Option<(hgb::live::server::Server, Arc<hgb::live::state::Live>)>> {
     let Some(addr) = flags.serve else {
         return Ok(None);
     };
-    let listen = hgb::server::Listen {
+    let listen = hgb::live::server::Listen {
         addr,
         allow_remote: flags.serve_allow_remote,
     };
     listen.check()?;
     config.validate()?;
     let env = hgb_envs::PointEnv::new(config.run.env_config()?)?;
-    let live = hgb::live::Live::new(
+    let live = hgb::live::state::Live::new(
         config.algorithm.experiment.episodes,
         hgb_core::env::GoalEnv::spec(&env).goal_dim,
         config.algorithm.agent == hgb_core::agent::AgentKind::Hgb,
     );
-    let server = hgb::server::live(&listen, out, &env, live.clone())?;
+    let server = hgb::live::server::live(&listen, out, &env, live.clone())?;
     announce("live view", &server);
     Ok(Some((server, live)))
 }
 
 fn env(name: &str) -> anyhow::Result<hgb_envs::PointEnv> {
-    Ok(hgb_envs::PointEnv::new(hgb::config::env_config(name)?)?)
+    Ok(hgb_envs::PointEnv::new(hgb::run::config::env_config(
+        name,
+    )?)?)
 }
 
-fn edges(list: &[hgb::graph_cmd::EdgeInfo]) -> String {
+fn edges(list: &[hgb::commands::graph::EdgeInfo]) -> String {
     list.iter()
         .map(|e| format!("{} -> {} (weight {})", e.from, e.to, e.weight))
         .collect::<Vec<_>>()
@@ -397,7 +401,7 @@ fn edges(list: &[hgb::graph_cmd::EdgeInfo]) -> String {
 }
 
 fn graph_command(command: GraphCommand) -> anyhow::Result<ExitCode> {
-    use hgb::graph_cmd as g;
+    use hgb::commands::graph as g;
     match command {
         GraphCommand::Show {
             graph,
@@ -429,7 +433,7 @@ fn graph_command(command: GraphCommand) -> anyhow::Result<ExitCode> {
         } => edit(&files, |graph, kind| {
             let added = match (kind.is_learned() && weight.is_none(), &run) {
                 (false, _) => g::add_edge(graph, a, b, weight, &hgb_core::graph::euclidean)?,
-                (true, Some(run)) => hgb::run_agent::with_run_distance(run, None, |d, _| {
+                (true, Some(run)) => hgb::run::agent::with_run_distance(run, None, |d, _| {
                     g::add_edge(graph, a, b, None, d)
                 })?,
                 (true, None) => {
@@ -467,7 +471,7 @@ fn edit(
         hgb_core::distance::DistanceKind,
     ) -> hgb::error::Result<String>,
 ) -> anyhow::Result<ExitCode> {
-    use hgb::graph_cmd as g;
+    use hgb::commands::graph as g;
     let loaded = g::read(&files.graph)?;
     let mut graph = loaded.graph.clone();
     let what = change(&mut graph, loaded.distance)?;
@@ -490,7 +494,7 @@ fn train_command(args: TrainArgs) -> anyhow::Result<ExitCode> {
         ..TrainOptions::default()
     };
     let (config, out) = match &args.resume {
-        Some(dir) => (hgb::run_dir::read_config(dir)?, dir.clone()),
+        Some(dir) => (hgb::run::dir::read_config(dir)?, dir.clone()),
         None => {
             let config = args.config.resolve()?;
             let out = args.out.clone().unwrap_or_else(|| default_out(&config));
@@ -498,12 +502,12 @@ fn train_command(args: TrainArgs) -> anyhow::Result<ExitCode> {
         }
     };
     if let Some(file) = &args.edits {
-        opts.edits = hgb::run_dir::read_edits(file)?;
+        opts.edits = hgb::run::dir::read_edits(file)?;
     }
     let served = live_view(&args.serve, &config, &out)?;
     opts.live = served.as_ref().map(|(_, live)| live.clone());
     let outcome = match &args.resume {
-        Some(dir) => hgb::train::resume(dir, &opts),
+        Some(dir) => hgb::run::train::resume(dir, &opts),
         None => {
             opts.out = out.clone();
             train(&config, &opts)

@@ -1,7 +1,7 @@
 //! Bad input is refused with a message naming what is wrong, and nothing already written
 //! is lost or half-written.
 
-use hgb::config::RunConfig;
+use hgb::run::config::RunConfig;
 
 /// Every config field with a value out of its range, and the name the refusal must carry.
 const OUT_OF_RANGE: &[(&str, &str)] = &[

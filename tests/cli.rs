@@ -56,7 +56,7 @@ fn train_writes_every_file_of_a_run() {
     assert!(o.status.success(), "{}", stderr(&o));
 
     let config = std::fs::read_to_string(out.join("config.toml")).unwrap();
-    let parsed = hgb::config::RunConfig::from_toml(&config, &[]).unwrap();
+    let parsed = hgb::run::config::RunConfig::from_toml(&config, &[]).unwrap();
     assert_eq!(parsed.run.env, "oneline-mid");
     assert_eq!(parsed.algorithm.experiment.episodes, 4);
     assert_eq!(parsed.algorithm.experiment.seed, 3);

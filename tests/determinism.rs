@@ -1,7 +1,7 @@
 //! The same seed gives the same run: `episodes.csv` twice, all columns but wall time.
 
-use hgb::config::RunConfig;
-use hgb::train::{TrainOptions, train};
+use hgb::run::config::RunConfig;
+use hgb::run::train::{TrainOptions, train};
 
 fn episodes_without_wall_time(config: &RunConfig, dir: &std::path::Path) -> Vec<String> {
     let opts = TrainOptions {

@@ -153,7 +153,7 @@ fn a_critic_run_is_measured_planned_on_and_edited_with_its_distance() {
             .clone()
     };
     let want =
-        hgb::run_agent::with_run_distance(&run, None, |d, _| Ok(d.one(&state(a), &state(b))?))
+        hgb::run::agent::with_run_distance(&run, None, |d, _| Ok(d.one(&state(a), &state(b))?))
             .unwrap();
     let (g, cut, added) = (
         run.join("graph.json"),

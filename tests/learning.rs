@@ -3,8 +3,8 @@
 //! random policy, both measured here on the same env. The success rates and wall times are
 //! printed side by side (`cargo test --release --test learning -- --nocapture`).
 
-use hgb::config::RunConfig;
-use hgb::train::{Outcome, TrainOptions, train};
+use hgb::run::config::RunConfig;
+use hgb::run::train::{Outcome, TrainOptions, train};
 use hgb_core::env::GoalEnv;
 use hgb_core::rng_for;
 use hgb_envs::PointEnv;

@@ -1,12 +1,12 @@
-//! Out-of-distribution runs (`hgb::ood`): a finished H-DDPG run continued as HGB-DDPG on a
+//! Out-of-distribution runs (`hgb::run::ood`): a finished H-DDPG run continued as HGB-DDPG on a
 //! harder env (the thesis's protocol) plans on a graph rebuilt from the pretrained run's
 //! replay buffer, says where its weights came from, and is the same run when repeated.
 
 use std::path::Path;
 
-use hgb::config::RunConfig;
-use hgb::ood::{OodMode, OodOptions, continue_on};
-use hgb::train::{Outcome, TrainOptions, train};
+use hgb::run::config::RunConfig;
+use hgb::run::ood::{OodMode, OodOptions, continue_on};
+use hgb::run::train::{Outcome, TrainOptions, train};
 use hgb_core::agent::AgentKind;
 use serde_json::Value;
 

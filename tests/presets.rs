@@ -3,7 +3,7 @@
 mod common;
 
 use common::ok;
-use hgb::config::RunConfig;
+use hgb::run::config::RunConfig;
 use hgb_core::planner::{Fallback, Reached};
 use hgb_core::replay::{HerConfig, HerStrategy};
 

@@ -264,7 +264,7 @@ fn guide_config_and_map_are_valid() {
         2,
         "the configuration page has a config and a map example"
     );
-    let config = hgb::config::RunConfig::from_toml(&blocks[0], &[]).unwrap();
+    let config = hgb::run::config::RunConfig::from_toml(&blocks[0], &[]).unwrap();
     config.validate().unwrap();
     assert_eq!(config.run.env, "hooks-far");
     let map = hgb_envs::PointEnvConfig::from_toml_str(&blocks[1]).unwrap();

@@ -98,9 +98,9 @@ fn assert_same_run(reference: &Path, resumed: &Path, what: &str) {
 
 /// The (step, tag, value) of every scalar in the run's one event file.
 fn scalars(dir: &Path) -> Vec<(i64, String, f32)> {
-    let files = hgb::tensorboard::find(dir).unwrap();
+    let files = hgb::run::tensorboard::find(dir).unwrap();
     assert_eq!(files.len(), 1, "{}: {files:?}", dir.display());
-    let scalars = hgb::tensorboard::read(&files[0]).unwrap();
+    let scalars = hgb::run::tensorboard::read(&files[0]).unwrap();
     scalars
         .into_iter()
         .map(|s| (s.step, s.tag, s.value))

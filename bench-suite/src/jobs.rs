@@ -1,6 +1,6 @@
 //! The results suite's jobs: one run each, in its own directory, skipped when finished.
 //!
-//! A job is one `hgb::train::train` run (in-distribution) or one `hgb::ood::continue_on`
+//! A job is one `hgb::run::train::train` run (in-distribution) or one `hgb::run::ood::continue_on`
 //! run from the in-distribution `empty-close` run of the same backend, agent and seed
 //! (out-of-distribution), written to `DIR/jobs/{backend}/{protocol}/{env}/{agent}/seed{s}/`.
 //! Its `summary.json` is its result file: a job whose `summary.json` exists is done.
@@ -11,9 +11,9 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use hgb::config::RunConfig;
-use hgb::ood::{OodMode, OodOptions};
-use hgb::train::{Outcome, Summary, TrainOptions};
+use hgb::run::config::RunConfig;
+use hgb::run::ood::{OodMode, OodOptions};
+use hgb::run::train::{Outcome, Summary, TrainOptions};
 use hgb_core::agent::AgentKind;
 
 /// The three protocols of SPEC §5.
@@ -224,7 +224,8 @@ fn prune(dir: &Path, keep_checkpoint: bool) -> Result<()> {
     for entry in std::fs::read_dir(dir).with_context(|| dir.display().to_string())? {
         let entry = entry?;
         let name = entry.file_name().to_string_lossy().into_owned();
-        if KEPT.contains(&name.as_str()) || (keep_checkpoint && name == hgb::train::CHECKPOINT) {
+        if KEPT.contains(&name.as_str()) || (keep_checkpoint && name == hgb::run::train::CHECKPOINT)
+        {
             continue;
         }
         let path = entry.path();
@@ -238,7 +239,7 @@ fn prune(dir: &Path, keep_checkpoint: bool) -> Result<()> {
     Ok(())
 }
 
-/// One `hgb::train::train` run with `overrides` into `dir` (resumed from its checkpoint
+/// One `hgb::run::train::train` run with `overrides` into `dir` (resumed from its checkpoint
 /// when an earlier attempt was interrupted), then pruned.
 pub fn train_run(dir: &Path, overrides: &[String], keep_checkpoint: bool) -> Result<Summary> {
     let opts = TrainOptions {
@@ -246,12 +247,13 @@ pub fn train_run(dir: &Path, overrides: &[String], keep_checkpoint: bool) -> Res
         force: true,
         ..TrainOptions::default()
     };
-    let resumable = dir.join(hgb::train::CHECKPOINT).is_file() && dir.join("config.toml").is_file();
-    let outcome = match resumable.then(|| hgb::train::resume(dir, &opts)) {
+    let resumable =
+        dir.join(hgb::run::train::CHECKPOINT).is_file() && dir.join("config.toml").is_file();
+    let outcome = match resumable.then(|| hgb::run::train::resume(dir, &opts)) {
         Some(Ok(outcome)) => outcome,
         _ => {
             let config = RunConfig::from_toml("", overrides)?;
-            hgb::train::train(&config, &opts)?
+            hgb::run::train::train(&config, &opts)?
         }
     };
     let summary = match outcome {
@@ -284,7 +286,7 @@ pub fn run_job(job: &Job, root: &Path, budget: &Budget) -> Result<Summary> {
             let pre = job.pretrain();
             let mut pre_dir = pre.dir(root);
             let mut private = None;
-            if !hgb::ood::is_pretrained(&pre_dir) {
+            if !hgb::run::ood::is_pretrained(&pre_dir) {
                 // Another shard may own the pretraining run: train a private copy (the same
                 // seed gives the same run) next to this job, and remove it afterwards.
                 let own = dir.with_file_name(format!("seed{}.pretrain", job.seed));
@@ -297,7 +299,7 @@ pub fn run_job(job: &Job, root: &Path, budget: &Budget) -> Result<Summary> {
                 pre_dir = own.clone();
                 private = Some(own);
             }
-            let summary = hgb::ood::continue_on(&OodOptions {
+            let summary = hgb::run::ood::continue_on(&OodOptions {
                 pretrained: pre_dir,
                 env: job.env.clone(),
                 agent: Some(

@@ -158,7 +158,7 @@ fn refuse_job_fields(overrides: &[String], what: &str) -> Result<()> {
 fn config_overrides(path: &std::path::Path) -> Result<(Option<String>, Vec<String>)> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| anyhow::anyhow!("--config {}: {e}", path.display()))?;
-    let all = hgb::config::toml_overrides(&text)
+    let all = hgb::run::config::toml_overrides(&text)
         .map_err(|e| anyhow::anyhow!("--config {}: {e}", path.display()))?;
     let (agent, rest): (Vec<String>, Vec<String>) =
         all.into_iter().partition(|o| o.starts_with("agent="));
@@ -213,7 +213,7 @@ fn check_budget(out: &std::path::Path, budget: &jobs::Budget) -> Result<()> {
         None => {
             std::fs::create_dir_all(out)?;
             let path = out.join("suite.json");
-            hgb::run_dir::write_atomic(&path, serde_json::to_string_pretty(&want)?.as_bytes())?;
+            hgb::run::dir::write_atomic(&path, serde_json::to_string_pretty(&want)?.as_bytes())?;
         }
     }
     Ok(())
@@ -306,7 +306,7 @@ fn main() -> Result<()> {
                 (None, file) => file.map(|a| vec![a]),
             };
             // a bad key or value is refused here, naming it, before any job starts
-            hgb::config::RunConfig::from_toml("", &budget.overrides)?.validate()?;
+            hgb::run::config::RunConfig::from_toml("", &budget.overrides)?.validate()?;
             let mut todo = jobs::all_jobs(&names, seeds);
             if let Some(list) = &variants {
                 let known: Vec<&str> = thesis::variants().collect();

@@ -13,7 +13,7 @@ use crate::speed::{SpeedReport, TorchSpeed};
 use crate::stats::Spread;
 
 fn write(path: &Path, bytes: &[u8]) -> Result<()> {
-    hgb::run_dir::write_atomic(path, bytes)?;
+    hgb::run::dir::write_atomic(path, bytes)?;
     Ok(())
 }
 

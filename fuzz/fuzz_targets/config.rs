@@ -2,7 +2,7 @@
 //! without a panic, and the round trip gives the same config.
 #![no_main]
 
-use hgb::config::RunConfig;
+use hgb::run::config::RunConfig;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|text: &str| {

@@ -479,7 +479,7 @@ pub struct GoalSpace {
 }
 
 impl GoalSpace {
-    pub fn of(recorded: &hgb::config::GymEnv) -> Self {
+    pub fn of(recorded: &hgb::run::config::GymEnv) -> Self {
         GoalSpace {
             id: recorded.id.clone(),
             spec: recorded.spec(),

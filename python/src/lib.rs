@@ -1,6 +1,6 @@
 //! `hgb._hgb`: the Rust half of the Python package `hgb`. It binds what the package needs
 //! and nothing more: the PointEnv (`Env`), a whole run (`train`, the library's
-//! `hgb::train::train`) and a finished run's agent (`load`, rebuilt on the native backend).
+//! `hgb::run::train::train`) and a finished run's agent (`load`, rebuilt on the native backend).
 //! The Gymnasium env, the keyword arguments and the result types are Python, in
 //! `python/hgb/__init__.py`.
 //!
@@ -15,9 +15,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Duration;
 
-use hgb::config::{ConfigArgs, RunConfig, RunFlags};
-use hgb::run_agent::Weights;
-use hgb::train::{Outcome, TrainOptions};
+use hgb::run::agent::Weights;
+use hgb::run::config::{ConfigArgs, RunConfig, RunFlags};
+use hgb::run::train::{Outcome, TrainOptions};
 use hgb_core::agent::AgentKind;
 use hgb_core::distance::Distance;
 use hgb_core::env::GoalEnv;
@@ -138,7 +138,7 @@ impl Env {
     /// starts and goals are drawn from a generator seeded with `seed`.
     #[new]
     fn new(name: &str, seed: u64) -> PyResult<Self> {
-        let config = hgb::config::env_config(name).map_err(py_err)?;
+        let config = hgb::run::config::env_config(name).map_err(py_err)?;
         let env = PointEnv::new(config).map_err(|e| py_err(e.into()))?;
         Ok(Env {
             env,
@@ -321,7 +321,9 @@ impl Flags {
         };
         let config = args.resolve().map_err(py_err)?;
         let opts = TrainOptions {
-            out: self.out.unwrap_or_else(|| hgb::train::default_out(&config)),
+            out: self
+                .out
+                .unwrap_or_else(|| hgb::run::train::default_out(&config)),
             force: self.force,
             progress: self.progress,
             stop: Some(stop.clone()),
@@ -341,7 +343,7 @@ fn train(py: Python<'_>, env: String, flags: Flags) -> PyResult<(String, String)
     let stop = Arc::new(AtomicUsize::new(0));
     let (config, opts) = flags.resolve(Some(env), &stop)?;
     let out = opts.out.clone();
-    let run = std::thread::spawn(move || hgb::train::train(&config, &opts));
+    let run = std::thread::spawn(move || hgb::run::train::train(&config, &opts));
     let mut interrupted = None;
     while !run.is_finished() {
         py.detach(|| std::thread::sleep(SIGNAL_POLL));
@@ -418,7 +420,7 @@ fn train_env(
     let bridge = GymEnv::new(env, id.clone(), max_episode_steps, stop.clone())?;
     let (mut config, opts) = flags.resolve(None, &stop)?;
     let s = bridge.spec();
-    config.run.gym = Some(hgb::config::GymEnv {
+    config.run.gym = Some(hgb::run::config::GymEnv {
         id,
         kwargs,
         obs_dim: s.obs_dim,
@@ -426,15 +428,17 @@ fn train_env(
         action_dim: s.action_dim,
         action_bound: s.action_bound,
         max_episode_steps: s.max_episode_steps,
-        maze: maze.map(|(rows, scale, x_center, y_center)| hgb::config::MazeMap {
-            rows,
-            scale,
-            x_center,
-            y_center,
-        }),
+        maze: maze.map(
+            |(rows, scale, x_center, y_center)| hgb::run::config::MazeMap {
+                rows,
+                scale,
+                x_center,
+                y_center,
+            },
+        ),
     });
     let failure = bridge.failure();
-    let result = hgb::train::train_on(&config, &opts, bridge);
+    let result = hgb::run::train::train_on(&config, &opts, bridge);
     finished(&opts.out, on_env(&failure, result)?)
 }
 
@@ -442,7 +446,7 @@ fn train_env(
 /// PointEnv run.
 #[pyfunction]
 fn run_gym_env(run_dir: PathBuf) -> PyResult<Option<(String, String)>> {
-    let config = hgb::run_dir::read_config(&run_dir).map_err(py_err)?;
+    let config = hgb::run::dir::read_config(&run_dir).map_err(py_err)?;
     Ok(config.run.gym.map(|g| (g.id, g.kwargs)))
 }
 
@@ -455,7 +459,7 @@ fn resume_env(
     max_episode_steps: Option<usize>,
     progress: bool,
 ) -> PyResult<(String, String)> {
-    let config = hgb::run_dir::read_config(&run_dir).map_err(py_err)?;
+    let config = hgb::run::dir::read_config(&run_dir).map_err(py_err)?;
     let id = config
         .run
         .gym
@@ -475,7 +479,7 @@ fn resume_env(
         ..TrainOptions::default()
     };
     let failure = bridge.failure();
-    let result = hgb::train::resume_on(&run_dir, &opts, bridge);
+    let result = hgb::run::train::resume_on(&run_dir, &opts, bridge);
     finished(&run_dir, on_env(&failure, result)?)
 }
 
@@ -495,7 +499,7 @@ struct Agent {
 /// `graph.json` (an H-DDPG run writes an empty one).
 #[pyfunction]
 fn load(run_dir: PathBuf) -> PyResult<Agent> {
-    let config = hgb::run_dir::read_config(&run_dir).map_err(py_err)?;
+    let config = hgb::run::dir::read_config(&run_dir).map_err(py_err)?;
     let env: Box<dyn GoalEnv> = match &config.run.gym {
         Some(recorded) => Box::new(gym_env::GoalSpace::of(recorded)),
         None => {

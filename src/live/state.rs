@@ -20,7 +20,7 @@ use hgb_core::graph_file::GraphFile;
 use serde::{Deserialize, Serialize};
 use tokio::sync::watch;
 
-use crate::snapshot::Snapshot;
+use crate::picture::snapshot::Snapshot;
 
 /// How many of the latest pictures an edit's node ids may refer to.
 pub const KEPT_FRAMES: usize = 16;

@@ -6,9 +6,9 @@
 //! The page is `view.html` (its script and style inline) with the run's data inserted as
 //! JSON: the env (arena, walls, start and goal disks), then one frame per snapshot and one
 //! for the final `graph.json` (or `--graph FILE`), each with its graph in the file format,
-//! the indices of its edges that cross a wall ([`crate::graph_cmd::wall_crossings`]), and,
+//! the indices of its edges that cross a wall ([`crate::commands::graph::wall_crossings`]), and,
 //! for snapshots, the trajectory, plan, removed edges and buffer sample. The env and the
-//! colours of start and goal are [`crate::env_picture`]'s, as in `hgb render`.
+//! colours of start and goal are [`crate::picture::env`]'s, as in `hgb render`.
 
 use std::path::{Path, PathBuf};
 
@@ -18,9 +18,9 @@ use hgb_core::graph_file::GraphFile;
 use hgb_envs::PointEnv;
 use serde::Serialize;
 
-use crate::env_picture::{EnvPicture, GOAL, REGION_ALPHA, START};
 use crate::error::{Error, Result};
-use crate::snapshot::{self, Snapshot};
+use crate::picture::env::{EnvPicture, GOAL, REGION_ALPHA, START};
+use crate::picture::snapshot::{self, Snapshot};
 
 /// The page, with `__HGB_DATA__` where the data goes and `__HGB_*__` colour placeholders in
 /// its style (see [`colours`]).
@@ -150,7 +150,7 @@ fn relative(path: &Path, run_dir: &Path) -> String {
 
 /// The page's data for `opts`.
 fn page(opts: &ViewOptions) -> Result<Page> {
-    let (config, mut env) = crate::run_dir::read_picture(&opts.run_dir)?;
+    let (config, mut env) = crate::run::dir::read_picture(&opts.run_dir)?;
     let env_name = config.run.env_name().to_string();
     let mut frames = Vec::new();
     for (episode, path) in snapshot::list(&opts.run_dir)? {
@@ -168,7 +168,7 @@ fn page(opts: &ViewOptions) -> Result<Page> {
         None => Some(opts.run_dir.join("graph.json")).filter(|p| p.exists()),
     };
     if let Some(path) = last {
-        let loaded = crate::graph_cmd::read(&path)?;
+        let loaded = crate::commands::graph::read(&path)?;
         let stem = path
             .file_stem()
             .map_or_else(|| "graph".to_string(), |s| s.to_string_lossy().into_owned());
@@ -203,7 +203,7 @@ fn page(opts: &ViewOptions) -> Result<Page> {
         run: opts.run_dir.display().to_string(),
         env,
         frames,
-        records: crate::run_dir::read_episodes(&opts.run_dir)?,
+        records: crate::run::dir::read_episodes(&opts.run_dir)?,
         live: false,
         editable: true,
     })
@@ -250,7 +250,7 @@ pub fn live_html(run: &Path, env: &PointEnv) -> Result<String> {
 /// the final graph).
 pub fn view(opts: &ViewOptions) -> Result<usize> {
     let page = page(opts)?;
-    crate::run_dir::write_atomic(&opts.out, to_html(&page)?.as_bytes())?;
+    crate::run::dir::write_atomic(&opts.out, to_html(&page)?.as_bytes())?;
     Ok(page.frames.len())
 }
 

@@ -11,7 +11,7 @@ use hgb_core::graph::Graph;
 use hgb_envs::{Point, PointEnv, Sampling, Segment};
 use serde::Serialize;
 
-use crate::config::MazeMap;
+use crate::run::config::MazeMap;
 
 /// A disk of the env, in its coordinates.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

@@ -16,9 +16,9 @@ use hgb_core::distance::{Distance, DistanceKind};
 use hgb_core::sgm_bound::{PathBound, measure};
 use serde::Serialize;
 
-use crate::distance_map::heat_map;
-use crate::distance_quality::{Quality, quality, random_pairs};
+use crate::commands::distance_quality::{Quality, quality, random_pairs};
 use crate::error::{Error, Result};
+use crate::picture::distance_map::heat_map;
 
 /// What to measure.
 #[derive(Debug, Clone, clap::Args)]
@@ -147,7 +147,7 @@ pub fn distance(opts: &DistanceOptions) -> Result<DistanceReport> {
     }
     let out = opts.out.clone().unwrap_or_else(|| opts.run_dir.clone());
     std::fs::create_dir_all(&out).map_err(Error::io(&out))?;
-    let config = crate::run_dir::read_config(&opts.run_dir)?;
+    let config = crate::run::dir::read_config(&opts.run_dir)?;
     let kind = match config.algorithm.distance.kind {
         DistanceKind::True => DistanceKind::Critic,
         learned => learned,
@@ -157,7 +157,7 @@ pub fn distance(opts: &DistanceOptions) -> Result<DistanceReport> {
         let t = kind.default_thresholds();
         (sgm.tau, sgm.max_distance, sgm.clip_twc) = (t.tau, t.max_distance, t.clip_twc);
     }
-    let report = crate::run_agent::with_learned_distance(
+    let report = crate::run::agent::with_learned_distance(
         &opts.run_dir,
         opts.backend.as_deref(),
         opts.env.as_deref(),
@@ -204,6 +204,6 @@ pub fn distance(opts: &DistanceOptions) -> Result<DistanceReport> {
             })
         },
     )?;
-    crate::run_dir::write_json(&out.join("distance.json"), &report)?;
+    crate::run::dir::write_json(&out.join("distance.json"), &report)?;
     Ok(report)
 }

@@ -10,8 +10,8 @@
 //! In the graph panel each pair of opposite edges is one line; edges that cross a wall are
 //! red, edges cleanup removed during the episode are dashed purple, the plan is yellow. The
 //! env (walls, start and goal disks) and the colours of start and goal are
-//! [`crate::env_picture`]'s, as in `hgb view`; the crossing edges are
-//! [`crate::graph_cmd::wall_crossings`].
+//! [`crate::picture::env`]'s, as in `hgb view`; the crossing edges are
+//! [`crate::commands::graph::wall_crossings`].
 
 use std::path::{Path, PathBuf};
 
@@ -22,9 +22,9 @@ use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
-use crate::env_picture::{self, EnvPicture, REGION_ALPHA, Rgb};
 use crate::error::{Error, Result};
-use crate::snapshot::{self, Snapshot};
+use crate::picture::env::{self, EnvPicture, REGION_ALPHA, Rgb};
+use crate::picture::snapshot::{self, Snapshot};
 
 /// The picture formats, by the output's extension.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -192,7 +192,7 @@ pub fn render(opts: &RenderOptions) -> Result<PathBuf> {
             SIZES.end()
         )));
     }
-    let (config, env) = crate::run_dir::read_picture(&opts.run_dir)?;
+    let (config, env) = crate::run::dir::read_picture(&opts.run_dir)?;
     let (episode, path) = pick(&opts.run_dir, opts.episode)?;
     let out = opts.out.clone().unwrap_or_else(|| {
         opts.run_dir
@@ -203,7 +203,7 @@ pub fn render(opts: &RenderOptions) -> Result<PathBuf> {
     let scene = match &opts.graph {
         None => scene(&snap, &graph, &env, None)?,
         Some(file) => {
-            let loaded = crate::graph_cmd::read(file)?;
+            let loaded = crate::commands::graph::read(file)?;
             let name = file.file_name().map_or_else(
                 || file.display().to_string(),
                 |n| n.to_string_lossy().into_owned(),
@@ -211,7 +211,7 @@ pub fn render(opts: &RenderOptions) -> Result<PathBuf> {
             let close_enough = config.algorithm.planner.close_enough;
             // the plan on the given graph, with the distance its weights come from
             if loaded.distance.is_learned() {
-                crate::run_agent::with_run_distance(&opts.run_dir, None, |d, _| {
+                crate::run::agent::with_run_distance(&opts.run_dir, None, |d, _| {
                     scene(&snap, &loaded.graph, &env, Some((close_enough, &name, d)))
                 })?
             } else {
@@ -221,7 +221,7 @@ pub fn render(opts: &RenderOptions) -> Result<PathBuf> {
         }
     };
     let bytes = picture(&scene, format, opts.size)?;
-    crate::run_dir::write_atomic(&out, &bytes)?;
+    crate::run::dir::write_atomic(&out, &bytes)?;
     Ok(out)
 }
 
@@ -311,8 +311,8 @@ const fn rgb(Rgb(r, g, b): Rgb) -> RGBColor {
 }
 
 const WALL: RGBColor = RGBColor(20, 20, 20);
-const START: RGBColor = rgb(env_picture::START);
-const GOAL: RGBColor = rgb(env_picture::GOAL);
+const START: RGBColor = rgb(env::START);
+const GOAL: RGBColor = rgb(env::GOAL);
 const TRAJECTORY: RGBColor = RGBColor(30, 90, 200);
 const PLAN: RGBColor = RGBColor(240, 190, 0);
 const EDGE: RGBColor = RGBColor(150, 150, 150);
@@ -322,7 +322,7 @@ const REMOVED: RGBColor = RGBColor(150, 40, 200);
 const BUFFER: RGBColor = RGBColor(70, 110, 170);
 
 /// A disk as a polygon in data coordinates.
-fn disk(d: &env_picture::Disk) -> Vec<Xy> {
+fn disk(d: &env::Disk) -> Vec<Xy> {
     let ([cx, cy], r) = (d.center, d.radius);
     (0..64)
         .map(|k| {
@@ -615,7 +615,7 @@ mod tests {
         assert_eq!(s.env.walls, vec![[0.0, 5.0, 8.0, 5.0]]);
 
         let mut pruned = g.clone();
-        crate::graph_cmd::prune_walls(&mut pruned, &env).unwrap();
+        crate::commands::graph::prune_walls(&mut pruned, &env).unwrap();
         let replan = Some((0.5, "pruned.json", &euclidean as &dyn Distance));
         let s = scene(&snap, &pruned, &picture, replan).unwrap();
         assert_eq!(s.crossing_count, 0);

@@ -23,10 +23,10 @@ use hgb_envs::PointEnv;
 use serde::{Deserialize, Serialize};
 
 use crate::backends::{BackendJob, run_on};
-use crate::config::RunConfig;
 use crate::error::{Error, Result};
-use crate::run_dir::RunDir;
-use crate::train::{CHECKPOINT, Summary};
+use crate::run::config::RunConfig;
+use crate::run::dir::RunDir;
+use crate::run::train::{CHECKPOINT, Summary};
 
 /// How the episodes on the new env run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -103,7 +103,7 @@ pub fn continue_on(opts: &OodOptions) -> Result<Summary> {
     if opts.episodes == 0 {
         return Err(Error::Config("ood episodes = 0: must be >= 1".into()));
     }
-    let env_config = crate::config::env_config(&opts.env)?;
+    let env_config = crate::run::config::env_config(&opts.env)?;
     env_config.validate()?;
     let env = PointEnv::new(env_config.clone())?;
     let checkpoint_path = opts.pretrained.join(CHECKPOINT);

@@ -28,8 +28,8 @@ use tokio_stream::StreamExt;
 use tokio_stream::wrappers::WatchStream;
 
 use crate::error::{Error, Result};
-use crate::live::{EditRequest, Live, Refusal};
-use crate::view::Frame;
+use crate::live::state::{EditRequest, Live, Refusal};
+use crate::live::view::Frame;
 
 /// The address `--serve` listens on when given none: loopback, a free port.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:0";
@@ -183,7 +183,11 @@ struct LiveApp {
 }
 
 impl LiveApp {
-    fn frame_json(&self, version: u64, picture: &crate::snapshot::Snapshot) -> Option<Arc<str>> {
+    fn frame_json(
+        &self,
+        version: u64,
+        picture: &crate::picture::snapshot::Snapshot,
+    ) -> Option<Arc<str>> {
         let mut cache = self.frame.lock().unwrap_or_else(|e| e.into_inner());
         if let Some((v, json)) = cache.as_ref()
             && *v == version
@@ -219,7 +223,7 @@ pub fn live(listen: &Listen, run: &Path, env: &PointEnv, live: Arc<Live>) -> Res
     let app = Arc::new(LiveApp {
         live,
         env: env.clone(),
-        page: crate::view::live_html(run, env)?,
+        page: crate::live::view::live_html(run, env)?,
         frame: Mutex::new(None),
     });
     let routes = Router::new()

@@ -1,8 +1,8 @@
 //! A heat map of a distance to one goal over the arena: `d(cell centre, goal)` on a grid of
 //! cells, a colour bar, the interior walls drawn over it and the goal marked, as PNG and SVG.
 //!
-//! Drawn as [`crate::render`] draws (plotters, the embedded font, PNG encoded by `png`),
-//! written atomically as [`crate::run_dir::write_atomic`] writes.
+//! Drawn as [`crate::picture::render`] draws (plotters, the embedded font, PNG encoded by `png`),
+//! written atomically as [`crate::run::dir::write_atomic`] writes.
 
 use std::path::Path;
 
@@ -10,9 +10,9 @@ use hgb_envs::PointEnv;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::env_picture::GOAL;
 use crate::error::{Error, Result};
-use crate::render::{encode_png, fail, register_font};
+use crate::picture::env::GOAL;
+use crate::picture::render::{encode_png, fail, register_font};
 
 /// The size of both pictures in pixels, `(width, height)`.
 pub const HEAT_MAP_SIZE: (u32, u32) = (900, 800);
@@ -116,8 +116,8 @@ pub fn heat_map<E: Into<Error>>(
     }
     let png_bytes = picture(&grid, false)?;
     let svg_bytes = picture(&grid, true)?;
-    crate::run_dir::write_atomic(png, &png_bytes)?;
-    crate::run_dir::write_atomic(svg, &svg_bytes)
+    crate::run::dir::write_atomic(png, &png_bytes)?;
+    crate::run::dir::write_atomic(svg, &svg_bytes)
 }
 
 /// The picture of `grid`, as SVG text or PNG bytes.
@@ -265,7 +265,7 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, grid: &HeatGrid) -> R
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::distance_quality::Batch;
+    use crate::commands::distance_quality::Batch;
 
     fn euclidean(batch: &[(&[f32], &[f32])]) -> Result<Vec<f32>> {
         Ok(batch

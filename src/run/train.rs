@@ -17,11 +17,11 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use crate::backends::{BackendJob, run_on};
-use crate::config::RunConfig;
 use crate::error::{Error, Result};
-use crate::live::Live;
-use crate::run_dir::{EDITS, EVALS, RunDir, read_config};
-use crate::snapshot::{self, Snapshot};
+use crate::live::state::Live;
+use crate::picture::snapshot::{self, Snapshot};
+use crate::run::config::RunConfig;
+use crate::run::dir::{EDITS, EVALS, RunDir, read_config};
 
 /// The checkpoint's file name in a run directory.
 pub const CHECKPOINT: &str = "checkpoint.safetensors";
@@ -266,7 +266,7 @@ impl<E: GoalEnv> BackendJob for TrainJob<'_, E> {
                 let edits = dir.path().join(EDITS);
                 let written = edits.exists();
                 if written {
-                    runner.recover_edits(crate::run_dir::read_edits(&edits)?)?;
+                    runner.recover_edits(crate::run::dir::read_edits(&edits)?)?;
                 }
                 if written || !runner.edits().is_empty() {
                     dir.write(EDITS, hgb_core::edits::to_jsonl(runner.edits())?.as_bytes())?;
@@ -414,7 +414,7 @@ fn write_results<B: Backend>(
         &agent.ddpg().critics_to_safetensors()?,
     )?;
     if let Some(n) = agent.ddpg().normalizer() {
-        dir.write_json(crate::run_agent::NORMALIZER, n)?;
+        dir.write_json(crate::run::agent::NORMALIZER, n)?;
     }
     let graph = agent
         .memory()

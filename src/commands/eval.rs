@@ -20,10 +20,10 @@ use hgb_envs::PointEnv;
 use serde::Serialize;
 
 use crate::backends::{BackendJob, run_on};
-use crate::config::RunConfig;
 use crate::error::{Error, Result};
-use crate::run_agent::Weights;
-use crate::run_dir::read_config;
+use crate::run::agent::Weights;
+use crate::run::config::RunConfig;
+use crate::run::dir::read_config;
 
 /// What to evaluate.
 #[derive(Debug, Clone, clap::Args)]
@@ -133,7 +133,7 @@ pub fn eval(opts: &EvalOptions) -> Result<EvalReport> {
                     "--graph-out needs a graph: this is an H-DDPG run; pass --graph FILE".into(),
                 ));
             }
-            Some(input) if crate::graph_cmd::same_file(out, input) => {
+            Some(input) if crate::commands::graph::same_file(out, input) => {
                 return Err(Error::Edit(format!(
                     "--graph-out {} is the input graph; choose another name",
                     out.display()
@@ -144,7 +144,7 @@ pub fn eval(opts: &EvalOptions) -> Result<EvalReport> {
     }
     let graph = graph_path
         .as_ref()
-        .map(|path| crate::graph_cmd::read(path).map(|loaded| (path.clone(), loaded)))
+        .map(|path| crate::commands::graph::read(path).map(|loaded| (path.clone(), loaded)))
         .transpose()?;
     let kind = config.algorithm.distance.kind;
     if let Some((path, loaded)) = &graph
@@ -244,7 +244,7 @@ impl BackendJob for EvalJob<'_> {
         }
         if let (Some(out), Some(memory)) = (&opts.graph_out, agent.memory()) {
             let file = GraphFile::from_graph(memory.sgm.graph(), env.name(), agent.distance_kind());
-            crate::run_dir::write_atomic(out, file.to_json().as_bytes())?;
+            crate::run::dir::write_atomic(out, file.to_json().as_bytes())?;
         }
         Ok(EvalReport {
             agent: a.agent.name().to_string(),

@@ -22,7 +22,7 @@ use hgb_core::experiment::EpisodeRecord;
 use prost::Message;
 
 use crate::error::{Error, Result};
-use crate::run_dir::write_atomic;
+use crate::run::dir::write_atomic;
 
 /// The start of every event file's name; TensorBoard finds files by it.
 pub const PREFIX: &str = "events.out.tfevents.";

@@ -119,7 +119,7 @@ impl Snapshot {
         let path = dir.join(file_name(self.episode));
         let bytes =
             serde_json::to_vec(self).map_err(Error::json_write(path.display().to_string()))?;
-        crate::run_dir::write_atomic(&path, &bytes)?;
+        crate::run::dir::write_atomic(&path, &bytes)?;
         Ok(path)
     }
 

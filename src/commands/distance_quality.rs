@@ -3,7 +3,7 @@
 //! pairs of free points of the arena, beside the euclidean distance's.
 //!
 //! The pieces of `hgb distance`: [`spearman`], [`random_pairs`], [`quality`]; the heat map of
-//! a distance to one goal is [`crate::distance_map`]. A distance is any batched function of
+//! a distance to one goal is [`crate::picture::distance_map`]. A distance is any batched function of
 //! `(from, to)` pairs, so the learned one (the critic's) and the exact ones are measured
 //! alike.
 
@@ -13,7 +13,7 @@ use serde::Serialize;
 
 /// What a batched distance is called with: pairs `(from, to)` of states, the same as
 /// `&[(&[f32], &[f32])]` in the signatures of [`quality`] and
-/// [`heat_map`](crate::distance_map::heat_map).
+/// [`heat_map`](crate::picture::distance_map::heat_map).
 pub type Batch<'a, 'b> = [(&'a [f32], &'b [f32])];
 
 /// The stream of [`rng_for`]`(seed, ·)` that [`random_pairs`] draws from.

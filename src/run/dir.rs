@@ -1,6 +1,6 @@
 //! The files a run writes: `config.toml`, `episodes.csv`, `graph.json`,
 //! `actor.safetensors`, `critic.safetensors`, `summary.json`, TensorBoard's
-//! `events.out.tfevents.*` ([`crate::tensorboard`]) and, with hand edits, `edits.jsonl`.
+//! `events.out.tfevents.*` ([`crate::run::tensorboard`]) and, with hand edits, `edits.jsonl`.
 //! Whole files are written atomically (a temporary file in the same directory, synced, then
 //! renamed), so a reader never sees half a file; `episodes.csv` and the event file grow a
 //! row, flushed, per episode.
@@ -12,15 +12,15 @@ use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::env_picture::EnvPicture;
+use crate::picture::env::EnvPicture;
 use hgb_core::edits::Edit;
 use hgb_core::experiment::{EpisodeRecord, EvalRecord};
 use hgb_envs::PointEnv;
 use serde::Serialize;
 
-use crate::config::RunConfig;
 use crate::error::{Error, Result};
-use crate::tensorboard::EventFile;
+use crate::run::config::RunConfig;
+use crate::run::tensorboard::EventFile;
 
 /// The bytes of the file `name` of the run directory `dir`; a missing or unreadable one is
 /// an I/O error naming its path, with the OS's reason as its source.

@@ -15,9 +15,9 @@ use hgb_core::tensor::Backend;
 use hgb_envs::PointEnv;
 
 use crate::backends::{BackendJob, run_on};
-use crate::config::RunConfig;
 use crate::error::{Error, Result};
-use crate::run_dir::{read_config, read_file};
+use crate::run::config::RunConfig;
+use crate::run::dir::{read_config, read_file};
 
 /// The file of a run's input statistics (`ddpg.normalize`), beside its weights.
 pub const NORMALIZER: &str = "normalizer.json";

@@ -47,7 +47,7 @@ pub fn read(path: &Path) -> Result<Loaded> {
     };
     let (file, graph) = match GraphFile::read(&text) {
         Ok(read) => read,
-        Err(not_a_graph) => match crate::snapshot::Snapshot::read(path) {
+        Err(not_a_graph) => match crate::picture::snapshot::Snapshot::read(path) {
             Ok((snap, graph)) => (snap.graph, graph),
             Err(_) => return Err(wrap(not_a_graph)),
         },
@@ -69,7 +69,7 @@ pub fn write(out: &Path, input: &Path, like: &Loaded, graph: &Graph) -> Result<(
         )));
     }
     let file = like.file_of(graph);
-    crate::run_dir::write_atomic(out, file.to_json().as_bytes())
+    crate::run::dir::write_atomic(out, file.to_json().as_bytes())
 }
 
 /// Whether two paths name the same existing file.

@@ -11,7 +11,7 @@
 //! Coverage is measured on a grid of `--cell`-sided cells over the arena: a cell is covered
 //! when its centre is within `--radius` (euclidean, the SPEC's `close_enough`) of a node, or
 //! of a state of the snapshot's sample of the replay buffer (at most
-//! [`crate::snapshot::MAX_BUFFER_STATES`] states, an even stride: the picture of the buffer
+//! [`crate::picture::snapshot::MAX_BUFFER_STATES`] states, an even stride: the picture of the buffer
 //! at that density).
 
 use std::fmt;
@@ -24,9 +24,9 @@ use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::render::{fail, register_font};
-use crate::run_dir::csv_error;
-use crate::snapshot::{self, Snapshot};
+use crate::picture::render::{fail, register_font};
+use crate::picture::snapshot::{self, Snapshot};
+use crate::run::dir::csv_error;
 
 /// What to diagnose.
 #[derive(Debug, Clone, clap::Args)]
@@ -216,7 +216,7 @@ pub fn row(
 
 /// The rows of every snapshot of the run in `dir`, written to `dir/diagnostics.csv`.
 pub fn diagnose_run(dir: &Path, opts: &DiagnoseOptions) -> Result<Vec<Row>> {
-    let (_, env) = crate::run_dir::read_env(dir)?;
+    let (_, env) = crate::run::dir::read_env(dir)?;
     let snapshots = snapshot::list(dir)?;
     if snapshots.is_empty() {
         return Err(Error::Run {
@@ -238,7 +238,7 @@ pub fn diagnose_run(dir: &Path, opts: &DiagnoseOptions) -> Result<Vec<Row>> {
         path: path.clone(),
         source: e.into_error(),
     })?;
-    crate::run_dir::write_atomic(&path, &bytes)?;
+    crate::run::dir::write_atomic(&path, &bytes)?;
     Ok(rows)
 }
 
@@ -390,7 +390,7 @@ pub fn diagnose(opts: &DiagnoseOptions) -> Result<Report> {
         windows: windows(&runs, opts.window),
     };
     if let Some(path) = &opts.plot {
-        crate::run_dir::write_atomic(path, plot(&report.windows)?.as_bytes())?;
+        crate::run::dir::write_atomic(path, plot(&report.windows)?.as_bytes())?;
     }
     Ok(report)
 }
