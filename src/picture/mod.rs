@@ -3,7 +3,7 @@
 //! - [`snapshot`]: what an episode looked like every few episodes (graph, trajectory, plan);
 //! - [`render`]: `hgb render`: the four panels of the thesis's figure 23 as SVG or PNG;
 //! - [`distance_map`]: a heat map of a distance to one goal over the arena, PNG and SVG;
-//! - [`env`]: the env as `render` and `view` both draw it (walls, start and goal disks,
+//! - [`env`](mod@env): the env as `render` and `view` both draw it (walls, start and goal disks,
 //!   their colours).
 
 pub mod distance_map;
