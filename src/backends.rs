@@ -144,7 +144,12 @@ pub trait BackendJob {
 
 /// The names of the backends compiled into this build.
 pub fn compiled() -> Vec<&'static str> {
-    KNOWN
+    compiled_among(KNOWN)
+}
+
+/// The names of the backends of `known` that are compiled in.
+fn compiled_among(known: &[Known]) -> Vec<&'static str> {
+    known
         .iter()
         .filter(|k| k.compiled)
         .map(|k| k.name)
@@ -178,12 +183,7 @@ fn refusal_among(known: &[Known], name: &str) -> Error {
         },
         _ => Error::UnknownBackend {
             name: name.to_string(),
-            compiled: known
-                .iter()
-                .filter(|k| k.compiled)
-                .map(|k| k.name)
-                .collect::<Vec<_>>()
-                .join(", "),
+            compiled: compiled_among(known).join(", "),
         },
     }
 }
