@@ -196,7 +196,7 @@ fn main() -> anyhow::Result<()> {
         successes.push(usize::from(record.success));
     }
     let last_50 = &successes[successes.len().saturating_sub(50)..];
-    let graph = runner.agent().memory().map(|m| m.sgm.graph());
+    let graph = runner.agent().memory().map(|m| m.graph());
     println!(
         "HGB-DDPG on four-rooms: {} of {episodes} episodes reached their goal ({} of the last {}); graph of {} nodes, {} edges",
         successes.iter().sum::<usize>(),

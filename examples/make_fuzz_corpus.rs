@@ -44,7 +44,7 @@ fn main() {
     write("checkpoint", "after-one-episode.safetensors", &second);
 
     let memory = runner.agent().memory().expect("an HGB agent");
-    let graph = GraphFile::from_graph(memory.sgm.graph(), "hooks-mid", DistanceKind::True);
+    let graph = GraphFile::from_graph(memory.graph(), "hooks-mid", DistanceKind::True);
     write("graph_json", "hooks-mid.json", graph.to_json().as_bytes());
     let tiny = r#"{"env":"e","distance":"true","nodes":[{"id":0,"state":[0.0,0.0]},{"id":3,"state":[1.0,0.0]}],"edges":[{"from":0,"to":3,"weight":1.0}]}"#;
     write("graph_json", "tiny.json", tiny.as_bytes());

@@ -62,7 +62,7 @@ fn outcome(r: &Runner<NativeBackend>) -> (Vec<String>, Vec<u8>, String, Vec<Edit
         })
         .collect();
     let ddpg = r.agent().ddpg();
-    let graph = r.agent().memory().unwrap().sgm.graph();
+    let graph = r.agent().memory().unwrap().graph();
     (
         records,
         ddpg.critics_to_safetensors().unwrap(),
@@ -80,7 +80,7 @@ fn edits_after(config: &Config, episodes: usize) -> Vec<GraphEdit> {
     for _ in 0..episodes {
         r.episode(&mut e, Phase::Train).unwrap();
     }
-    let g = r.agent().memory().unwrap().sgm.graph();
+    let g = r.agent().memory().unwrap().graph();
     let state = |n| g.state(n).unwrap().to_vec();
     let (a, b, _) = g
         .edges()
@@ -159,7 +159,7 @@ fn scheduled_edits_hold_through_rebuilds_and_resume_bit_identical() {
         let agent = reference.agent();
         let env = env();
         let d = agent.distance(&env);
-        let sgm = &agent.memory().unwrap().sgm;
+        let sgm = agent.memory().unwrap().sgm();
         let tau = sgm.config().tau;
         // the critic that grew the graph has trained since: only the true distance can be
         // asked again; with the critic's, the states themselves must stay out

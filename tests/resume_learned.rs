@@ -53,7 +53,7 @@ fn outcome(r: &Runner<NativeBackend>) -> (Vec<String>, Vec<u8>, Vec<u8>, String)
         })
         .collect();
     let ddpg = r.agent().ddpg();
-    let graph = r.agent().memory().unwrap().sgm.graph();
+    let graph = r.agent().memory().unwrap().graph();
     (
         records,
         ddpg.actor()
@@ -99,7 +99,7 @@ fn resume_is_bit_identical_with_her_and_each_learned_distance() {
         assert!(a.2 == b.2, "{what}: critics differ");
         assert_eq!(a.3, b.3, "{what}: graph differs");
         assert!(
-            reference.agent().memory().unwrap().sgm.graph().node_count() > 10,
+            reference.agent().memory().unwrap().graph().node_count() > 10,
             "{what}: the graph is empty, the test shows nothing"
         );
     }
@@ -123,7 +123,7 @@ fn resume_is_bit_identical_with_a_reservoir_and_kept_removals() {
     let memory = |r: &Runner<NativeBackend>| {
         let agent = r.agent();
         (
-            agent.memory().unwrap().sgm.vetoes().clone(),
+            agent.memory().unwrap().sgm().vetoes().clone(),
             agent.visited().unwrap().clone(),
         )
     };

@@ -87,22 +87,27 @@ class IsSuccess(gymnasium.Wrapper):
         return self.env.unwrapped.compute_reward(achieved_goal, desired_goal, info)
 
 
-def run_sb3(algo: str, maze: str, seed: int, steps: int, every: int) -> list[tuple[int, float]]:
-    import torch
+def sb3_model(algo: str, env: gymnasium.Env, seed: int):
+    """SB3's ``sac`` or ``ddpg`` with HER, as the module's docstring says."""
     from stable_baselines3 import DDPG, SAC, HerReplayBuffer
-    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.noise import NormalActionNoise
 
-    torch.set_num_threads(1)
-    env, eval_env = make(maze), make(maze)
     her = dict(replay_buffer_class=HerReplayBuffer, learning_starts=1000,
                replay_buffer_kwargs=dict(goal_selection_strategy="future", n_sampled_goal=4))
     if algo == "sac":
-        model = SAC("MultiInputPolicy", env, seed=seed, verbose=0, **her)
-    else:
-        n = env.action_space.shape[0]
-        noise = NormalActionNoise(np.zeros(n), 0.1 * np.ones(n))
-        model = DDPG("MultiInputPolicy", env, seed=seed, verbose=0, action_noise=noise, **her)
+        return SAC("MultiInputPolicy", env, seed=seed, verbose=0, **her)
+    n = env.action_space.shape[0]
+    noise = NormalActionNoise(np.zeros(n), 0.1 * np.ones(n))
+    return DDPG("MultiInputPolicy", env, seed=seed, verbose=0, action_noise=noise, **her)
+
+
+def run_sb3(algo: str, maze: str, seed: int, steps: int, every: int) -> list[tuple[int, float]]:
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    torch.set_num_threads(1)
+    env, eval_env = make(maze), make(maze)
+    model = sb3_model(algo, env, seed)
     evals: list[tuple[int, float]] = []
 
     class Evaluate(BaseCallback):

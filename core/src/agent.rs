@@ -12,11 +12,12 @@ use crate::distance::{Distance, DistanceConfig, DistanceKind, KnownPairs};
 use crate::edits::{GraphEdit, Vetoes};
 use crate::env::{EnvSpec, GoalEnv};
 use crate::error::{Error, Result};
-use crate::graph::Graph;
+use crate::graph::{Graph, NodeIndex};
 use crate::graph_file::GraphFile;
+use crate::memory::{Memory, Route, RouteLog};
 use crate::noise::{NoiseConfig, OuNoise};
 use crate::normalizer::Normalizer;
-use crate::planner::{Ends, Fallback, Plan, PlannerConfig, Reached};
+use crate::planner::{Ends, PlannerConfig, Reached};
 use crate::replay::{Relabel, ReplayBuffer, Transition};
 use crate::reservoir::Reservoir;
 use crate::sgm::{DistanceTable, RebuildFrom, Sgm, SgmConfig};
@@ -58,15 +59,6 @@ impl AgentKind {
             AgentKind::Hgb => "HGB-DDPG",
         }
     }
-}
-
-/// The graph memory of HGB-DDPG: the SGM and the planner's parameters.
-#[derive(Debug, Clone)]
-pub struct Memory {
-    /// The Sparse Graphical Memory: the graph, its TWC insertion, cleanup and rebuilds.
-    pub sgm: Sgm,
-    /// How plans are made and followed on the graph.
-    pub planner: PlannerConfig,
 }
 
 /// How actions are chosen in an episode.
@@ -156,6 +148,19 @@ pub struct EpisodeOutcome {
     /// The edges cleanup removed, as `(from, to)` node ids, in the order it removed them
     /// (`removed_edges` of them).
     pub removed: Vec<(usize, usize)>,
+}
+
+impl EpisodeOutcome {
+    /// Records what the episode's route did: its plans, waypoints and cleanups.
+    fn follow(&mut self, log: &RouteLog) {
+        let ids = |(a, b): &(NodeIndex, NodeIndex)| (a.index(), b.index());
+        self.plans = log.plans;
+        self.first_plan = (log.first_plan.as_ref()).map(|p| p.iter().map(|n| n.index()).collect());
+        self.first_ends = log.first_ends;
+        self.waypoints_reached = log.waypoints_reached;
+        self.removed = log.removed.iter().map(ids).collect();
+        self.removed_edges = self.removed.len();
+    }
 }
 
 /// The agent's state besides its tensors: everything a checkpoint needs to continue exactly.
@@ -317,10 +322,7 @@ impl<B: Backend> Agent<B> {
             noise: OuNoise::new(noise, spec.action_dim),
             distance: distance.kind,
             replay,
-            memory: memory.map(|(sgm, planner)| Memory {
-                sgm: Sgm::new(sgm),
-                planner,
-            }),
+            memory: memory.map(|(sgm, planner)| Memory::from_parts(Sgm::new(sgm), planner)),
             spec,
         })
     }
@@ -332,7 +334,7 @@ impl<B: Backend> Agent<B> {
             .memory
             .as_ref()
             .filter(|_| self.distance.is_learned())
-            .and_then(|m| m.sgm.table());
+            .and_then(|m| m.sgm().table());
         if let Some(t) = table.filter(|t| !t.ids.is_empty()) {
             let n = t.ids.len();
             file.insert(GRAPH_DISTANCES, vec![n, n], t.d.concat());
@@ -344,12 +346,12 @@ impl<B: Backend> Agent<B> {
             graph: self
                 .memory
                 .as_ref()
-                .map(|m| GraphFile::from_graph(m.sgm.graph(), "checkpoint", self.distance)),
+                .map(|m| m.to_file("checkpoint", self.distance)),
             graph_table: table.map(|t| t.ids.clone()),
             vetoes: self
                 .memory
                 .as_ref()
-                .map(|m| m.sgm.vetoes().clone())
+                .map(|m| m.sgm().vetoes().clone())
                 .filter(|v| !v.is_empty()),
             visited: self.visited.clone(),
             normalizer: self.ddpg.normalizer().cloned(),
@@ -384,7 +386,7 @@ impl<B: Backend> Agent<B> {
                 ));
             }
         }
-        let mut sgm = self.memory.as_ref().map(|m| m.sgm.clone());
+        let mut sgm = self.memory.as_ref().map(|m| m.sgm().clone());
         if let (Some(sgm), Some(graph)) = (&mut sgm, graph) {
             *sgm.graph_mut() = graph;
             if let Some(vetoes) = state.vetoes {
@@ -421,7 +423,7 @@ impl<B: Backend> Agent<B> {
         self.replay = state.replay;
         self.visited = state.visited;
         if let (Some(memory), Some(sgm)) = (&mut self.memory, sgm) {
-            memory.sgm = sgm;
+            *memory.sgm_mut() = sgm;
         }
         Ok(())
     }
@@ -439,10 +441,7 @@ impl<B: Backend> Agent<B> {
                     }
                     r
                 });
-                self.memory = Some(Memory {
-                    sgm: Sgm::new(sgm),
-                    planner,
-                })
+                self.memory = Some(Memory::from_parts(Sgm::new(sgm), planner))
             }
             (None, true) => {
                 self.memory = None;
@@ -516,7 +515,7 @@ impl<B: Backend> Agent<B> {
         let memory = self.memory.as_mut().ok_or_else(|| {
             Error::Graph("this agent has no graph memory (H-DDPG); it cannot use a graph".into())
         })?;
-        *memory.sgm.graph_mut() = graph;
+        *memory.sgm_mut().graph_mut() = graph;
         Ok(())
     }
 
@@ -529,7 +528,7 @@ impl<B: Backend> Agent<B> {
             Error::Graph("this agent has no graph memory (H-DDPG); it cannot be edited".into())
         })?;
         let d = GraphDistance::new(self.distance, &self.ddpg, env);
-        memory.sgm.edit(edit, &d)
+        memory.sgm_mut().edit(edit, &d)
     }
 
     /// Rebuilds the graph, with the agent's distance for `env`, from every state a stored
@@ -539,10 +538,10 @@ impl<B: Backend> Agent<B> {
         if let Some(memory) = &mut self.memory {
             let d = GraphDistance::new(self.distance, &self.ddpg, env);
             match &self.visited {
-                Some(r) => memory.sgm.rebuild(r.states(), &d)?,
+                Some(r) => memory.rebuild(r.states(), &d)?,
                 None => {
                     let states: Vec<Cow<[f32]>> = buffer_states(&self.replay, &self.spec).collect();
-                    memory.sgm.rebuild(states.iter().map(|s| &**s), &d)?
+                    memory.rebuild(states.iter().map(|s| &**s), &d)?
                 }
             }
         }
@@ -663,11 +662,7 @@ impl<B: Backend> Agent<B> {
             waypoints_reached: 0,
             removed: Vec::new(),
         };
-        let mut plan: Option<Plan> = None;
-        // The ends Dijkstra last found no path between, and the graph's stamp then: with no
-        // path it searches all that is reachable from the start, and it would do so again at
-        // every step while nothing changes.
-        let mut no_path: Option<(Ends, u64)> = None;
+        let mut route = Route::new();
         // The networks do not change within an episode, so a learned distance is the same
         // each time a pair is asked: the last candidate's batch (to and from every node) and
         // localisation's own are kept, and localisation, which runs at every step without a
@@ -679,51 +674,32 @@ impl<B: Backend> Agent<B> {
             let here = spec.node(&obs.achieved_goal, &obs.observation);
             // Plan at the start, after a cleanup, and whenever there is none. A plan whose
             // waypoints are all reached stays: the episode's goal is then the target.
-            if let (true, Some(memory)) = (planning, &mut self.memory) {
-                let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
-                let ce = memory.planner.close_enough;
-                if plan.is_none() {
-                    let graph = memory.sgm.graph();
-                    let read = known.reading(&d);
-                    let ends = Plan::localise(graph, &here, &obs.desired_goal, &read, ce)?;
-                    out.first_ends.get_or_insert(ends);
-                    let known = (ends, graph.stamp());
-                    if no_path != Some(known) {
-                        plan = Plan::between(graph, ends);
-                        no_path = plan.is_none().then_some(known);
-                    }
-                    if plan.is_none() && memory.planner.fallback == Fallback::Nearest {
-                        plan = Plan::toward(graph, ends, &obs.desired_goal, &read)?;
-                    }
-                    out.plans += plan.is_some() as usize;
-                    if let (None, Some(p)) = (&out.first_plan, &plan) {
-                        out.first_plan = Some(p.waypoints().iter().map(|n| n.index()).collect());
-                    }
-                }
-                if let Some(p) = &mut plan {
+            let waypoint = match (planning, &mut self.memory) {
+                (true, Some(memory)) => {
+                    let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
                     let reach = ReachDistance {
                         d: &d,
                         env: &*env,
                         spec,
-                        rule: memory.planner.reached,
+                        rule: memory.planner().reached,
                     };
-                    let passed = p.skip_reached(memory.sgm.graph(), &here, &reach, ce)?;
-                    out.waypoints_reached += passed;
-                    if memory.planner.removals_in_a_row && opts.cleanup {
-                        for (a, b) in p.passed_edges(passed) {
-                            memory.sgm.clear_strikes(a, b, &d)?;
-                        }
-                    }
+                    let read = known.reading(&d);
+                    let w = route.waypoint(
+                        memory,
+                        &here,
+                        &obs.desired_goal,
+                        &read,
+                        &reach,
+                        opts.cleanup,
+                    )?;
+                    w.and_then(|w| memory.graph().state(w)).map(<[f32]>::to_vec)
                 }
-            }
-            let waypoint = plan.as_ref().and_then(|p| p.current()).and_then(|w| {
-                let memory = self.memory.as_ref()?;
-                Some((w, memory.sgm.graph().state(w)?.to_vec()))
-            });
+                _ => None,
+            };
             // the actor heads for the waypoint's goal
             let goal = waypoint
                 .as_ref()
-                .map_or(&obs.desired_goal[..], |(_, s)| spec.node_goal(s))
+                .map_or(&obs.desired_goal[..], |s| spec.node_goal(s))
                 .to_vec();
             let action = self.action(env, opts.policy, &obs.observation, &goal, rngs)?;
             let step = env.step(&action)?;
@@ -739,16 +715,16 @@ impl<B: Backend> Agent<B> {
             out.success |= step.terminated;
 
             let next = spec.node(&step.obs.achieved_goal, &step.obs.observation);
-            let reached = match (&waypoint, &self.memory) {
-                (Some((_, w)), Some(memory)) => {
+            let reached = match (planning, &self.memory) {
+                (true, Some(memory)) => {
                     let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
                     let reach = ReachDistance {
                         d: &d,
                         env: &*env,
                         spec,
-                        rule: memory.planner.reached,
+                        rule: memory.planner().reached,
                     };
-                    Some(reach.one(&next, w)? <= memory.planner.close_enough)
+                    memory.reached(&route, &next, &reach)?
                 }
                 _ => None,
             };
@@ -768,8 +744,8 @@ impl<B: Backend> Agent<B> {
             if opts.store {
                 let (reward, terminated) = match (reached, &self.memory) {
                     (Some(true), Some(memory)) => (
-                        memory.planner.waypoint_reward,
-                        step.terminated || memory.planner.waypoint_terminal,
+                        memory.planner().waypoint_reward,
+                        step.terminated || memory.planner().waypoint_terminal,
                     ),
                     _ => (step.reward, step.terminated),
                 };
@@ -786,34 +762,18 @@ impl<B: Backend> Agent<B> {
             }
             if let (true, Some(memory)) = (opts.grow_graph, &mut self.memory) {
                 let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
-                memory.sgm.consider(&next, &known.recording(&d))?;
+                memory.add(&next, &known.recording(&d))?;
             }
-            if let (Some(false), Some(p), Some(memory)) = (reached, &mut plan, &mut self.memory)
-                && p.count_try() > memory.planner.max_tries
-                && opts.cleanup
-            {
-                if let (Some(from), Some(to)) = (p.previous(), p.current()) {
-                    let keep_after = memory.planner.keep_removed_after;
-                    let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
-                    for (a, b) in [(from, to), (to, from)] {
-                        let removed = if keep_after > 0 {
-                            memory.sgm.remove_edge_counted(a, b, keep_after, &d)?
-                        } else {
-                            memory.sgm.remove_edge(a, b)
-                        };
-                        if removed {
-                            out.removed_edges += 1;
-                            out.removed.push((a.index(), b.index()));
-                        }
-                    }
-                }
-                plan = None;
+            if let Some(memory) = &mut self.memory {
+                let d = GraphDistance::new(self.distance, &self.ddpg, &*env);
+                route.stepped(memory, reached, opts.cleanup, &d)?;
             }
             obs = step.obs;
             if step.terminated || step.truncated {
                 if opts.store {
                     self.replay.end_episode();
                 }
+                out.follow(route.log());
                 return Ok(out);
             }
         }

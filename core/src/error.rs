@@ -68,6 +68,10 @@ pub enum Error {
         #[source]
         source: serde_json::Error,
     },
+    /// A distance that answered something unusable: another number of distances than pairs
+    /// asked, NaN or a negative one, or an error of its own (a Python distance's exception).
+    #[error("distance: {0}")]
+    Distance(String),
     /// A graph file or graph edit that is invalid.
     #[error("graph: {0}")]
     Graph(String),

@@ -346,7 +346,7 @@ const EVAL_STREAM: u64 = 5;
 /// assert_eq!(runner.records().len(), 3);
 /// // every episode lasts at least 5 steps, so the buffer held a batch from the start
 /// assert_eq!(runner.updates(), 3 * 10);
-/// assert!(runner.agent().memory().is_some_and(|m| m.sgm.graph().node_count() > 0));
+/// assert!(runner.agent().memory().is_some_and(|m| m.graph().node_count() > 0));
 /// # Ok::<(), hgb_core::Error>(())
 /// ```
 #[derive(Debug)]
@@ -500,7 +500,7 @@ impl<B: Backend> Runner<B> {
             // which a checkpoint older than its `vetoes` field does not store
             if !vetoes_stored {
                 memory
-                    .sgm
+                    .sgm_mut()
                     .set_vetoes(Vetoes::of(state.edits.iter().map(|e| &e.edit)));
             }
         }
@@ -766,7 +766,7 @@ impl<B: Backend> Runner<B> {
             }
             Phase::Frozen => None,
         };
-        let graph = self.agent.memory().map(|m| m.sgm.graph());
+        let graph = self.agent.memory().map(|m| m.graph());
         let record = EpisodeRecord {
             episode: self.next_episode,
             success: out.success as u8,

@@ -20,6 +20,7 @@ pub mod experiment;
 pub mod fpu;
 pub mod graph;
 pub mod graph_file;
+pub mod memory;
 pub mod native;
 pub mod nn;
 pub mod noise;

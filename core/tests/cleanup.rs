@@ -18,7 +18,7 @@ fn cleanup_removes_exactly_the_failed_edges_and_replans() {
     };
     let mut agent = small_agent(&env, true);
     // A (0,0) -> B (1,0) -> C (2,0), plus a direct A -> C that costs more, and D off the way.
-    let graph = agent.memory_mut().unwrap().sgm.graph_mut();
+    let graph = agent.memory_mut().unwrap().sgm_mut().graph_mut();
     let [a, b, c, d] =
         [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [0.0, 3.0]].map(|s| graph.add_node(s.to_vec()));
     for (x, y, w) in [
@@ -60,7 +60,7 @@ fn cleanup_removes_exactly_the_failed_edges_and_replans() {
     );
     assert_eq!(out.trajectory, vec![vec![0.0, 0.0]; 21]);
     assert_eq!(out.goal, vec![2.2, 0.0]);
-    let graph = agent.memory().unwrap().sgm.graph();
+    let graph = agent.memory().unwrap().graph();
     let mut left: Vec<(usize, usize)> = graph
         .edges()
         .map(|(x, y, _)| (x.index(), y.index()))

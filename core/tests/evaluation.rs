@@ -44,7 +44,7 @@ fn evaluations_change_nothing_of_the_run() {
     assert_eq!(run(&mut plain, 8), run(&mut evaluated, 8));
     assert!(plain.evals().is_empty());
     let graph = |r: &Runner<NativeBackend>| {
-        let g = r.agent().memory().unwrap().sgm.graph();
+        let g = r.agent().memory().unwrap().graph();
         (g.node_count(), g.edges().collect::<Vec<_>>())
     };
     assert_eq!(graph(&plain), graph(&evaluated));

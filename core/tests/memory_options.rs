@@ -37,7 +37,7 @@ fn edges_after_cleanups_and_rebuilds(
     for e in 0..episodes {
         let b = if e + 1 == episodes { b_last } else { 0.8 };
         let states: Vec<Vec<f32>> = [0.0, b, 1.6].iter().map(|&x| vec![x, 0.0]).collect();
-        let sgm = &mut agent.memory_mut().unwrap().sgm;
+        let sgm = &mut agent.memory_mut().unwrap().sgm_mut();
         sgm.rebuild(states.iter().map(Vec::as_slice), &euclidean)
             .unwrap();
         if e == 0 {
@@ -45,7 +45,7 @@ fn edges_after_cleanups_and_rebuilds(
             assert_eq!(sgm.graph().edge_count(), 4);
         }
         let out = episode_on_the_graph(&mut agent, &mut env);
-        let sgm = &mut agent.memory_mut().unwrap().sgm;
+        let sgm = &mut agent.memory_mut().unwrap().sgm_mut();
         sgm.rebuild(states.iter().map(Vec::as_slice), &euclidean)
             .unwrap();
         let x = |n| sgm.graph().state(n).unwrap()[0];
@@ -111,7 +111,7 @@ fn leftmost_node_after_rebuild(rebuild_from: RebuildFrom) -> f32 {
         assert_eq!(xs, want);
     }
     agent.rebuild_graph(&env).unwrap();
-    let graph = &agent.memory().unwrap().sgm.graph();
+    let graph = &agent.memory().unwrap().graph();
     graph
         .nodes()
         .map(|(_, s)| s[0])
@@ -143,7 +143,7 @@ fn still_episode(
         steps: 0,
     };
     let mut agent = agent_with(&env, Some((SgmConfig::default(), planner)), 100);
-    let graph = agent.memory_mut().unwrap().sgm.graph_mut();
+    let graph = agent.memory_mut().unwrap().sgm_mut().graph_mut();
     let nodes: Vec<_> = xs.iter().map(|&x| graph.add_node(vec![x, 0.0])).collect();
     for &(a, b) in joined {
         let w = (xs[a] - xs[b]).abs();
@@ -223,7 +223,7 @@ fn strikes_and_edge_after_travelling(in_a_row: bool) -> (usize, bool) {
         sgm.rebuild(states.iter().map(Vec::as_slice), &euclidean)
             .unwrap();
     };
-    let sgm = &mut agent.memory_mut().unwrap().sgm;
+    let sgm = &mut agent.memory_mut().unwrap().sgm_mut();
     sgm.rebuild(states.iter().map(Vec::as_slice), &euclidean)
         .unwrap();
     remove_a_b_and_rebuild(sgm);
@@ -231,7 +231,7 @@ fn strikes_and_edge_after_travelling(in_a_row: bool) -> (usize, bool) {
     let out = episode_on_the_graph(&mut agent, &mut env);
     // B at step 2 (x = 0.4), C at step 6 (x = 1.2): both within close_enough, no cleanup
     assert_eq!((out.waypoints_reached, out.removed_edges), (3, 0));
-    let sgm = &mut agent.memory_mut().unwrap().sgm;
+    let sgm = &mut agent.memory_mut().unwrap().sgm_mut();
     let strikes = sgm.vetoes().strikes.len();
     remove_a_b_and_rebuild(sgm);
     let x = |n| sgm.graph().state(n).unwrap()[0];

@@ -45,7 +45,7 @@ fn a_node_is_its_goal_then_its_observation() {
 /// Every node of `runner`'s graph, at least `at_least` of them: six numbers, a goal and the
 /// observation of the same state (the sled's position is both), and a state the run stored.
 fn assert_nodes_are_visited_states(runner: &Runner<NativeBackend>, at_least: usize) {
-    let graph = runner.agent().memory().unwrap().sgm.graph();
+    let graph = runner.agent().memory().unwrap().graph();
     assert!(
         graph.node_count() >= at_least,
         "{} nodes",
@@ -80,7 +80,7 @@ fn the_true_distance_weighs_edges_by_the_goals() {
         runner.episode(&mut env, Phase::Train).unwrap();
     }
     assert_nodes_are_visited_states(&runner, 10);
-    let graph = runner.agent().memory().unwrap().sgm.graph();
+    let graph = runner.agent().memory().unwrap().graph();
     assert!(graph.edge_count() > 0);
     for (a, b, w) in graph.edges() {
         let (a, b) = (graph.state(a).unwrap(), graph.state(b).unwrap());
@@ -101,7 +101,7 @@ fn a_learned_distance_plans_where_observations_are_not_goals() {
     assert_nodes_are_visited_states(&runner, 1);
     // the critic measures from one node's observation to the other's goal
     let agent = runner.agent();
-    let graph = agent.memory().unwrap().sgm.graph();
+    let graph = agent.memory().unwrap().graph();
     let d = agent.distance(&env);
     let nodes: Vec<&[f32]> = graph.nodes().map(|(_, s)| s).collect();
     for (a, b) in nodes.iter().zip(nodes.iter().rev()).take(20) {

@@ -6,7 +6,7 @@
 mod common;
 
 use common::{Scripted, episode_on_the_graph, small_agent};
-use hgb_core::planner::Ends;
+use hgb_core::planner::{Ends, PlannerConfig};
 
 /// (goal x, reward, terminated) of every stored transition of one episode along
 /// A (0,0) -> B (1,0) -> C (2,0) -> D (3,0), the goal at (3.2, 0), moving 0.6 a step.
@@ -20,8 +20,12 @@ fn stored(waypoint_terminal: bool) -> Vec<(f32, f32, bool)> {
     };
     let mut agent = small_agent(&env, true);
     let memory = agent.memory_mut().unwrap();
-    memory.planner.waypoint_terminal = waypoint_terminal;
-    let graph = memory.sgm.graph_mut();
+    let planner = PlannerConfig {
+        waypoint_terminal,
+        ..*memory.planner()
+    };
+    memory.set_planner(planner).unwrap();
+    let graph = memory.sgm_mut().graph_mut();
     let nodes = [0.0, 1.0, 2.0, 3.0].map(|x| graph.add_node(vec![x, 0.0]));
     for w in nodes.windows(2) {
         graph.set_edge(w[0], w[1], 1.0).unwrap();

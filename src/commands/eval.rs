@@ -212,9 +212,8 @@ impl BackendJob for EvalJob<'_> {
             }
             None => None,
         };
-        let count_edges =
-            |agent: &Agent<B>| agent.memory().map_or(0, |m| m.sgm.graph().edge_count());
-        let graph_nodes = agent.memory().map_or(0, |m| m.sgm.graph().node_count());
+        let count_edges = |agent: &Agent<B>| agent.memory().map_or(0, |m| m.graph().edge_count());
+        let graph_nodes = agent.memory().map_or(0, |m| m.graph().node_count());
         let edges_before = count_edges(&agent);
 
         let options = EpisodeOptions {
@@ -243,7 +242,7 @@ impl BackendJob for EvalJob<'_> {
             removed += out.removed_edges;
         }
         if let (Some(out), Some(memory)) = (&opts.graph_out, agent.memory()) {
-            let file = GraphFile::from_graph(memory.sgm.graph(), env.name(), agent.distance_kind());
+            let file = GraphFile::from_graph(memory.graph(), env.name(), agent.distance_kind());
             crate::run::dir::write_atomic(out, file.to_json().as_bytes())?;
         }
         Ok(EvalReport {

@@ -338,7 +338,7 @@ impl<E: GoalEnv> BackendJob for TrainJob<'_, E> {
                 if let (true, Some(live), Some(memory)) = (any, live, runner.agent().memory()) {
                     let agent = runner.agent();
                     live.graph(GraphFile::from_graph(
-                        memory.sgm.graph(),
+                        memory.graph(),
                         config.run.env_name(),
                         agent.distance_kind(),
                     ));
@@ -370,9 +370,7 @@ impl<E: GoalEnv> BackendJob for TrainJob<'_, E> {
                     episode,
                     config.run.env_name(),
                     &outcome,
-                    agent
-                        .memory()
-                        .map(|m| (m.sgm.graph(), agent.distance_kind())),
+                    agent.memory().map(|m| (m.graph(), agent.distance_kind())),
                     agent.replay(),
                 )
             });
@@ -418,7 +416,7 @@ fn write_results<B: Backend>(
     }
     let graph = agent
         .memory()
-        .map(|m| m.sgm.graph().clone())
+        .map(|m| m.graph().clone())
         .unwrap_or_default();
     dir.write_json(
         "graph.json",
