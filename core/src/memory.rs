@@ -199,19 +199,16 @@ impl Memory {
         d: &dyn Distance,
     ) -> Result<Vec<(NodeIndex, NodeIndex)>> {
         let keep_after = self.planner.keep_removed_after;
-        let mut removed = Vec::new();
-        for (a, b) in [(from, to), (to, from)] {
-            let gone = if keep_after > 0 {
-                self.sgm
-                    .remove_edge_counted(a, b, keep_after, &Checked(d))?
-            } else {
-                self.sgm.remove_edge(a, b)
-            };
-            if gone {
-                removed.push((a, b));
-            }
+        let both = [(from, to), (to, from)];
+        if keep_after > 0 {
+            return self
+                .sgm
+                .remove_edges_counted(&both, keep_after, &Checked(d));
         }
-        Ok(removed)
+        Ok(both
+            .into_iter()
+            .filter(|&(a, b)| self.sgm.remove_edge(a, b))
+            .collect())
     }
 
     /// Reports that an agent travelled the edge `from -> to`: with

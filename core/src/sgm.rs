@@ -219,28 +219,36 @@ impl Sgm {
         self.graph.remove_node(n)
     }
 
-    /// Removes the edge `from -> to` (cleanup) and counts the removal against the places it
-    /// joins: once cleanup has removed an edge between the same two places `keep_after`
+    /// Removes the `edges` (cleanup), in order, and counts each removal against the places
+    /// it joins: once cleanup has removed an edge between the same two places `keep_after`
     /// times, it stays removed through the growth and rebuilds to come, as a hand edit's
-    /// removal does (`planner.keep_removed_after`). Returns whether the edge was there.
-    pub fn remove_edge_counted(
+    /// removal does (`planner.keep_removed_after`). Returns the edges that were there. On an
+    /// error (of the distance the places are compared with) nothing has changed.
+    pub fn remove_edges_counted(
         &mut self,
-        from: NodeIndex,
-        to: NodeIndex,
+        edges: &[(NodeIndex, NodeIndex)],
         keep_after: usize,
         d: &dyn Distance,
-    ) -> Result<bool> {
-        let (Some(a), Some(b)) = (self.graph.state(from), self.graph.state(to)) else {
-            return Ok(false);
-        };
-        let (a, b) = (a.to_vec(), b.to_vec());
-        if !self.graph.remove_edge(from, to) {
-            return Ok(false);
+    ) -> Result<Vec<(NodeIndex, NodeIndex)>> {
+        let mut vetoes = self.vetoes.clone();
+        let mut removed = Vec::new();
+        for &(from, to) in edges {
+            let (Some(a), Some(b)) = (self.graph.state(from), self.graph.state(to)) else {
+                continue;
+            };
+            if self.graph.edge_weight(from, to).is_none() || removed.contains(&(from, to)) {
+                continue;
+            }
+            if vetoes.strike(a, b, self.config.tau, d)? >= keep_after {
+                vetoes.forbid_edge(a, b);
+            }
+            removed.push((from, to));
         }
-        if self.vetoes.strike(&a, &b, self.config.tau, d)? >= keep_after {
-            self.vetoes.forbid_edge(&a, &b);
+        self.vetoes = vetoes;
+        for &(from, to) in &removed {
+            self.graph.remove_edge(from, to);
         }
-        Ok(true)
+        Ok(removed)
     }
 
     /// Clears the count of cleanup's removals between the places the edge `from -> to`

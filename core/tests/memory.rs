@@ -227,5 +227,13 @@ fn a_distance_that_answers_nonsense_is_refused_and_the_memory_is_left_as_it_was(
         assert_eq!(memory.graph().node_count(), 5, "{what}");
         // and the memory still works with a sane distance
         assert!(memory.add(&[0.5, 3.0], &euclidean).is_ok());
+        // a cleanup that counts its removals compares places with the distance
+        let (mut memory, _) = line(1);
+        let before = edges(&memory);
+        let (n1, n2) = (NodeIndex::new(1), NodeIndex::new(2));
+        let err = memory.failed(n1, n2, &d).unwrap_err().to_string();
+        assert!(err.contains(what), "{what}: {err}");
+        assert_eq!(edges(&memory), before, "{what}");
+        assert!(memory.sgm().vetoes().is_empty(), "{what}");
     }
 }

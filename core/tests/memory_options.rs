@@ -217,9 +217,11 @@ fn strikes_and_edge_after_travelling(in_a_row: bool) -> (usize, bool) {
     let remove_a_b_and_rebuild = |sgm: &mut hgb_core::sgm::Sgm| {
         let at = |x: f32| sgm.graph().nodes().find(|(_, s)| s[0] == x).unwrap().0;
         let (a, b) = (at(0.0), at(0.8));
-        for (from, to) in [(a, b), (b, a)] {
-            assert!(sgm.remove_edge_counted(from, to, 2, &euclidean).unwrap());
-        }
+        let both = [(a, b), (b, a)];
+        assert_eq!(
+            sgm.remove_edges_counted(&both, 2, &euclidean).unwrap(),
+            both
+        );
         sgm.rebuild(states.iter().map(Vec::as_slice), &euclidean)
             .unwrap();
     };
