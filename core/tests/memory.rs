@@ -192,9 +192,12 @@ fn cleanup_removes_exactly_the_reported_edge_both_ways_and_its_veto_survives_a_r
     }
 }
 
+/// What a distance answers to a batch of this many pairs.
+type Answer = fn(usize) -> Result<Vec<f32>>;
+
 /// A distance whose every batch is `bad(pairs)`.
 struct Bad {
-    bad: fn(usize) -> Result<Vec<f32>>,
+    bad: Answer,
 }
 
 impl hgb_core::distance::Distance for Bad {
@@ -205,7 +208,7 @@ impl hgb_core::distance::Distance for Bad {
 
 #[test]
 fn a_distance_that_answers_nonsense_is_refused_and_the_memory_is_left_as_it_was() {
-    let cases: [(&str, fn(usize) -> Result<Vec<f32>>); 4] = [
+    let cases: [(&str, Answer); 4] = [
         ("one per pair", |n| Ok(vec![1.0; n + 1])),
         ("NaN", |n| Ok(vec![f32::NAN; n])),
         (">= 0", |n| Ok(vec![-1.0; n])),
