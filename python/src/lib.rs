@@ -34,6 +34,7 @@ use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyRuntimeError, PyValueEr
 use pyo3::prelude::*;
 
 mod gym_env;
+mod memory;
 
 use gym_env::GymEnv;
 
@@ -707,6 +708,8 @@ impl Agent {
 fn _hgb(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Env>()?;
     m.add_class::<Agent>()?;
+    m.add_class::<memory::Memory>()?;
+    m.add_class::<memory::Route>()?;
     m.add_function(wrap_pyfunction!(variants, m)?)?;
     m.add_function(wrap_pyfunction!(backends, m)?)?;
     m.add_function(wrap_pyfunction!(train, m)?)?;

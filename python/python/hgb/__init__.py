@@ -5,7 +5,9 @@
 - ``hgb.train(agent, env, ...)``: a whole run, as ``hgb train`` makes it, into a run directory,
   on a PointEnv variant or map, or on any Gymnasium goal env (an env object or an id);
 - ``hgb.resume(run_dir, env=None)``: continues a stopped run from its checkpoint;
-- ``hgb.load(run_dir)``: a finished run's agent: actions, plans, its graph and its distance.
+- ``hgb.load(run_dir)``: a finished run's agent: actions, plans, its graph and its distance;
+- ``hgb.Memory(distance, ...)`` and ``hgb.Planner(policy, memory)``: the map and the planner
+  for an agent hgb did not train (``hgb.distance.from_sb3(model)`` for Stable-Baselines3's).
 
 Nothing here trains or plans: every number comes from the same Rust code as the ``hgb``
 command, so a run made here and one made there with the same seed are the same run.
@@ -23,8 +25,9 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from . import _hgb
+from . import _hgb, distance
 from ._hgb import backends, variants
+from .memory import Memory, MemoryGraph, Planner, goal_node_of, node_of
 
 __all__ = [
     "PointEnv",
@@ -34,6 +37,12 @@ __all__ = [
     "train",
     "resume",
     "load",
+    "Memory",
+    "MemoryGraph",
+    "Planner",
+    "node_of",
+    "goal_node_of",
+    "distance",
     "variants",
     "backends",
 ]
