@@ -7,7 +7,7 @@
 #    or rustc (so nothing can build from source there);
 # 3. gives that virtualenv PyTorch (for the check of the exported weights) from the venv of
 #    `scripts/setup-tch.sh --full`, on its path after its own packages, rather than a second
-#    4.7 GB install;
+#    4.7 GB install, then the `sb3` extra (Stable-Baselines3, which needs PyTorch);
 # 4. builds the hgb binary that tests compare runs with (HGB_BIN) and runs pytest there.
 #
 # Arguments go to pytest.
@@ -40,6 +40,8 @@ venv_python="$work/venv/bin/python"
 step env PATH="$no_cargo_path" "$venv_python" -m pip install "${pip_quiet[@]}" "${wheel[0]}[test]"
 site() { "$1" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])'; }
 site "$HGB_TORCH_PYTHON" >"$(site "$venv_python")/hgb-torch-venv.pth"
+# SB3 (for hgb.distance.from_sb3's tests) needs PyTorch, now on the venv's path
+step env PATH="$no_cargo_path" "$venv_python" -m pip install "${pip_quiet[@]}" "${wheel[0]}[sb3]"
 
 step cargo build --release --bin hgb
 export HGB_BIN="$CARGO_TARGET_DIR/release/hgb"
