@@ -17,11 +17,11 @@ def test_steps_from_q_by_hand():
     # -1 per step: d steps to go is Q = -(1 - g^d) / (1 - g)
     q = [-(1 - g**d) / (1 - g) for d in (0, 1, 3)]
     np.testing.assert_allclose(steps_from_q(q, g, "minus-one", 50), [0, 1, 3], atol=1e-4)
-    # 0 per step, 1 at the goal: Q = g^d
-    np.testing.assert_allclose(steps_from_q([1.0, g, g**3], g, "zero-one", 50), [0, 1, 3],
-                               atol=1e-4)
+    # 0 per step, 1 at every step at the goal (SB3's HER critic): Q = g^d / (1 - g)
+    q = [g**d / (1 - g) for d in (0, 1, 3)]
+    np.testing.assert_allclose(steps_from_q(q, g, "zero-one", 50), [0, 1, 3], atol=1e-4)
     # beyond the clip, and Q out of its range (a critic's overshoot) stays in [0, max]
-    np.testing.assert_allclose(steps_from_q([1.5, 1e-9, -3.0], g, "zero-one", 20), [0, 20, 20])
+    np.testing.assert_allclose(steps_from_q([15.0, 1e-9, -3.0], g, "zero-one", 20), [0, 20, 20])
     np.testing.assert_allclose(steps_from_q([0.5, -1e9], g, "minus-one", 20), [0, 20])
     with pytest.raises(ValueError, match="reward"):
         steps_from_q([0.0], g, "dense", 20)

@@ -18,21 +18,26 @@ REWARDS = ("zero-one", "minus-one")
 def steps_from_q(q: np.ndarray, gamma: float, reward: str, max_steps: float) -> np.ndarray:
     """Steps to go from Q values of a goal-reaching reward, clipped to ``[0, max_steps]``.
 
-    With a reward of -1 per step and 0 at the goal (``"minus-one"``: Fetch's), ``d`` steps to
-    go is ``Q = -(1 - gamma^d) / (1 - gamma)``, so ``d = ln(1 + (1 - gamma) Q) / ln(gamma)``,
-    hgb's own (``hgb_core::distance::steps_from_q``). With 0 per step and 1 on reaching the
-    goal, where the episode ends (``"zero-one"``: PointMaze's and AntMaze's with
-    ``continuing_task=False``), the same rewards less 1 are -1 per step and 0 at the goal, so
-    that agent's ``Q`` is ``Q' = (Q - 1) / (1 - gamma)`` in those terms, and the same formula
-    gives ``d = ln(Q) / ln(gamma)``. One step that reaches the goal is ``d = 0``.
+    With a reward of -1 per step away from the goal and 0 at it (``"minus-one"``: Fetch's,
+    PointEnv's), ``d`` steps to go is ``Q = -(1 - gamma^d) / (1 - gamma)``, so
+    ``d = ln(1 + (1 - gamma) Q) / ln(gamma)``, hgb's own (``hgb_core::distance::steps_from_q``).
+
+    With 0 per step away and 1 at the goal (``"zero-one"``: PointMaze's and AntMaze's sparse
+    reward), the reward is mapped to -1 per step by subtracting 1, and the agent's ``Q`` with
+    it by ``1 / (1 - gamma)``: ``Q' = Q - 1 / (1 - gamma)``, then the formula above, which is
+    ``d = ln((1 - gamma) Q) / ln(gamma)``. That is the critic a goal agent trained with SB3's
+    ``HerReplayBuffer`` learns even where episodes end at success (``continuing_task=False``):
+    a relabelled transition keeps the stored ``done``, so for the goals HER picks the task
+    goes on, paying 1 at every step at the goal, ``Q = gamma^d / (1 - gamma)``. (Measured: an
+    SB3 SAC + HER agent's ``Q(s, s)`` on PointMaze is about 90 for ``gamma = 0.99``, not 1.)
     """
     if reward not in REWARDS:
         raise ValueError(f"reward {reward!r}: one of {REWARDS} expected")
     q = np.asarray(q, dtype=np.float64)
-    if reward == "minus-one":
-        q = (q * (1 - gamma)) + 1.0  # 1 + (1 - gamma) Q, which is gamma^d
-    floor = gamma ** max_steps
-    d = np.log(np.clip(q, floor, 1.0)) / math.log(gamma)
+    if reward == "zero-one":
+        q = q - 1.0 / (1.0 - gamma)
+    g_d = 1.0 + (1.0 - gamma) * q  # gamma^d
+    d = np.log(np.clip(g_d, gamma ** max_steps, 1.0)) / math.log(gamma)
     return np.clip(d, 0.0, max_steps).astype(np.float32)
 
 

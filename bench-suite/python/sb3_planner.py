@@ -1,0 +1,148 @@
+#!/usr/bin/env python3
+"""hgb's planner on top of Stable-Baselines3's SAC + HER on PointMaze, with no retraining
+(issue 42): SB3 alone, SB3 + hgb's planner, SB3 + hgb's planner with cleanup on.
+
+    python bench-suite/python/sb3_planner.py --out bench-suite/results-sb3-planner \\
+        --maze Medium --seed 0 [--episodes 100] [--tau 5 --max-distance 15 --close-enough 3]
+    python bench-suite/python/sb3_planner.py --out bench-suite/results-sb3-planner --table
+
+The agent is ``sb3_agents.py``'s (``OUT/MAZE/seedN/model.zip`` and its replay states
+``states.npy``; ``progress.json`` says how far it trained). The memory: ``hgb.Memory`` over
+``hgb.distance.from_sb3(model)`` (the agent's own critic, the lower of the twin critics, as
+steps to go), rebuilt from the replay states as hgb's nodes (``achieved_goal`` then
+``observation``); ``--tau``, ``--max-distance`` and ``--close-enough`` are its thresholds in
+steps. Each contender plays the same ``--episodes`` evaluation episodes (the env reset with
+seeds ``10**6 + i``), SB3's deterministic actions throughout:
+
+- ``sb3``: the agent alone, heading for the episode's goal;
+- ``sb3+planner``: ``hgb.Planner`` with cleanup off (the memory as built, every episode);
+- ``sb3+planner+cleanup``: cleanup on, the memory losing the edges it fails to travel over
+  the episodes, in order.
+
+Writes ``OUT/MAZE/seedN/planner.json``: per contender the success rate, the mean episode
+length (steps to success or the limit) and the memory's size, with the thresholds, the agent's
+env steps and the wall time. ``--table`` writes ``OUT/table.md`` (mean +- s.e. over seeds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import statistics
+import time
+
+import numpy as np
+
+import pointmaze
+
+CONTENDERS = ["sb3", "sb3+planner", "sb3+planner+cleanup"]
+
+
+def episode(env, act, seed: int) -> tuple[bool, int]:
+    obs, _ = env.reset(seed=seed)
+    steps = 0
+    while True:
+        obs, _, terminated, truncated, info = env.step(act(obs))
+        steps += 1
+        if terminated or truncated:
+            return bool(info["is_success"]), steps
+
+
+def evaluate(out: pathlib.Path, maze: str, seed: int, episodes: int, thresholds: dict) -> dict:
+    import torch
+    from stable_baselines3 import SAC
+
+    import hgb
+
+    torch.set_num_threads(1)
+    job = out / maze / f"seed{seed}"
+    progress = json.loads((job / "progress.json").read_text())
+    env = pointmaze.make(maze)
+    model = SAC.load(job / "model.zip", env=env)
+    observations = np.load(job / "states.npy")
+    states = np.concatenate([observations[:, :2], observations], axis=1)
+
+    def policy(obs, goal):
+        return model.predict({**obs, "desired_goal": goal}, deterministic=True)[0]
+
+    start = time.time()
+    memory = hgb.Memory(hgb.distance.from_sb3(model), env=f"PointMaze_{maze}-v3", **thresholds)
+    memory.rebuild(states)
+    built = {"nodes": len(memory), "edges": len(memory.graph.weights),
+             "seconds": time.time() - start}
+    memory.save(job / "memory.json")
+    results = {}
+    for contender in CONTENDERS:
+        start = time.time()
+        if contender == "sb3":
+            act = lambda obs: policy(obs, obs["desired_goal"])  # noqa: E731
+            reset = lambda: None  # noqa: E731
+        else:
+            m = hgb.Memory.load(job / "memory.json", hgb.distance.from_sb3(model), **thresholds)
+            planner = hgb.Planner(policy, m, cleanup=contender.endswith("cleanup"))
+            act, reset = planner, planner.reset
+        wins, lengths = [], []
+        for i in range(episodes):
+            reset()
+            won, steps = episode(env, act, 10**6 + i)
+            wins.append(won)
+            lengths.append(steps)
+        results[contender] = {"success": float(np.mean(wins)), "length": float(np.mean(lengths)),
+                              "seconds": time.time() - start}
+        if contender != "sb3":
+            results[contender]["edges_after"] = len(m.graph.weights)
+        print(f"{maze} seed {seed} {contender}: {results[contender]}", flush=True)
+    record = {"maze": maze, "seed": seed, "agent_env_steps": progress["env_steps"],
+              "agent_budget": progress["budget"], "episodes": episodes,
+              "thresholds": thresholds, "memory": built, "results": results,
+              "versions": {p: pointmaze.version(p) for p in pointmaze.PACKAGES}}
+    (job / "planner.json.tmp").write_text(json.dumps(record, indent=1) + "\n")
+    (job / "planner.json.tmp").replace(job / "planner.json")
+    return record
+
+
+def table(out: pathlib.Path) -> str:
+    rows = ["| maze | agent env steps | seeds | contender | success | episode length |",
+            "|---|---|---|---|---|---|"]
+    for maze_dir in sorted(p for p in out.iterdir() if p.is_dir()):
+        records = [json.loads(p.read_text()) for p in sorted(maze_dir.glob("seed*/planner.json"))]
+        if not records:
+            continue
+        steps = sorted({r["agent_env_steps"] for r in records})
+        for c in CONTENDERS:
+            cells = []
+            for key in ("success", "length"):
+                xs = [r["results"][c][key] for r in records]
+                se = statistics.stdev(xs) / len(xs) ** 0.5 if len(xs) > 1 else float("nan")
+                cells.append(f"{statistics.mean(xs):.3f} ± {se:.3f}" if key == "success"
+                             else f"{statistics.mean(xs):.1f} ± {se:.1f}")
+            rows.append(f"| {maze_dir.name} | {', '.join(map(str, steps))} | {len(records)} | "
+                        f"{c} | {cells[0]} | {cells[1]} |")
+    text = "\n".join(rows) + "\n"
+    (out / "table.md").write_text(text)
+    return text
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=pathlib.Path, required=True)
+    ap.add_argument("--maze", choices=["UMaze", "Medium", "Large"])
+    ap.add_argument("--seed", type=int)
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--tau", type=float, default=5.0)
+    ap.add_argument("--max-distance", type=float, default=15.0)
+    ap.add_argument("--close-enough", type=float, default=3.0)
+    ap.add_argument("--table", action="store_true")
+    a = ap.parse_args()
+    if a.table:
+        print(table(a.out), end="")
+        return
+    if a.maze is None or a.seed is None:
+        ap.error("--maze and --seed (or --table)")
+    thresholds = {"tau": a.tau, "max_distance": a.max_distance, "close_enough": a.close_enough}
+    evaluate(a.out, a.maze, a.seed, a.episodes, thresholds)
+
+
+if __name__ == "__main__":
+    main()
