@@ -10,15 +10,15 @@ README = ROOT / "README.md"
 GUIDE = ROOT / "docs" / "guide" / "python.md"
 
 
-def example(path):
-    """The one ```python block of `path`."""
+def example(path, which=0, of=1):
+    """The ```python block `which` of `path`, which has `of` of them."""
     blocks = path.read_text().split("```python\n")[1:]
-    assert len(blocks) == 1, f"{path.relative_to(ROOT)} has one Python example"
-    return blocks[0].split("```")[0]
+    assert len(blocks) == of, f"{path.relative_to(ROOT)} has {of} Python examples"
+    return blocks[which].split("```")[0]
 
 
 def test_the_readme_example_trains_and_plans(tmp_path, monkeypatch):
-    code = example(README)
+    code = example(README, 0, of=2)
     assert len(code.strip().splitlines()) <= 12
     monkeypatch.chdir(tmp_path)
     scope = {}
@@ -39,3 +39,15 @@ def test_the_guide_pointmaze_example_trains_and_plans(tmp_path, monkeypatch):
     # a PointMaze node: its position, then its observation (position and velocity)
     assert scope["waypoints"] is None or scope["waypoints"].shape[1] == 6
     assert scope["action"].shape == (2,) and np.all(np.abs(scope["action"]) <= 1.0)
+
+
+def test_the_readme_sb3_example_plans_and_follows_the_plan(tmp_path, monkeypatch):
+    code = example(README, 1, of=2)
+    assert len(code.strip().splitlines()) <= 17
+    monkeypatch.chdir(tmp_path)
+    scope = {}
+    exec(compile(code, str(README), "exec"), scope)
+    memory, planner = scope["memory"], scope["planner"]
+    assert len(memory) >= 1 and memory.kind == "critic"
+    assert scope["t"] >= 1 and planner.log["plans"] + 1 >= 1
+    assert scope["memory"].graph.states.shape[1] == 6
