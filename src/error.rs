@@ -96,6 +96,10 @@ pub enum Error {
     /// Drawing a picture failed.
     #[error("render: {0}")]
     Render(String),
+    /// Options that do not go together, or one missing (for library callers: the command
+    /// line's parser refuses them first).
+    #[error("{0}")]
+    Usage(String),
     /// Training failed part way; what was written before stays as it was, and `source` says
     /// what failed.
     #[error("training stopped in episode {episode} (the last good checkpoint is {}; continue with `hgb train --resume {}`)", checkpoint.display(), checkpoint.parent().unwrap_or(checkpoint).display())]

@@ -69,9 +69,11 @@ struct ServeFlags {
 /// `hgb serve`'s flags.
 #[derive(Args)]
 struct ServeArgs {
-    /// The run directory.
-    run_dir: std::path::PathBuf,
-    /// Show and edit this graph file as the last frame instead of the run's graph.json.
+    /// The run directory; without one, `--graph` alone serves a saved memory.
+    #[arg(required_unless_present = "graph")]
+    run_dir: Option<std::path::PathBuf>,
+    /// Show and edit this graph file as the last frame instead of the run's graph.json; with
+    /// no run directory, a saved memory (`hgb.Memory.save`) alone, over its env's walls.
     #[arg(long, value_name = "GRAPH.json")]
     graph: Option<std::path::PathBuf>,
     /// Offer the page's edits (delete edges, download the edited graph); read-only without.

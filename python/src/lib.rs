@@ -267,6 +267,13 @@ fn variants() -> Vec<&'static str> {
 }
 
 /// The backends compiled into this build of the package.
+/// The map hgb draws a saved memory's Gymnasium-Robotics maze `id` with, as
+/// `(rows, cell size, x centre, y centre)` (rows of `#` and `.`); `None` for another id.
+#[pyfunction]
+fn known_maze(id: &str) -> Option<(Vec<String>, f64, f64, f64)> {
+    hgb::picture::mazes::known(id).map(|m| (m.rows, m.scale, m.x_center, m.y_center))
+}
+
 #[pyfunction]
 fn backends() -> Vec<&'static str> {
     hgb::backends::compiled()
@@ -712,6 +719,7 @@ fn _hgb(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<memory::Route>()?;
     m.add_function(wrap_pyfunction!(variants, m)?)?;
     m.add_function(wrap_pyfunction!(backends, m)?)?;
+    m.add_function(wrap_pyfunction!(known_maze, m)?)?;
     m.add_function(wrap_pyfunction!(train, m)?)?;
     m.add_function(wrap_pyfunction!(train_env, m)?)?;
     m.add_function(wrap_pyfunction!(resume_env, m)?)?;

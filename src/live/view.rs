@@ -40,12 +40,14 @@ fn colours() -> [(&'static str, String); 4] {
 /// What to show, and where.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ViewOptions {
-    /// The run directory.
-    pub run_dir: PathBuf,
+    /// The run directory; without one, `--graph` alone shows a saved memory.
+    #[arg(required_unless_present = "graph")]
+    pub run_dir: Option<PathBuf>,
     /// The page to write.
     #[arg(long, value_name = "FILE.html")]
     pub out: PathBuf,
-    /// Show and edit this graph file as the last frame instead of the run's graph.json.
+    /// Show and edit this graph file as the last frame instead of the run's graph.json; with
+    /// no run directory, a saved memory (`hgb.Memory.save`) alone, over its env's walls.
     #[arg(long, value_name = "GRAPH.json")]
     pub graph: Option<PathBuf>,
 }
@@ -148,50 +150,81 @@ fn relative(path: &Path, run_dir: &Path) -> String {
         .to_string()
 }
 
+/// The frame of the graph file `path` as the last one, its paths relative to `base`.
+fn file_frame(path: &Path, base: &Path, env: &EnvPicture) -> Result<Frame> {
+    let loaded = crate::commands::graph::read(path)?;
+    let stem = path
+        .file_stem()
+        .map_or_else(|| "graph".to_string(), |s| s.to_string_lossy().into_owned());
+    Ok(Frame {
+        label: format!("final: {}", relative(path, base)),
+        source: relative(path, base),
+        download: format!("{stem}-edited.json"),
+        episode: None,
+        success: None,
+        steps: None,
+        crossing: crossing(&loaded.graph, env)?,
+        graph: loaded.file_of(&loaded.graph),
+        trajectory: Vec::new(),
+        goal: None,
+        plan: Vec::new(),
+        removed: Vec::new(),
+        buffer: Vec::new(),
+        buffer_len: 0,
+    })
+}
+
+/// The page of a saved memory, the graph file `path` alone, drawn over the env it names.
+fn memory_page(path: &Path) -> Result<Page> {
+    let loaded = crate::commands::graph::read(path)?;
+    let mut env = EnvPicture::named(&loaded.env)?;
+    let base = path.parent().unwrap_or(Path::new(""));
+    let frame = file_frame(path, base, &env)?;
+    env.fit(frame.graph.nodes.iter().map(|n| n.state.as_slice()));
+    Ok(Page {
+        run: path.display().to_string(),
+        env,
+        frames: vec![frame],
+        records: Vec::new(),
+        live: false,
+        editable: true,
+    })
+}
+
 /// The page's data for `opts`.
 fn page(opts: &ViewOptions) -> Result<Page> {
-    let (config, mut env) = crate::run::dir::read_picture(&opts.run_dir)?;
+    let run_dir = match (&opts.run_dir, &opts.graph) {
+        (Some(dir), _) => dir,
+        (None, Some(graph)) => return memory_page(graph),
+        (None, None) => {
+            return Err(Error::Usage(
+                "give a run directory, or --graph GRAPH.json for a saved memory".into(),
+            ));
+        }
+    };
+    let (config, mut env) = crate::run::dir::read_picture(run_dir)?;
     let env_name = config.run.env_name().to_string();
     let mut frames = Vec::new();
-    for (episode, path) in snapshot::list(&opts.run_dir)? {
+    for (episode, path) in snapshot::list(run_dir)? {
         let (snap, graph) = Snapshot::read(&path)?;
         frames.push(Frame::of_snapshot(
             snap,
             &graph,
             &env,
-            relative(&path, &opts.run_dir),
+            relative(&path, run_dir),
             format!("{env_name}-episode-{episode:04}-graph-edited.json"),
         )?);
     }
     let last = match &opts.graph {
         Some(path) => Some(path.clone()),
-        None => Some(opts.run_dir.join("graph.json")).filter(|p| p.exists()),
+        None => Some(run_dir.join("graph.json")).filter(|p| p.exists()),
     };
     if let Some(path) = last {
-        let loaded = crate::commands::graph::read(&path)?;
-        let stem = path
-            .file_stem()
-            .map_or_else(|| "graph".to_string(), |s| s.to_string_lossy().into_owned());
-        frames.push(Frame {
-            label: format!("final: {}", relative(&path, &opts.run_dir)),
-            source: relative(&path, &opts.run_dir),
-            download: format!("{stem}-edited.json"),
-            episode: None,
-            success: None,
-            steps: None,
-            crossing: crossing(&loaded.graph, &env)?,
-            graph: loaded.file_of(&loaded.graph),
-            trajectory: Vec::new(),
-            goal: None,
-            plan: Vec::new(),
-            removed: Vec::new(),
-            buffer: Vec::new(),
-            buffer_len: 0,
-        });
+        frames.push(file_frame(&path, run_dir, &env)?);
     }
     if frames.is_empty() {
         return Err(Error::Run {
-            path: opts.run_dir.clone(),
+            path: run_dir.clone(),
             reason: "nothing to show: no snapshots and no graph.json".into(),
         });
     }
@@ -200,10 +233,10 @@ fn page(opts: &ViewOptions) -> Result<Page> {
         f.trajectory.iter().map(Vec::as_slice).chain(nodes)
     }));
     Ok(Page {
-        run: opts.run_dir.display().to_string(),
+        run: run_dir.display().to_string(),
         env,
         frames,
-        records: crate::run::dir::read_episodes(&opts.run_dir)?,
+        records: crate::run::dir::read_episodes(run_dir)?,
         live: false,
         editable: true,
     })

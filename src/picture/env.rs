@@ -123,6 +123,19 @@ impl EnvPicture {
         }
     }
 
+    /// The picture of the env a file names and nothing more (a saved memory's `graph.json`):
+    /// a PointEnv variant or map file, a Gymnasium-Robotics maze by its registered map
+    /// ([`crate::picture::mazes`]), or any other env's goal space.
+    pub fn named(name: &str) -> crate::error::Result<Self> {
+        if let Some(maze) = crate::picture::mazes::known(name) {
+            return Ok(EnvPicture::of_maze(name, &maze));
+        }
+        match crate::run::config::env_config(name) {
+            Ok(config) => Ok(EnvPicture::of(&PointEnv::new(config)?)),
+            Err(_) => Ok(EnvPicture::goal_space(name)),
+        }
+    }
+
     /// The picture of an env without walls, `name`: no arena yet ([`EnvPicture::fit`] spans
     /// it over the states drawn).
     pub fn goal_space(name: &str) -> Self {

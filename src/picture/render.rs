@@ -50,8 +50,9 @@ impl Format {
 /// What to draw, and where.
 #[derive(Debug, Clone, clap::Args)]
 pub struct RenderOptions {
-    /// The run directory.
-    pub run_dir: PathBuf,
+    /// The run directory; without one, `--graph` alone draws a saved memory.
+    #[arg(required_unless_present = "graph")]
+    pub run_dir: Option<PathBuf>,
     /// The snapshot's training episode (the last snapshot by default).
     #[arg(long, value_name = "N")]
     pub episode: Option<usize>,
@@ -62,7 +63,8 @@ pub struct RenderOptions {
     #[arg(long, default_value_t = 1200)]
     pub size: u32,
     /// Draw this graph file instead of the snapshot's, with the plan made on it from the
-    /// episode's start to its goal.
+    /// episode's start to its goal; with no run directory, a saved memory (`hgb.Memory.save`)
+    /// alone, over its env's walls (FILE.png beside it by default).
     #[arg(long, value_name = "GRAPH.json")]
     pub graph: Option<PathBuf>,
 }
@@ -192,12 +194,21 @@ pub fn render(opts: &RenderOptions) -> Result<PathBuf> {
             SIZES.end()
         )));
     }
-    let (config, env) = crate::run::dir::read_picture(&opts.run_dir)?;
-    let (episode, path) = pick(&opts.run_dir, opts.episode)?;
-    let out = opts.out.clone().unwrap_or_else(|| {
-        opts.run_dir
-            .join(format!("render-episode-{episode:04}.png"))
-    });
+    let run_dir = match (&opts.run_dir, &opts.graph) {
+        (Some(dir), _) => dir,
+        (None, Some(graph)) => return render_memory(graph, opts),
+        (None, None) => {
+            return Err(Error::Usage(
+                "give a run directory, or --graph GRAPH.json for a saved memory".into(),
+            ));
+        }
+    };
+    let (config, env) = crate::run::dir::read_picture(run_dir)?;
+    let (episode, path) = pick(run_dir, opts.episode)?;
+    let out = opts
+        .out
+        .clone()
+        .unwrap_or_else(|| run_dir.join(format!("render-episode-{episode:04}.png")));
     let format = Format::of(&out)?;
     let (snap, graph) = Snapshot::read(&path)?;
     let scene = match &opts.graph {
@@ -211,7 +222,7 @@ pub fn render(opts: &RenderOptions) -> Result<PathBuf> {
             let close_enough = config.algorithm.planner.close_enough;
             // the plan on the given graph, with the distance its weights come from
             if loaded.distance.is_learned() {
-                crate::run::agent::with_run_distance(&opts.run_dir, None, |d, _| {
+                crate::run::agent::with_run_distance(run_dir, None, |d, _| {
                     scene(&snap, &loaded.graph, &env, Some((close_enough, &name, d)))
                 })?
             } else {
@@ -220,6 +231,47 @@ pub fn render(opts: &RenderOptions) -> Result<PathBuf> {
             }
         }
     };
+    let bytes = picture(&scene, format, opts.size)?;
+    crate::run::dir::write_atomic(&out, &bytes)?;
+    Ok(out)
+}
+
+/// Draws the saved memory `graph` alone (no episode: its nodes and edges, the edges that
+/// cross a wall marked) over the env its file names ([`EnvPicture::named`]).
+fn render_memory(graph: &Path, opts: &RenderOptions) -> Result<PathBuf> {
+    let loaded = crate::commands::graph::read(graph)?;
+    let env = EnvPicture::named(&loaded.env)?;
+    let out = opts
+        .out
+        .clone()
+        .unwrap_or_else(|| graph.with_extension("png"));
+    let format = Format::of(&out)?;
+    // no episode: nothing travelled, planned or stored
+    let empty = Snapshot {
+        episode: 0,
+        env: loaded.env.clone(),
+        success: false,
+        steps: 0,
+        goal: Vec::new(),
+        trajectory: Vec::new(),
+        plan: Vec::new(),
+        removed: Vec::new(),
+        ends: None,
+        waypoints_reached: 0,
+        buffer_len: 0,
+        buffer: Vec::new(),
+        graph: loaded.file_of(&loaded.graph),
+    };
+    let mut scene = scene(&empty, &loaded.graph, &env, None)?;
+    scene.title = format!(
+        "{} ({} distance): a saved memory, {} nodes, {} edges",
+        loaded.env,
+        loaded.distance,
+        loaded.graph.node_count(),
+        loaded.graph.edge_count()
+    );
+    scene.goal = None;
+    scene.plan_note = "no episode".into();
     let bytes = picture(&scene, format, opts.size)?;
     crate::run::dir::write_atomic(&out, &bytes)?;
     Ok(out)
