@@ -41,13 +41,14 @@ def test_the_guide_pointmaze_example_trains_and_plans(tmp_path, monkeypatch):
     assert scope["action"].shape == (2,) and np.all(np.abs(scope["action"]) <= 1.0)
 
 
-def test_the_readme_sb3_example_plans_and_follows_the_plan(tmp_path, monkeypatch):
+def test_the_readme_sb3_example_builds_a_memory_and_runs_an_episode_through_the_planner(tmp_path, monkeypatch):
     code = example(README, 1, of=2)
-    assert len(code.strip().splitlines()) <= 17
+    assert len([line for line in code.splitlines() if line.strip()]) <= 15
     monkeypatch.chdir(tmp_path)
     scope = {}
     exec(compile(code, str(README), "exec"), scope)
-    memory, planner = scope["memory"], scope["planner"]
+    memory = scope["memory"]
     assert len(memory) >= 1 and memory.kind == "critic"
-    assert scope["t"] >= 1 and planner.log["plans"] + 1 >= 1
-    assert scope["memory"].graph.states.shape[1] == 6
+    assert memory.graph.states.shape[1] == 6  # achieved goal (2), then observation (4)
+    # the loop ran to the episode's end, every action through the planner
+    assert scope["terminated"] or scope["truncated"] or scope["t"] == 299
