@@ -92,7 +92,8 @@ enum GraphCommand {
     /// Node and edge counts, degrees, components; with --env, the edges that cross its walls.
     Show {
         graph: PathBuf,
-        /// An env variant or map file (.toml) to check the edges against.
+        /// An env to check the edges against: a PointEnv variant or map file (.toml), or a
+        /// Gymnasium-Robotics maze id (PointMaze_Medium-v3, ...).
         #[arg(long, value_name = "VARIANT")]
         env: Option<String>,
         /// Print the statistics as JSON.
@@ -133,6 +134,7 @@ enum GraphCommand {
     PruneWalls {
         #[command(flatten)]
         files: EditFiles,
+        /// A PointEnv variant or map file (.toml), or a Gymnasium-Robotics maze id.
         #[arg(long, value_name = "VARIANT")]
         env: String,
     },
@@ -389,10 +391,8 @@ fn live_view(
     Ok(Some((server, live)))
 }
 
-fn env(name: &str) -> anyhow::Result<hgb_envs::PointEnv> {
-    Ok(hgb_envs::PointEnv::new(hgb::run::config::env_config(
-        name,
-    )?)?)
+fn env(name: &str) -> anyhow::Result<hgb::picture::env::EnvPicture> {
+    Ok(hgb::picture::env::EnvPicture::walled(name)?)
 }
 
 fn edges(list: &[hgb::commands::graph::EdgeInfo]) -> String {

@@ -1,6 +1,7 @@
 //! A saved memory (`hgb.Memory.save`: a `graph.json` and no run) opened by `hgb view`,
 //! `hgb serve` and `hgb render --graph`, drawn over the walls of the env its file names: a
-//! PointEnv variant, or a Gymnasium-Robotics maze by its registered map.
+//! PointEnv variant, or a Gymnasium-Robotics maze by its registered map; and `hgb graph show
+//! --env` counting the edges across the same walls.
 
 mod common;
 
@@ -75,6 +76,16 @@ fn a_saved_memory_is_viewed_served_and_rendered_over_its_envs_walls() {
         let text = std::fs::read_to_string(&svg).unwrap();
         assert!(text.contains("2 nodes, 2 edges, 2 cross a wall"), "{env}");
         assert!(text.contains("a saved memory"), "{env}");
+
+        // hgb graph show --env counts them by the same walls
+        let o = hgb(&["graph", "show", &graph, "--env", env, "--json"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let stats: Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(
+            stats["crossing_walls"].as_array().unwrap().len(),
+            2,
+            "{env}"
+        );
 
         let served = Served::start(&["serve", "--graph", &graph]);
         let (code, html) = served.get(&served.with_token("/"));

@@ -13,10 +13,10 @@ use std::path::Path;
 use hgb_core::distance::{Distance, DistanceKind};
 use hgb_core::graph::{Graph, NodeIndex};
 use hgb_core::graph_file::GraphFile;
-use hgb_envs::{Point, PointEnv};
 use serde::Serialize;
 
 use crate::error::{Error, Result};
+use crate::picture::env::EnvPicture;
 
 /// A graph file, read and validated.
 #[derive(Debug, Clone)]
@@ -146,7 +146,7 @@ pub struct Stats {
 }
 
 /// The statistics of `loaded`, and with an env the edges that cross its walls.
-pub fn stats(loaded: &Loaded, env: Option<&PointEnv>) -> Result<Stats> {
+pub fn stats(loaded: &Loaded, env: Option<&EnvPicture>) -> Result<Stats> {
     let graph = &loaded.graph;
     let ids: Vec<NodeIndex> = graph.nodes().map(|(n, _)| n).collect();
     let slot = |n: NodeIndex| ids.binary_search(&n).ok();
@@ -176,7 +176,7 @@ pub fn stats(loaded: &Loaded, env: Option<&PointEnv>) -> Result<Stats> {
         out_degree: Spread::of(out_deg.iter().map(|&d| d as f64)),
         in_degree: Spread::of(in_deg.iter().map(|&d| d as f64)),
         weight: Spread::of(graph.edges().map(|(_, _, w)| f64::from(w))),
-        walls_of: env.map(|e| e.config().name.clone()),
+        walls_of: env.map(|e| e.name.clone()),
         crossing_walls: crossing,
     })
 }
@@ -221,32 +221,17 @@ impl fmt::Display for Stats {
 }
 
 /// A node's state as a point of `env`; refuses a graph whose states are not 2-D.
-fn point(graph: &Graph, n: NodeIndex) -> Result<Point> {
-    let state = graph
-        .state(n)
-        .ok_or_else(|| Error::Edit(format!("no node {}", n.index())))?;
-    Point::from_f32_slice(state).ok_or_else(|| {
-        Error::Edit(format!(
-            "node {} has a state of dimension {}, but PointEnv states are (x, y)",
-            n.index(),
-            state.len()
-        ))
-    })
-}
-
 /// For each edge of `graph`, in [`Graph::edges`] order (the file's), whether its straight
-/// segment meets a wall of `env` ([`PointEnv::crosses_wall`]); refuses a graph whose states
-/// are not 2-D. `hgb graph`, `hgb render` and `hgb view` all mark the crossing edges by it.
-pub fn wall_crossings(graph: &Graph, env: &PointEnv) -> Result<Vec<bool>> {
-    graph
-        .edges()
-        .map(|(a, b, _)| Ok(env.crosses_wall(point(graph, a)?, point(graph, b)?)))
-        .collect()
+/// segment, between its nodes' first two numbers (their `(x, y)`), meets a wall of `env`
+/// ([`EnvPicture::crosses`]); refuses a graph whose states have fewer than two numbers.
+/// `hgb graph`, `hgb render` and `hgb view` all mark the crossing edges by it.
+pub fn wall_crossings(graph: &Graph, env: &EnvPicture) -> Result<Vec<bool>> {
+    env.crossings(graph)
 }
 
 /// The edges whose straight segment meets a wall of `env` ([`wall_crossings`]), in the
 /// file's order.
-pub fn crossing_walls(graph: &Graph, env: &PointEnv) -> Result<Vec<EdgeInfo>> {
+pub fn crossing_walls(graph: &Graph, env: &EnvPicture) -> Result<Vec<EdgeInfo>> {
     let crossing = wall_crossings(graph, env)?;
     Ok(graph
         .edges()
@@ -338,7 +323,7 @@ pub fn remove_node(graph: &mut Graph, id: usize) -> Result<usize> {
 }
 
 /// Removes every edge that crosses a wall of `env` (the oracle cleanup); returns them.
-pub fn prune_walls(graph: &mut Graph, env: &PointEnv) -> Result<Vec<EdgeInfo>> {
+pub fn prune_walls(graph: &mut Graph, env: &EnvPicture) -> Result<Vec<EdgeInfo>> {
     let crossing = crossing_walls(graph, env)?;
     for e in &crossing {
         graph.remove_edge(NodeIndex::new(e.from), NodeIndex::new(e.to));
@@ -350,6 +335,7 @@ pub fn prune_walls(graph: &mut Graph, env: &PointEnv) -> Result<Vec<EdgeInfo>> {
 mod tests {
     use super::*;
     use hgb_core::graph::euclidean;
+    use hgb_envs::{Point, PointEnv};
 
     /// Nodes either side of oneline's wall (0, 5)-(8, 5), and beyond its end at x = 8.
     fn hand_graph() -> Graph {
@@ -389,9 +375,10 @@ mod tests {
     #[test]
     fn prune_walls_removes_exactly_the_edges_that_cross_a_wall() {
         let env = PointEnv::variant("oneline-far").unwrap();
+        let picture = EnvPicture::of(&env);
         let mut g = hand_graph();
         let before = pairs(&g);
-        let removed = prune_walls(&mut g, &env).unwrap();
+        let removed = prune_walls(&mut g, &picture).unwrap();
         let removed: Vec<(usize, usize)> = removed.iter().map(|e| (e.from, e.to)).collect();
         // the oracle: every edge whose segment crosses_wall, and only those
         let state = |i: usize| {
@@ -406,9 +393,9 @@ mod tests {
         assert_eq!(removed, vec![(0, 1), (1, 0), (2, 1), (5, 4), (4, 5)]);
         let kept: Vec<(usize, usize)> = before.into_iter().filter(|e| !want.contains(e)).collect();
         assert_eq!(pairs(&g), kept);
-        assert!(crossing_walls(&g, &env).unwrap().is_empty());
+        assert!(crossing_walls(&g, &picture).unwrap().is_empty());
         // on an env without walls nothing crosses
-        let empty = PointEnv::variant("empty-far").unwrap();
+        let empty = EnvPicture::of(&PointEnv::variant("empty-far").unwrap());
         assert!(prune_walls(&mut hand_graph(), &empty).unwrap().is_empty());
     }
 
@@ -468,7 +455,7 @@ mod tests {
             env: "oneline-far".into(),
             distance: DistanceKind::True,
         };
-        let env = PointEnv::variant("oneline-far").unwrap();
+        let env = EnvPicture::of(&PointEnv::variant("oneline-far").unwrap());
         let s = stats(&loaded, Some(&env)).unwrap();
         assert_eq!((s.nodes, s.edges, s.one_way_edges), (6, 9, 1));
         assert_eq!((s.isolated_nodes, s.components), (0, 2));

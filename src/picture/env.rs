@@ -127,13 +127,29 @@ impl EnvPicture {
     /// a PointEnv variant or map file, a Gymnasium-Robotics maze by its registered map
     /// ([`crate::picture::mazes`]), or any other env's goal space.
     pub fn named(name: &str) -> crate::error::Result<Self> {
+        if is_point_env(name) || crate::picture::mazes::known(name).is_some() {
+            EnvPicture::walled(name)
+        } else {
+            Ok(EnvPicture::goal_space(name))
+        }
+    }
+
+    /// The picture of an env with walls by name (`--env` of `hgb graph`): a PointEnv variant
+    /// or map file, or a Gymnasium-Robotics maze ([`crate::picture::mazes`]); refuses any
+    /// other name, naming what it takes.
+    pub fn walled(name: &str) -> crate::error::Result<Self> {
         if let Some(maze) = crate::picture::mazes::known(name) {
             return Ok(EnvPicture::of_maze(name, &maze));
         }
-        match crate::run::config::env_config(name) {
-            Ok(config) => Ok(EnvPicture::of(&PointEnv::new(config)?)),
-            Err(_) => Ok(EnvPicture::goal_space(name)),
+        if !is_point_env(name) {
+            return Err(crate::error::Error::Config(format!(
+                "unknown env `{name}`: a PointEnv variant ({}), a map file (.toml), or a \
+                 Gymnasium-Robotics maze id (PointMaze_Medium-v3, AntMaze_Large-v5, ...)",
+                hgb_envs::VARIANT_NAMES.join(", ")
+            )));
         }
+        let config = crate::run::config::env_config(name)?;
+        Ok(EnvPicture::of(&PointEnv::new(config)?))
     }
 
     /// The picture of an env without walls, `name`: no arena yet ([`EnvPicture::fit`] spans
@@ -198,6 +214,11 @@ impl EnvPicture {
             })
             .collect())
     }
+}
+
+/// Whether `name` is a PointEnv variant or map file (`.toml`).
+fn is_point_env(name: &str) -> bool {
+    name.ends_with(".toml") || hgb_envs::PointEnvConfig::variant(name).is_ok()
 }
 
 /// An sRGB colour.

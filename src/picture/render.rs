@@ -667,7 +667,7 @@ mod tests {
         assert_eq!(s.env.walls, vec![[0.0, 5.0, 8.0, 5.0]]);
 
         let mut pruned = g.clone();
-        crate::commands::graph::prune_walls(&mut pruned, &env).unwrap();
+        crate::commands::graph::prune_walls(&mut pruned, &picture).unwrap();
         let replan = Some((0.5, "pruned.json", &euclidean as &dyn Distance));
         let s = scene(&snap, &pruned, &picture, replan).unwrap();
         assert_eq!(s.crossing_count, 0);

@@ -38,7 +38,7 @@ def steps_from_q(q: np.ndarray, gamma: float, reward: str, max_steps: float) -> 
         q = q - 1.0 / (1.0 - gamma)
     g_d = 1.0 + (1.0 - gamma) * q  # gamma^d
     d = np.log(np.clip(g_d, gamma ** max_steps, 1.0)) / math.log(gamma)
-    return np.clip(d, 0.0, max_steps).astype(np.float32)
+    return (np.clip(d, 0.0, max_steps) + 0.0).astype(np.float32)  # + 0.0: no -0.0
 
 
 def _reward_convention(env: Any) -> str:
