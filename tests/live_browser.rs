@@ -12,7 +12,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use base64::Engine;
-use common::browser::{Browser, Cdp, wait_for};
+use common::browser::{Browser, Cdp, injected_script_runs, wait_for};
 use common::http::Served;
 use common::{episodes, ok, rows};
 use hgb_core::edits::{Edit, GraphEdit};
@@ -68,6 +68,23 @@ fn the_live_page_follows_the_run_pauses_it_and_its_edits_survive_a_kill() {
 
     // The counter advances as the run trains.
     wait_for("the counter to reach 3", || counter(&mut cdp, s) >= 3);
+    // under the served page's policy its own script runs (the counter moved), nothing else
+    assert!(!injected_script_runs(&mut cdp, s));
+    let (_, headers, html) = run.get_with_headers(&run.with_token("/"));
+    let policy = &headers["content-security-policy"];
+    let nonce = html
+        .split("nonce=\"")
+        .nth(1)
+        .and_then(|t| t.split('"').next())
+        .unwrap();
+    assert!(
+        policy.contains(&format!("script-src 'nonce-{nonce}'")),
+        "{policy}"
+    );
+    assert!(policy.starts_with("default-src 'none'") && policy.contains("frame-ancestors 'none'"));
+    assert_eq!(headers["referrer-policy"], "no-referrer");
+    assert_eq!(headers["cache-control"], "no-store");
+    assert_eq!(headers["x-content-type-options"], "nosniff");
     let seen = counter(&mut cdp, s);
     wait_for("the counter to advance", || counter(&mut cdp, s) > seen);
     assert_eq!(cdp.text(s, "live-state"), "training");

@@ -88,8 +88,17 @@ fn a_saved_memory_is_viewed_served_and_rendered_over_its_envs_walls() {
         );
 
         let served = Served::start(&["serve", "--graph", &graph]);
-        let (code, html) = served.get(&served.with_token("/"));
+        let (code, headers, html) = served.get_with_headers(&served.with_token("/"));
         assert_eq!(code, 200);
+        assert!(headers["content-security-policy"].contains("script-src 'nonce-"));
+        // a refusal carries the headers too, and a policy that lets nothing run
+        let (code, headers, _) = served.get_with_headers("/");
+        assert_eq!(code, 403);
+        assert_eq!(
+            headers["content-security-policy"],
+            "default-src 'none'; frame-ancestors 'none'"
+        );
+        assert_eq!(headers["referrer-policy"], "no-referrer");
         assert_eq!(
             page_data(&html)["frames"][0]["crossing"],
             frames[0]["crossing"]

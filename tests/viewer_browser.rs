@@ -8,7 +8,7 @@ mod common;
 
 use std::path::Path;
 
-use common::browser::{Browser, wait_for};
+use common::browser::{Browser, injected_script_runs, wait_for};
 use common::ok;
 use hgb_core::graph_file::GraphFile;
 use serde_json::{Value, json};
@@ -56,6 +56,8 @@ fn the_viewer_deletes_a_clicked_edge_and_downloads_the_graph_without_it() {
         final_graph.edges.len().to_string()
     );
     assert!(cdp.text(s, "frame-label").contains("graph.json"));
+    // its own script ran (it wrote the counts); one injected without its nonce does not
+    assert!(!injected_script_runs(&mut cdp, s));
     cdp.eval(s, "document.getElementById('frame').focus()");
     cdp.key(s, "ArrowLeft", 37);
     assert!(

@@ -7,7 +7,10 @@
 //! URL (`?token=...`, or the `X-HGB-Token` header): without it, 403. Request bodies are
 //! limited to [`BODY_LIMIT`] bytes (413); an edit that does not parse is refused with 400, one
 //! naming what is not there with 404, one that cannot be made with 422, and one after the
-//! run ended with 409; the run goes on unaffected.
+//! run ended with 409; the run goes on unaffected. Every answer says `Referrer-Policy:
+//! no-referrer`, `Cache-Control: no-store` and `X-Content-Type-Options: nosniff`; a page comes
+//! with the Content-Security-Policy that lets only its own script and style run (their nonce)
+//! and only ask the server that served it, the rest with one that lets nothing run.
 
 use std::net::SocketAddr;
 use std::path::Path;
@@ -17,7 +20,7 @@ use std::time::Duration;
 use axum::Router;
 use axum::body::Bytes;
 use axum::extract::{Request, State};
-use axum::http::{StatusCode, header};
+use axum::http::{HeaderValue, StatusCode, header};
 use axum::middleware::{self, Next};
 use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::{Html, IntoResponse, Response};
@@ -29,7 +32,7 @@ use tokio_stream::wrappers::WatchStream;
 
 use crate::error::{Error, Result};
 use crate::live::state::{EditRequest, Live, Refusal};
-use crate::live::view::Frame;
+use crate::live::view::{Frame, PageHtml};
 
 /// The address `--serve` listens on when given none: loopback, a free port.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:0";
@@ -96,6 +99,42 @@ fn same_token(a: &str, b: &str) -> bool {
             == 0
 }
 
+/// The headers of every answer, the pages' and the API's, refusals included: no referrer (the
+/// token is in the URL), nothing cached, no content sniffing, and, unless the answer is a page
+/// with its own, a policy that lets nothing run.
+async fn headers(request: Request, next: Next) -> Response {
+    let mut response = next.run(request).await;
+    let h = response.headers_mut();
+    h.insert(
+        header::REFERRER_POLICY,
+        HeaderValue::from_static("no-referrer"),
+    );
+    h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
+    h.insert(
+        header::X_CONTENT_TYPE_OPTIONS,
+        HeaderValue::from_static("nosniff"),
+    );
+    h.entry(header::CONTENT_SECURITY_POLICY)
+        .or_insert(HeaderValue::from_static(
+            "default-src 'none'; frame-ancestors 'none'",
+        ));
+    response
+}
+
+/// A page with its policy ([`PageHtml::csp`]), which also forbids framing it.
+fn page_response(page: &PageHtml) -> Response {
+    let policy = format!("{}; frame-ancestors 'none'", page.csp);
+    match HeaderValue::from_str(&policy) {
+        Ok(policy) => (
+            [(header::CONTENT_SECURITY_POLICY, policy)],
+            Html(page.html.clone()),
+        )
+            .into_response(),
+        // a nonce is hex: the policy is always a valid header value
+        Err(_) => StatusCode::INTERNAL_SERVER_ERROR.into_response(),
+    }
+}
+
 async fn guard(State(token): State<Arc<str>>, request: Request, next: Next) -> Response {
     let query = request.uri().query().unwrap_or_default();
     let given = query
@@ -145,7 +184,8 @@ fn start(listen: &Listen, routes: Router) -> Result<Server> {
     let url = format!("http://{addr}/?token={token}");
     let app = routes
         .layer(axum::extract::DefaultBodyLimit::max(BODY_LIMIT))
-        .layer(middleware::from_fn_with_state(token, guard));
+        .layer(middleware::from_fn_with_state(token, guard))
+        .layer(middleware::from_fn(headers));
     runtime.spawn(async move {
         if let Err(e) = axum::serve(listener, app).await {
             tracing::warn!(error = %e, "the page server stopped");
@@ -165,11 +205,11 @@ fn start(listen: &Listen, routes: Router) -> Result<Server> {
 }
 
 /// Serves one fixed page (`hgb serve`).
-pub fn page(listen: &Listen, html: String) -> Result<Server> {
-    let html: Arc<str> = html.into();
+pub fn page(listen: &Listen, page: PageHtml) -> Result<Server> {
+    let page = Arc::new(page);
     start(
         listen,
-        Router::new().route("/", get(move || async move { Html(html.to_string()) })),
+        Router::new().route("/", get(move || async move { page_response(&page) })),
     )
 }
 
@@ -177,7 +217,7 @@ pub fn page(listen: &Listen, html: String) -> Result<Server> {
 struct LiveApp {
     live: Arc<Live>,
     env: PointEnv,
-    page: String,
+    page: PageHtml,
     /// The latest picture as JSON, made once for every page.
     frame: Mutex<Option<(u64, Arc<str>)>>,
 }
@@ -229,7 +269,7 @@ pub fn live(listen: &Listen, run: &Path, env: &PointEnv, live: Arc<Live>) -> Res
     let routes = Router::new()
         .route(
             "/",
-            get(|State(app): State<Arc<LiveApp>>| async move { Html(app.page.clone()) }),
+            get(|State(app): State<Arc<LiveApp>>| async move { page_response(&app.page) }),
         )
         .route("/events", get(events))
         .route("/edit", post(edit))

@@ -26,6 +26,26 @@ use crate::picture::snapshot::{self, Snapshot};
 /// its style (see [`colours`]).
 const TEMPLATE: &str = include_str!("view.html");
 const PLACEHOLDER: &str = "__HGB_DATA__";
+const NONCE: &str = "__HGB_NONCE__";
+const CSP: &str = "__HGB_CSP__";
+
+/// A page's HTML, and the Content-Security-Policy that lets its own script and style run and
+/// nothing else (a fresh nonce each time a page is made): the page carries it in a meta tag,
+/// and a server sends it as a header too.
+#[derive(Debug, Clone)]
+pub struct PageHtml {
+    pub html: String,
+    pub csp: String,
+}
+
+/// The policy of a page whose script and style carry `nonce`: nothing loaded from anywhere,
+/// requests only to the server that served it.
+fn csp(nonce: &str) -> String {
+    format!(
+        "default-src 'none'; script-src 'nonce-{nonce}'; style-src 'nonce-{nonce}'; \
+         connect-src 'self'; img-src 'self' data: blob:; base-uri 'none'; form-action 'none'"
+    )
+}
 
 /// The colours of the page's style shared with `hgb render`, by their placeholders.
 fn colours() -> [(&'static str, String); 4] {
@@ -242,24 +262,31 @@ fn page(opts: &ViewOptions) -> Result<Page> {
     })
 }
 
-fn to_html(page: &Page) -> Result<String> {
+fn to_html(page: &Page) -> Result<PageHtml> {
     let data = serde_json::to_string(page).map_err(Error::json_write("the page's data"))?;
     // inside <script type="application/json">: no `</script>`, no HTML parsing surprises
     let data = data
         .replace('<', "\\u003c")
         .replace('>', "\\u003e")
         .replace('&', "\\u0026");
-    // the colours first: the data may hold any text
+    // the colours and the policy first: the data may hold any text
+    let nonce = format!("{:032x}", rand::random::<u128>());
+    let csp = csp(&nonce);
     let styled = colours()
         .iter()
         .fold(TEMPLATE.to_string(), |page, (placeholder, colour)| {
             page.replacen(placeholder, colour, 1)
-        });
-    Ok(styled.replacen(PLACEHOLDER, &data, 1))
+        })
+        .replacen(CSP, &csp, 1)
+        .replace(NONCE, &nonce);
+    Ok(PageHtml {
+        html: styled.replacen(PLACEHOLDER, &data, 1),
+        csp,
+    })
 }
 
 /// The HTML text of the page for `opts`; without the edit controls unless `editable`.
-pub fn html(opts: &ViewOptions, editable: bool) -> Result<String> {
+pub fn html(opts: &ViewOptions, editable: bool) -> Result<PageHtml> {
     to_html(&Page {
         editable,
         ..page(opts)?
@@ -268,7 +295,7 @@ pub fn html(opts: &ViewOptions, editable: bool) -> Result<String> {
 
 /// The HTML text of the live page of a training run (`hgb train --serve`): no frames yet,
 /// they come from the server that serves it.
-pub fn live_html(run: &Path, env: &PointEnv) -> Result<String> {
+pub fn live_html(run: &Path, env: &PointEnv) -> Result<PageHtml> {
     to_html(&Page {
         run: run.display().to_string(),
         env: EnvPicture::of(env),
@@ -283,7 +310,7 @@ pub fn live_html(run: &Path, env: &PointEnv) -> Result<String> {
 /// the final graph).
 pub fn view(opts: &ViewOptions) -> Result<usize> {
     let page = page(opts)?;
-    crate::run::dir::write_atomic(&opts.out, to_html(&page)?.as_bytes())?;
+    crate::run::dir::write_atomic(&opts.out, to_html(&page)?.html.as_bytes())?;
     Ok(page.frames.len())
 }
 
@@ -294,6 +321,11 @@ mod tests {
     #[test]
     fn the_template_has_one_placeholder_and_loads_nothing_from_the_network() {
         assert_eq!(TEMPLATE.matches(PLACEHOLDER).count(), 1);
+        assert_eq!(TEMPLATE.matches(CSP).count(), 1);
+        // the one style and the one script (the data block does not run)
+        assert_eq!(TEMPLATE.matches(NONCE).count(), 2);
+        assert_eq!(TEMPLATE.matches("<script").count(), 2);
+        assert_eq!(TEMPLATE.matches("<style").count(), 1);
         for (placeholder, _) in colours() {
             assert_eq!(TEMPLATE.matches(placeholder).count(), 1, "{placeholder}");
         }
@@ -302,7 +334,10 @@ mod tests {
         }
         // one absolute address, the SVG namespace's name; the live page's requests go to the
         // server that served it, by relative paths
-        assert_eq!(TEMPLATE.matches("http").count(), 1);
+        assert_eq!(
+            TEMPLATE.matches("http").count() - TEMPLATE.matches("http-equiv").count(),
+            1
+        );
         assert_eq!(TEMPLATE.matches("fetch(").count(), 1);
         assert!(TEMPLATE.contains("fetch(path + query,"));
         assert!(TEMPLATE.contains("new EventSource(\"events\" + query)"));

@@ -249,3 +249,15 @@ pub fn wait_for(what: &str, mut ready: impl FnMut() -> bool) {
         std::thread::sleep(Duration::from_millis(50));
     }
 }
+
+/// Whether an inline script injected into the page without its nonce runs: it must not, under
+/// the page's Content-Security-Policy (DevTools' own evaluation is not subject to it).
+pub fn injected_script_runs(cdp: &mut Cdp, session: &str) -> bool {
+    let ran = cdp.eval(
+        session,
+        "(() => { const e = document.createElement('script'); \
+         e.textContent = 'window.hgbInjected = true'; document.head.appendChild(e); \
+         return window.hgbInjected === true; })()",
+    );
+    ran == serde_json::json!(true)
+}

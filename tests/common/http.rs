@@ -60,6 +60,14 @@ impl Served {
         request(&self.addr, "GET", path, b"")
     }
 
+    /// `GET path` with the answer's headers (names in lower case).
+    pub fn get_with_headers(
+        &self,
+        path: &str,
+    ) -> (u16, std::collections::HashMap<String, String>, String) {
+        request_with_headers(&self.addr, "GET", path, b"")
+    }
+
     /// `POST path` with `body`.
     pub fn post(&self, path: &str, body: &[u8]) -> (u16, String) {
         request(&self.addr, "POST", path, body)
@@ -106,6 +114,17 @@ fn connect(addr: &str) -> TcpStream {
 /// One request, `Connection: close`; the status and the body (not chunked: the server sends
 /// short answers whole).
 pub fn request(addr: &str, method: &str, path: &str, body: &[u8]) -> (u16, String) {
+    let (status, _, body) = request_with_headers(addr, method, path, body);
+    (status, body)
+}
+
+/// [`request`], with the answer's headers, names in lower case.
+pub fn request_with_headers(
+    addr: &str,
+    method: &str,
+    path: &str,
+    body: &[u8],
+) -> (u16, std::collections::HashMap<String, String>, String) {
     let mut stream = connect(addr);
     let head = format!(
         "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nContent-Type: application/json\r\n\
@@ -123,10 +142,14 @@ pub fn request(addr: &str, method: &str, path: &str, body: &[u8]) -> (u16, Strin
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or_else(|| panic!("not an HTTP response: {text:?}"));
-    let body = text
-        .split_once("\r\n\r\n")
-        .map_or(String::new(), |(_, b)| b.to_string());
-    (status, body)
+    let (head, body) = text.split_once("\r\n\r\n").unwrap_or((&text, ""));
+    let headers = head
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split_once(':'))
+        .map(|(k, v)| (k.trim().to_ascii_lowercase(), v.trim().to_string()))
+        .collect();
+    (status, headers, body.to_string())
 }
 
 /// The status of `GET path` and, when 200, the JSON of the first `update` event of the
