@@ -100,6 +100,7 @@ fn bad_requests_are_refused_and_the_run_goes_on_unaffected() {
     wait_for("a picture", || !run.update()["frame"].is_null());
     assert_eq!(run.post(&run.with_token("/pause"), b"").0, 200);
     let at = held(&run, &dir);
+    let paused = std::time::Instant::now();
     let frame = run.update()["frame"].clone();
     let version = frame["version"].as_u64().unwrap();
     let graph = &frame["graph"];
@@ -228,9 +229,23 @@ fn bad_requests_are_refused_and_the_run_goes_on_unaffected() {
     assert_eq!(u["status"]["episode"], json!(at));
 
     // Resumed, the run ends as a run without a live view ends, with no edit made.
+    std::thread::sleep(Duration::from_secs(3));
+    let paused = paused.elapsed().as_secs_f64();
     assert_eq!(run.post(&run.with_token("/resume"), b"").0, 200);
     let (status, _) = run.wait();
     assert!(status.success());
+    // and the pause is not in its clock: the episode after it took far less than the pause
+    let wall: Vec<f64> = std::fs::read_to_string(dir.join("episodes.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(6).unwrap().parse().unwrap())
+        .collect();
+    let gap = wall[at] - wall[at - 1];
+    assert!(
+        gap < paused / 2.0,
+        "episode {at} took {gap} s of a {paused} s pause"
+    );
     drop(stalled);
     assert!(!dir.join("edits.jsonl").exists());
     let plain = tmp.path().join("plain");

@@ -631,6 +631,12 @@ impl<B: Backend> Runner<B> {
         &self.evals
     }
 
+    /// Leaves `idle` out of the run's clock (`wall_seconds` and the checkpoint's elapsed
+    /// time): time the run spent waiting, not training, as while paused from the live page.
+    pub fn idle(&mut self, idle: std::time::Duration) {
+        self.started = self.started.checked_add(idle).unwrap_or(self.started);
+    }
+
     /// Whether the training schedule is done: `experiment.episodes` episodes run, or the env
     /// steps have reached `experiment.max_env_steps`.
     pub fn finished(&self) -> bool {

@@ -343,7 +343,14 @@ impl<E: GoalEnv> BackendJob for TrainJob<'_, E> {
                         agent.distance_kind(),
                     ));
                 }
-                if signalled().is_some() || !live.is_some_and(|l| l.hold(PAUSE_PATIENCE)) {
+                if signalled().is_some() {
+                    break;
+                }
+                // a pause is waiting, not training: left out of wall_seconds
+                let holding = std::time::Instant::now();
+                let paused = live.is_some_and(|l| l.hold(PAUSE_PATIENCE));
+                runner.idle(holding.elapsed());
+                if !paused {
                     break;
                 }
             }
