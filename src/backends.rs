@@ -101,11 +101,7 @@ registry! {
 ///
 /// It sets environment variables: no other thread may exist yet.
 pub unsafe fn init_process(flush_denormals: bool) -> Result<(), Error> {
-    for var in [
-        "RAYON_NUM_THREADS",
-        "CANDLE_NUM_THREADS",
-        "MATMUL_NUM_THREADS",
-    ] {
+    for var in THREAD_VARS {
         if std::env::var_os(var).is_none() {
             // SAFETY: the caller guarantees that no other thread exists.
             unsafe { std::env::set_var(var, "1") };
@@ -115,6 +111,43 @@ pub unsafe fn init_process(flush_denormals: bool) -> Result<(), Error> {
     #[cfg(feature = "burn")]
     hgb_burn::init_threads(0).map_err(|e| Error::Threads(Box::new(e)))?;
     Ok(())
+}
+
+/// The environment variables [`init_process`] sets to 1 where they are unset: the thread
+/// counts of candle's and rayon's pools and of burn-ndarray's matrix products.
+pub const THREAD_VARS: [&str; 3] = [
+    "RAYON_NUM_THREADS",
+    "CANDLE_NUM_THREADS",
+    "MATMUL_NUM_THREADS",
+];
+
+/// What [`init_training_thread`] set up; puts the thread's floating-point mode back when
+/// dropped.
+pub struct TrainingThread {
+    flushed_before: bool,
+    _worker: WorkerThread,
+}
+
+impl Drop for TrainingThread {
+    fn drop(&mut self) {
+        hgb_core::fpu::set_flush_denormals(self.flushed_before);
+    }
+}
+
+/// [`init_process`]'s set-up, as far as it goes, for a thread that trains in a process hgb
+/// did not start (the Python package's): flush-to-zero on for the calling thread (and the
+/// threads it starts) until the guard drops, so that a run computes as `hgb train` computes
+/// it, and with burn a rayon pool of its own ([`init_worker_thread`]). The environment
+/// variables ([`THREAD_VARS`]) are not set: other threads exist there already, and the
+/// variables would change every library of that process that reads them.
+pub fn init_training_thread() -> Result<TrainingThread, Error> {
+    let flushed_before = hgb_core::fpu::flush_denormals();
+    let worker = init_worker_thread()?;
+    hgb_core::fpu::set_flush_denormals(true);
+    Ok(TrainingThread {
+        flushed_before,
+        _worker: worker,
+    })
 }
 
 /// What [`init_worker_thread`] set up; keep it while the thread runs jobs.

@@ -351,7 +351,10 @@ fn train(py: Python<'_>, env: String, flags: Flags) -> PyResult<(String, String)
     let stop = Arc::new(AtomicUsize::new(0));
     let (config, opts) = flags.resolve(Some(env), &stop)?;
     let out = opts.out.clone();
-    let run = std::thread::spawn(move || hgb::run::train::train(&config, &opts));
+    let run = std::thread::spawn(move || {
+        let _thread = hgb::backends::init_training_thread()?;
+        hgb::run::train::train(&config, &opts)
+    });
     let mut interrupted = None;
     while !run.is_finished() {
         py.detach(|| std::thread::sleep(SIGNAL_POLL));
@@ -446,6 +449,7 @@ fn train_env(
         ),
     });
     let failure = bridge.failure();
+    let _thread = hgb::backends::init_training_thread().map_err(py_err)?;
     let result = hgb::run::train::train_on(&config, &opts, bridge);
     finished(&opts.out, on_env(&failure, result)?)
 }
@@ -487,6 +491,7 @@ fn resume_env(
         ..TrainOptions::default()
     };
     let failure = bridge.failure();
+    let _thread = hgb::backends::init_training_thread().map_err(py_err)?;
     let result = hgb::run::train::resume_on(&run_dir, &opts, bridge);
     finished(&run_dir, on_env(&failure, result)?)
 }

@@ -321,3 +321,29 @@ def test_a_maze_run_is_drawn_over_its_maze(tmp_path):
     assert done.returncode == 0, done.stderr
     # the page draws the maze in the env's coordinates: its arena from (-2.5, -2.5)
     assert '"x0":-2.5,"y0":-2.5,"width":5.0,"height":5.0' in page.read_text()
+
+
+def subnormals_survive():
+    """Whether this thread computes with subnormal floats (flush-to-zero off)."""
+    tiny = np.float32(1e-39)  # below float32's smallest normal, 1.2e-38
+    return bool(tiny * np.float32(1.0) != 0)
+
+
+def test_a_run_trains_with_flush_to_zero_and_gives_the_caller_its_mode_back(tmp_path):
+    # hgb trains with subnormals flushed, as `hgb train` does, on the caller's thread for a
+    # Python env; the caller's numpy computes with subnormals again afterwards
+    assert subnormals_survive()
+    seen = []
+
+    class Watching(gymnasium.Wrapper):
+        def step(self, action):
+            seen.append(subnormals_survive())
+            return self.env.step(action)
+
+        def compute_reward(self, achieved_goal, desired_goal, info):
+            return self.env.unwrapped.compute_reward(achieved_goal, desired_goal, info)
+
+    env = Watching(gymnasium.make("hgbtest/Slide-v0"))
+    hgb.train("hgb", env, out=tmp_path / "run", **SMALL, **HER)
+    assert seen and not any(seen)  # every step ran with subnormals flushed
+    assert subnormals_survive()
