@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 
-use crate::jobs::{AGENTS, Protocol, agent_title};
+use crate::jobs::{AGENTS, Budget, Protocol, agent_title};
 use crate::merge::Group;
 use crate::report::{f3, group_cell};
 use crate::stats::z_difference;
@@ -28,6 +28,60 @@ pub fn parse_column(spec: &str) -> Result<(String, PathBuf)> {
         }
         _ => bail!("`{spec}` is not LABEL=DIR (say `true=bench-suite/results`)"),
     }
+}
+
+/// The part of a sweep's `suite.json` that is its budget, not its config: the values it gives
+/// the fields [`Budget::quick`] sets (episodes, collection, updates, rebuilds; absent: the
+/// SPEC's), `experiment.max_env_steps`, and the OOD runs' episodes. Columns are compared for
+/// their configs (`distance.kind=critic` against the default, say); a difference of budget
+/// would be compared as if it were one.
+pub fn budget_of(suite: &serde_json::Value) -> Vec<(String, String)> {
+    let keys: Vec<String> = Budget::quick()
+        .overrides
+        .iter()
+        .filter_map(|o| o.split_once('=').map(|(k, _)| k.to_string()))
+        .chain(["experiment.max_env_steps".to_string()])
+        .collect();
+    let given = suite["overrides"].as_array().cloned().unwrap_or_default();
+    let mut budget: Vec<(String, String)> = keys
+        .iter()
+        .map(|k| {
+            let value = given
+                .iter()
+                .filter_map(|o| o.as_str()?.split_once('='))
+                .filter(|(key, _)| key.trim() == k)
+                .map(|(_, v)| v.trim().to_string())
+                .next_back()
+                .unwrap_or_else(|| "(the SPEC's)".into());
+            (k.clone(), value)
+        })
+        .collect();
+    budget.push(("ood_episodes".into(), suite["ood_episodes"].to_string()));
+    budget
+}
+
+/// Refuses columns whose sweeps ran with different budgets ([`budget_of`] of their
+/// `suite.json`, given as `(label, suite)`; a column without one is not checked).
+pub fn check_budgets(suites: &[(String, Option<serde_json::Value>)]) -> Result<()> {
+    let mut first: Option<(&str, Vec<(String, String)>)> = None;
+    for (label, suite) in suites {
+        let Some(suite) = suite else { continue };
+        let budget = budget_of(suite);
+        match &first {
+            None => first = Some((label, budget)),
+            Some((first_label, want)) => {
+                if let Some(((key, a), (_, b))) =
+                    want.iter().zip(&budget).find(|((_, a), (_, b))| a != b)
+                {
+                    bail!(
+                        "{first_label} and {label} ran with different budgets ({key}: {a} and \
+                         {b}); compare sweeps of one budget"
+                    );
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The markdown table of `protocol` on `backend`: a row per variant and agent that some
@@ -138,6 +192,38 @@ mod tests {
             dir: PathBuf::from(format!("d/{label}")),
             groups: aggregate(runs),
         }
+    }
+
+    #[test]
+    fn columns_of_different_budgets_are_refused_and_different_configs_are_not() {
+        let suite = |overrides: &[&str], ood: usize| serde_json::json!({ "overrides": overrides, "ood_episodes": ood });
+        let quick: Vec<String> = Budget::quick().overrides;
+        let quick: Vec<&str> = quick.iter().map(String::as_str).collect();
+        let critic = [&quick[..], &["distance.kind=critic"]].concat();
+        let ok = [
+            ("true".to_string(), Some(suite(&quick, 12))),
+            ("critic".to_string(), Some(suite(&critic, 12))),
+            ("unrecorded".to_string(), None),
+        ];
+        check_budgets(&ok).unwrap();
+        let err = check_budgets(&[
+            ("quick".to_string(), Some(suite(&quick, 12))),
+            ("full".to_string(), Some(suite(&[], 300))),
+        ])
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("quick and full") && err.contains("experiment.collect_episodes: 100"),
+            "{err}"
+        );
+        // the OOD runs' length is budget too
+        let err = check_budgets(&[
+            ("a".to_string(), Some(suite(&[], 300))),
+            ("b".to_string(), Some(suite(&[], 100))),
+        ])
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("ood_episodes: 300 and 100"), "{err}");
     }
 
     #[test]

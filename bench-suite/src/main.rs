@@ -115,7 +115,8 @@ enum Command {
     },
     /// Sweeps of different configs side by side: a markdown table on stdout, a column per
     /// LABEL=DIR (the runs found under DIR, as merge finds them), each column after the first
-    /// with Welch's t against the first.
+    /// with Welch's t against the first. Columns whose suite.json records another budget
+    /// (episodes, collection, updates, OOD length) are refused.
     Compare {
         /// LABEL=DIR, two or more (e.g. `true=bench-suite/results`).
         #[arg(required = true, num_args = 2..)]
@@ -431,9 +432,15 @@ fn main() -> Result<()> {
             if jobs::Protocol::from_name(&protocol).is_none() {
                 bail!("--protocol {protocol}: not one of indist, ood-frozen, ood-finetune");
             }
+            let parsed: Vec<(String, PathBuf)> = (columns.iter())
+                .map(|spec| compare::parse_column(spec))
+                .collect::<Result<_>>()?;
+            let suites = (parsed.iter())
+                .map(|(label, dir)| Ok((label.clone(), read_suite(dir)?)))
+                .collect::<Result<Vec<_>>>()?;
+            compare::check_budgets(&suites)?;
             let mut read = Vec::new();
-            for spec in &columns {
-                let (label, dir) = compare::parse_column(spec)?;
+            for (label, dir) in parsed {
                 let found = merge::collect(std::slice::from_ref(&dir))?;
                 report_unreadable(&found.unreadable);
                 if !found.unreadable.is_empty() {
