@@ -23,8 +23,9 @@ use hgb_core::distance::Distance;
 use hgb_core::env::GoalEnv;
 use hgb_core::graph::Graph;
 use hgb_core::graph_file::GraphFile;
+use hgb_core::memory::Memory;
 use hgb_core::native::NativeBackend;
-use hgb_core::planner::Plan;
+use hgb_core::sgm::Sgm;
 use hgb_core::{Rng, rng_for};
 use hgb_envs::PointEnv;
 use numpy::{
@@ -668,9 +669,11 @@ impl Agent {
                 "plan takes one start and one goal".to_string(),
             ));
         }
-        let close_enough = self.config.algorithm.planner.close_enough;
+        // the run's own planner (its fallback included) on the run's graph
+        let a = &self.config.algorithm;
+        let memory = Memory::from_parts(Sgm::with_graph(a.sgm, graph.clone()), a.planner);
         let distance = self.agent.distance(&*self.env);
-        let plan = Plan::new(graph, start, goal, &distance, close_enough).map_err(core_err)?;
+        let plan = memory.plan(start, goal, &distance).map_err(core_err)?;
         plan.map(|plan| {
             let states = plan
                 .waypoints()

@@ -397,8 +397,9 @@ class Agent:
     def plan(self, start, goal) -> Optional[np.ndarray]:
         """The waypoints from the node ``start`` (see ``node``) to the goal ``goal`` on the
         run's graph, as nodes (``[k, node_dim]``, the one nearest the start first; a
-        waypoint's goal is its first ``goal_dim`` numbers), or ``None`` when the graph has
-        no way there."""
+        waypoint's goal is its first ``goal_dim`` numbers), as the run's planner makes it
+        (its ``planner.fallback`` included: with ``"nearest"``, towards the node nearest the
+        goal when no path reaches it), or ``None`` when it makes none."""
         s, _ = _rows(start, self._node_dim, "start")
         g, _ = _rows(goal, self._goal_dim, "goal")
         return self._agent.plan(s, g)
