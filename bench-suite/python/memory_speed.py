@@ -14,10 +14,11 @@ most are added, so it grows to at most ``--nodes + --candidates``.
 Per offer: the whole ``add`` and the time inside the distance callable; hgb's own cost is the
 difference (the arrays built for the call, the two-way-consistency test, the graph's edges).
 
-Distances, each on one thread: ``numpy`` (euclidean, float64 as PointEnv's true distance),
-``torch-mlp`` (an MLP 4 -> 64 -> 64 -> 1 with a softplus out, untrained, in float32 under
-``torch.no_grad``). Prints one line per distance: the median over repeats of the mean per
-offer, in microseconds, and hgb's share.
+Distances, each on one thread: ``true`` (PointEnv's own euclidean distance, computed in Rust:
+the offer with no Python call at all, hgb's own cost alone), ``numpy`` (the same distance in
+numpy, float64 as PointEnv's), ``torch-mlp`` (an MLP 4 -> 64 -> 64 -> 1 with a softplus out,
+untrained, in float32 under ``torch.no_grad``). Prints one line per distance: the median over
+repeats of the mean per offer, in microseconds, and hgb's share.
 """
 
 from __future__ import annotations
@@ -58,7 +59,7 @@ def torch_distance():
 def measure(name, distance, nodes, candidates, repeats, tmp):
     side = int(np.ceil(np.sqrt(nodes)))
     grid = np.array([[0.5 * (i % side), 0.5 * (i // side)] for i in range(nodes)], np.float32)
-    base = hgb.Memory(numpy_distance(), kind="true")
+    base = hgb.Memory(numpy_distance(), env="empty-far", kind="true")
     base.rebuild(grid)
     assert len(base) == nodes, len(base)
     base.save(tmp)
@@ -74,7 +75,7 @@ def measure(name, distance, nodes, candidates, repeats, tmp):
     high = grid.max(axis=0)
     totals, calls = [], []
     for _ in range(repeats):
-        memory = hgb.Memory.load(tmp, timed)
+        memory = hgb.Memory.load(tmp, distance if distance == "true" else timed)
         memory.add(rng.uniform(0, high).astype(np.float32))  # the table: not timed
         inside[0] = 0.0
         t = time.perf_counter()
@@ -84,6 +85,9 @@ def measure(name, distance, nodes, candidates, repeats, tmp):
         calls.append(inside[0] / candidates)
     total, call = statistics.median(totals), statistics.median(calls)
     own = total - call
+    if distance == "true":
+        print(f"{name:10s} nodes {nodes}: add {total * 1e6:8.1f} us, all of it hgb's (in Rust)")
+        return
     print(f"{name:10s} nodes {nodes}: add {total * 1e6:8.1f} us, distance call {call * 1e6:8.1f} us, "
           f"hgb's own {own * 1e6:7.1f} us = {100 * own / call:5.1f}% of the call's")
 
@@ -97,7 +101,8 @@ def main():
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:
-        for name, d in [("numpy", numpy_distance()), ("torch-mlp", torch_distance())]:
+        for name, d in [("true", "true"), ("numpy", numpy_distance()),
+                        ("torch-mlp", torch_distance())]:
             measure(name, d, a.nodes, a.candidates, a.repeats, f"{tmp}/graph.json")
 
 

@@ -35,9 +35,19 @@ hgb's from its run's evaluation stream, the same episodes at each evaluation of 
 Per job (``OUT/MAZE/CONTENDER/seedN/``): ``evals.csv`` (``env_steps, success_rate``) and
 ``result.json`` (the budget, wall time, env steps to 0.8 success: the first evaluation at
 or above it, ``null`` if none). A job whose ``result.json`` exists is not run again, and a
-job being run is claimed by a ``claim`` file, so several processes may share ``--out`` (start
-one per core). ``--table`` alone writes ``table.md`` and ``curves-MAZE.png`` (mean +- s.e.
-over the seeds every contender has finished).
+job being run is claimed by a ``claim`` file (host and process; taken over when that process
+is gone), so several processes may share ``--out`` (start one per core). ``--table`` alone
+writes ``table.md`` and ``curves-MAZE.png`` (mean +- s.e. over the seeds every contender has
+finished).
+
+SB3 jobs are resumable: every 20,000 env steps they checkpoint ``model.zip``,
+``progress.json`` (the evaluations so far) and ``states.npy`` (20,000 replay-buffer
+observations, what ``sb3_planner.py`` builds hgb's memory over), and keep the replay buffer
+under ``~/.cache/hgb/pointmaze-buffers/``; a job started again on the same machine goes on
+from its last checkpoint (SB3's ``load_replay_buffer``; the episode running at the
+checkpoint is cut short, so a resumed run is not bit-identical to an unbroken one), and on a
+machine without the buffer starts from step 0. Its ``wall_seconds`` counts every session's
+training and evaluation.
 """
 
 from __future__ import annotations
@@ -49,6 +59,7 @@ import json
 import math
 import os
 import pathlib
+import socket
 import statistics
 import time
 from typing import Optional
@@ -61,6 +72,12 @@ STEPS = {"UMaze": 100_000, "Medium": 300_000, "Large": 600_000, "FetchReach": 20
 CONTENDERS = ["sac-her", "ddpg-her", "hddpg-her", "hgb-critic-her"]
 EVAL_EPISODES = 20
 TARGET = 0.8
+#: SB3 jobs checkpoint after each evaluation at least this many env steps past the last.
+SAVE_EVERY = 20_000
+#: Observations a checkpoint keeps from the replay buffer (``states.npy``).
+STATES = 20_000
+#: Where SB3 jobs keep their replay buffers between sessions (hundreds of MB each).
+BUFFERS = pathlib.Path.home() / ".cache/hgb/pointmaze-buffers"
 #: Recorded with every result: what made it.
 PACKAGES = ["hgb", "stable-baselines3", "torch", "gymnasium", "gymnasium-robotics", "mujoco"]
 
@@ -101,23 +118,61 @@ def sb3_model(algo: str, env: gymnasium.Env, seed: int):
     return DDPG("MultiInputPolicy", env, seed=seed, verbose=0, action_noise=noise, **her)
 
 
-def run_sb3(algo: str, maze: str, seed: int, steps: int, every: int) -> list[tuple[int, float]]:
+def run_sb3(algo: str, maze: str, seed: int, steps: int, every: int,
+            job: pathlib.Path) -> tuple[list[tuple[int, float]], float]:
+    """Trains in chunks of ``every`` env steps, evaluating after each, and every
+    ``SAVE_EVERY`` env steps checkpoints the job (``checkpoint``); a job with a checkpoint
+    goes on from it. Returns the evaluations and the wall time over every session."""
     import torch
-    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3 import DDPG, SAC
 
     torch.set_num_threads(1)
     env, eval_env = make(maze), make(maze)
-    model = sb3_model(algo, env, seed)
-    evals: list[tuple[int, float]] = []
+    cache = BUFFERS / job.resolve().relative_to("/")
+    progress = job / "progress.json"
+    if progress.exists() and (cache / "buffer.pkl").exists():
+        state = json.loads(progress.read_text())
+        model = {"sac": SAC, "ddpg": DDPG}[algo].load(job / "model.zip", env=env)
+        model.load_replay_buffer(cache / "buffer.pkl")
+        evals, wall = [tuple(e) for e in state["evals"]], state["wall_seconds"]
+        print(f"{job}: going on from {model.num_timesteps} env steps", flush=True)
+    else:
+        model, evals, wall = sb3_model(algo, env, seed), [], 0.0
+    saved = model.num_timesteps
+    while model.num_timesteps < steps:
+        start = time.time()
+        model.learn(total_timesteps=min(every, steps - model.num_timesteps),
+                    reset_num_timesteps=False)
+        evals.append((model.num_timesteps, sb3_success(model, eval_env)))
+        wall += time.time() - start
+        if model.num_timesteps - saved >= SAVE_EVERY or model.num_timesteps >= steps:
+            checkpoint(model, job, cache, seed, evals, wall)
+            saved = model.num_timesteps
+    return evals, wall
 
-    class Evaluate(BaseCallback):
-        def _on_step(self) -> bool:
-            if self.num_timesteps % every == 0:
-                evals.append((self.num_timesteps, sb3_success(model, eval_env)))
-            return True
 
-    model.learn(total_timesteps=steps, callback=Evaluate())
-    return evals
+def checkpoint(model, job: pathlib.Path, cache: pathlib.Path, seed: int, evals, wall: float):
+    """Writes, each through a temporary name so that none is half-written: ``model.zip``
+    (``SAC.load``/``DDPG.load``), ``states.npy`` (up to ``STATES`` observations drawn
+    uniformly from the replay buffer, the generator seeded by the seed: what
+    ``sb3_planner.py`` builds its memory over), ``progress.json`` (env steps, evaluations and
+    wall time so far), and the replay buffer in ``BUFFERS`` (too large for the results)."""
+    cache.mkdir(parents=True, exist_ok=True)
+    buf = model.replay_buffer
+    n = buf.buffer_size if buf.full else buf.pos
+    obs = buf.observations["observation"][:n].reshape(-1, buf.observations["observation"].shape[-1])
+    pick = np.random.default_rng(seed).choice(len(obs), min(STATES, len(obs)), replace=False)
+    with open(job / "states.npy.tmp", "wb") as f:
+        np.save(f, obs[np.sort(pick)].astype(np.float32))
+    (job / "states.npy.tmp").replace(job / "states.npy")
+    model.save(job / "model.tmp.zip")
+    (job / "model.tmp.zip").replace(job / "model.zip")
+    model.save_replay_buffer(cache / "buffer.tmp.pkl")
+    (cache / "buffer.tmp.pkl").replace(cache / "buffer.pkl")
+    state = {"env_steps": model.num_timesteps, "evals": evals, "wall_seconds": wall}
+    (job / "progress.json.tmp").write_text(json.dumps(state) + "\n")
+    (job / "progress.json.tmp").replace(job / "progress.json")
+    print(f"{job}: {model.num_timesteps} env steps, {wall:.0f} s", flush=True)
 
 
 def sb3_success(model, env) -> float:
@@ -157,10 +212,10 @@ def run_hgb(contender: str, maze: str, seed: int, steps: int, every: int, out: p
 def run_job(maze: str, contender: str, seed: int, steps: int, every: int, job: pathlib.Path):
     start = time.time()
     if contender in ("sac-her", "ddpg-her"):
-        evals = run_sb3(contender.split("-")[0], maze, seed, steps, every)
+        evals, wall = run_sb3(contender.split("-")[0], maze, seed, steps, every, job)
     else:
         evals = run_hgb(contender, maze, seed, steps, every, job)
-    wall = time.time() - start
+        wall = time.time() - start
     with open(job / "evals.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["env_steps", "success_rate"])
@@ -184,14 +239,36 @@ def version(package: str) -> Optional[str]:
 
 
 def claim(job: pathlib.Path) -> bool:
+    """Claims an unfinished job for this process: a ``claim`` file naming the host and the
+    process. A claim whose process is gone (on this host) is stale and taken over, so that a
+    run killed with its session goes on in the next one."""
     job.mkdir(parents=True, exist_ok=True)
     if (job / "result.json").exists():
         return False
-    try:
-        os.close(os.open(job / "claim", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+    me = f"{socket.gethostname()} {os.getpid()}"
+    for _ in range(2):
+        try:
+            fd = os.open(job / "claim", os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            host, _, pid = (job / "claim").read_text().partition(" ")
+            if host != socket.gethostname() or alive(int(pid or 0)):
+                return False
+            (job / "claim").unlink(missing_ok=True)
+            continue
+        with os.fdopen(fd, "w") as f:
+            f.write(me)
         return True
-    except FileExistsError:
+    return False
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
         return False
+    except PermissionError:
+        return True
+    return pid > 0
 
 
 def table(out: pathlib.Path, mazes, contenders) -> None:

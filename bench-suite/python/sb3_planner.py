@@ -2,17 +2,22 @@
 """hgb's planner on top of Stable-Baselines3's SAC + HER on PointMaze, with no retraining
 (issue 42): SB3 alone, SB3 + hgb's planner, SB3 + hgb's planner with cleanup on.
 
-    python bench-suite/python/sb3_planner.py --out bench-suite/results-sb3-planner \\
-        --maze Medium --seed 0 [--episodes 100] [--tau 5 --max-distance 15 --close-enough 3]
+    python bench-suite/python/sb3_planner.py --agents bench-suite/results-pointmaze \\
+        --out bench-suite/results-sb3-planner --maze Medium --seed 0 \\
+        [--episodes 100] [--tau 10 --max-distance 40 --close-enough 10] [--knn K] \\
+        [--contenders sb3,sb3+planner,sb3+planner+cleanup]
     python bench-suite/python/sb3_planner.py --out bench-suite/results-sb3-planner --table
 
-The agent is ``sb3_agents.py``'s (``OUT/MAZE/seedN/model.zip`` and its replay states
-``states.npy``; ``progress.json`` says how far it trained). The memory: ``hgb.Memory`` over
-``hgb.distance.from_sb3(model)`` (the agent's own critic, the lower of the twin critics, as
-steps to go), rebuilt from the replay states as hgb's nodes (``achieved_goal`` then
-``observation``); ``--tau``, ``--max-distance`` and ``--close-enough`` are its thresholds in
-steps. Each contender plays the same ``--episodes`` evaluation episodes (the env reset with
-seeds ``10**6 + i``), SB3's deterministic actions throughout:
+The agent is ``pointmaze.py``'s ``sac-her`` job ``AGENTS/MAZE/sac-her/seedN`` (SB3's SAC +
+HER with the settings its users use, trained to its full budget: the job's ``result.json``
+must exist), its ``model.zip`` and its replay states ``states.npy``; ``--agent DIR`` takes
+any such checkpoint instead (an ablation's), writing to ``--out`` itself. The memory:
+``hgb.Memory`` over ``hgb.distance.from_sb3(model)`` (the agent's own critic, the lower of
+the twin critics, as steps to go), rebuilt from the replay states as hgb's nodes
+(``achieved_goal`` then ``observation``); ``--tau``, ``--max-distance``, ``--close-enough``
+(in steps) and ``--knn`` are its thresholds. Each contender plays the same ``--episodes``
+evaluation episodes (the env reset with seeds ``10**6 + i``), SB3's deterministic actions
+throughout:
 
 - ``sb3``: the agent alone, heading for the episode's goal;
 - ``sb3+planner``: ``hgb.Planner`` with cleanup off (the memory as built, every episode);
@@ -20,8 +25,9 @@ seeds ``10**6 + i``), SB3's deterministic actions throughout:
   the episodes, in order.
 
 Writes ``OUT/MAZE/seedN/planner.json``: per contender the success rate, the mean episode
-length (steps to success or the limit) and the memory's size, with the thresholds, the agent's
-env steps and the wall time. ``--table`` writes ``OUT/table.md`` (mean +- s.e. over seeds).
+length (steps to success or the limit) with its standard error, and the memory's size, with
+the thresholds, the agent's env steps and the wall time. ``--table`` writes ``OUT/table.md``
+(mean +- s.e. over seeds).
 """
 
 from __future__ import annotations
@@ -49,18 +55,19 @@ def episode(env, act, seed: int) -> tuple[bool, int]:
             return bool(info["is_success"]), steps
 
 
-def evaluate(out: pathlib.Path, maze: str, seed: int, episodes: int, thresholds: dict) -> dict:
+def evaluate(agent: pathlib.Path, job: pathlib.Path, maze: str, seed: int, episodes: int,
+             thresholds: dict, contenders: list[str]) -> dict:
     import torch
     from stable_baselines3 import SAC
 
     import hgb
 
     torch.set_num_threads(1)
-    job = out / maze / f"seed{seed}"
-    progress = json.loads((job / "progress.json").read_text())
+    job.mkdir(parents=True, exist_ok=True)
+    progress = json.loads((agent / "progress.json").read_text())
     env = pointmaze.make(maze)
-    model = SAC.load(job / "model.zip", env=env)
-    observations = np.load(job / "states.npy")
+    model = SAC.load(agent / "model.zip", env=env)
+    observations = np.load(agent / "states.npy")
     states = np.concatenate([observations[:, :2], observations], axis=1)
 
     def policy(obs, goal):
@@ -73,7 +80,7 @@ def evaluate(out: pathlib.Path, maze: str, seed: int, episodes: int, thresholds:
              "seconds": time.time() - start}
     memory.save(job / "memory.json")
     results = {}
-    for contender in CONTENDERS:
+    for contender in contenders:
         start = time.time()
         if contender == "sb3":
             act = lambda obs: policy(obs, obs["desired_goal"])  # noqa: E731
@@ -89,12 +96,13 @@ def evaluate(out: pathlib.Path, maze: str, seed: int, episodes: int, thresholds:
             wins.append(won)
             lengths.append(steps)
         results[contender] = {"success": float(np.mean(wins)), "length": float(np.mean(lengths)),
+                              "length_se": float(np.std(lengths, ddof=1) / len(lengths) ** 0.5),
                               "seconds": time.time() - start}
         if contender != "sb3":
             results[contender]["edges_after"] = len(m.graph.weights)
         print(f"{maze} seed {seed} {contender}: {results[contender]}", flush=True)
-    record = {"maze": maze, "seed": seed, "agent_env_steps": progress["env_steps"],
-              "agent_budget": progress["budget"], "episodes": episodes,
+    record = {"maze": maze, "seed": seed, "agent": str(agent),
+              "agent_env_steps": progress["env_steps"], "episodes": episodes,
               "thresholds": thresholds, "memory": built, "results": results,
               "versions": {p: pointmaze.version(p) for p in pointmaze.PACKAGES}}
     (job / "planner.json.tmp").write_text(json.dumps(record, indent=1) + "\n")
@@ -127,21 +135,36 @@ def table(out: pathlib.Path) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=pathlib.Path, required=True)
+    ap.add_argument("--agents", type=pathlib.Path, help="pointmaze.py's --out")
+    ap.add_argument("--agent", type=pathlib.Path, help="one agent's checkpoint instead")
     ap.add_argument("--maze", choices=["UMaze", "Medium", "Large"])
     ap.add_argument("--seed", type=int)
     ap.add_argument("--episodes", type=int, default=100)
-    ap.add_argument("--tau", type=float, default=5.0)
-    ap.add_argument("--max-distance", type=float, default=15.0)
-    ap.add_argument("--close-enough", type=float, default=3.0)
+    ap.add_argument("--tau", type=float, default=10.0)
+    ap.add_argument("--max-distance", type=float, default=40.0)
+    ap.add_argument("--close-enough", type=float, default=10.0)
+    ap.add_argument("--knn", type=int)
+    ap.add_argument("--contenders", default=",".join(CONTENDERS))
     ap.add_argument("--table", action="store_true")
     a = ap.parse_args()
     if a.table:
         print(table(a.out), end="")
         return
-    if a.maze is None or a.seed is None:
-        ap.error("--maze and --seed (or --table)")
+    if a.maze is None or a.seed is None or (a.agents is None) == (a.agent is None):
+        ap.error("--maze, --seed and one of --agents and --agent (or --table)")
+    if a.agent is None:
+        agent, job = a.agents / a.maze / "sac-her" / f"seed{a.seed}", a.out / a.maze / f"seed{a.seed}"
+        if not (agent / "result.json").exists():
+            ap.error(f"{agent}: not trained to its budget (no result.json); pointmaze.py trains it")
+    else:
+        agent, job = a.agent, a.out
     thresholds = {"tau": a.tau, "max_distance": a.max_distance, "close_enough": a.close_enough}
-    evaluate(a.out, a.maze, a.seed, a.episodes, thresholds)
+    if a.knn is not None:
+        thresholds["knn"] = a.knn
+    contenders = a.contenders.split(",")
+    if not set(contenders) <= set(CONTENDERS):
+        ap.error(f"--contenders: some of {','.join(CONTENDERS)}")
+    evaluate(agent, job, a.maze, a.seed, a.episodes, thresholds, contenders)
 
 
 if __name__ == "__main__":

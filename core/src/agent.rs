@@ -335,9 +335,9 @@ impl<B: Backend> Agent<B> {
             .as_ref()
             .filter(|_| self.distance.is_learned())
             .and_then(|m| m.sgm().table());
-        if let Some(t) = table.filter(|t| !t.ids.is_empty()) {
-            let n = t.ids.len();
-            file.insert(GRAPH_DISTANCES, vec![n, n], t.d.concat());
+        if let Some(t) = table.filter(|t| !t.ids().is_empty()) {
+            let n = t.ids().len();
+            file.insert(GRAPH_DISTANCES, vec![n, n], t.rows().concat());
         }
         Ok(AgentState {
             optimiser_steps: self.ddpg.save_into(file)?,
@@ -347,7 +347,7 @@ impl<B: Backend> Agent<B> {
                 .memory
                 .as_ref()
                 .map(|m| m.to_file("checkpoint", self.distance)),
-            graph_table: table.map(|t| t.ids.clone()),
+            graph_table: table.map(|t| t.ids().to_vec()),
             vetoes: self
                 .memory
                 .as_ref()
@@ -402,7 +402,7 @@ impl<B: Backend> Agent<B> {
                         .map(<[f32]>::to_vec)
                         .collect()
                 };
-                sgm.set_table(DistanceTable { ids, d })?;
+                sgm.set_table(DistanceTable::new(ids, d))?;
             }
         }
         let mut ddpg = self.ddpg.clone();

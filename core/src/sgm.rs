@@ -120,18 +120,42 @@ impl Considered {
 /// The distances between the graph's nodes, kept as the graph grows so that a candidate
 /// costs one batch of `2 N + 1` distances (to and from every node, and to itself) however
 /// the TWC test goes. `d[i][j] = d(node i, node j)` in the order of `ids`.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct DistanceTable {
     /// The node ids, in [`Graph::nodes`] order.
-    pub ids: Vec<usize>,
+    ids: Vec<usize>,
     /// Row `i`: the distances from node `i` to every node.
-    pub d: Vec<Vec<f32>>,
+    d: Vec<Vec<f32>>,
+    /// `d[i][i]`, side by side: the TWC test reads every node's first, and a row each is a
+    /// cache miss each (most of an offer's time in a 1,000-node memory).
+    diag: Vec<f32>,
 }
 
 impl DistanceTable {
+    /// The table of the nodes `ids` with the rows `d` (`d[i][j] = d(node i, node j)`).
+    pub fn new(ids: Vec<usize>, d: Vec<Vec<f32>>) -> Self {
+        let diag = d
+            .iter()
+            .enumerate()
+            .map(|(i, row)| row.get(i).copied().unwrap_or(f32::NAN))
+            .collect();
+        DistanceTable { ids, d, diag }
+    }
+
+    /// The node ids, in [`Graph::nodes`] order.
+    pub fn ids(&self) -> &[usize] {
+        &self.ids
+    }
+
+    /// Row `i`: the distances from node `i` to every node.
+    pub fn rows(&self) -> &[Vec<f32>] {
+        &self.d
+    }
+
     /// Whether the table is the one of `graph`'s nodes.
     fn fits(&self, graph: &Graph) -> bool {
         self.ids.len() == graph.node_count()
+            && self.diag.len() == self.ids.len()
             && self.d.iter().all(|row| row.len() == self.ids.len())
             && graph
                 .nodes()
@@ -143,10 +167,7 @@ impl DistanceTable {
     fn of(graph: &Graph, d: &dyn Distance) -> Result<Self> {
         let (ids, states): (Vec<usize>, Vec<&[f32]>) =
             graph.nodes().map(|(n, s)| (n.index(), s)).unzip();
-        Ok(DistanceTable {
-            ids,
-            d: all_pairs(&states, d)?,
-        })
+        Ok(DistanceTable::new(ids, all_pairs(&states, d)?))
     }
 }
 
@@ -212,6 +233,7 @@ impl Sgm {
         {
             t.ids.remove(i);
             t.d.remove(i);
+            t.diag.remove(i);
             for row in &mut t.d {
                 row.remove(i);
             }
@@ -421,7 +443,7 @@ impl Sgm {
         let (from_s, to_s) = (&ds[..n], &ds[n..2 * n]);
         for (i, &(node, _)) in nodes.iter().enumerate() {
             // w = n first: with a metric it decides alone, and it rejects most nodes cheaply.
-            let self_d = table.d[i][i];
+            let self_d = table.diag[i];
             if diff(self_d, from_s[i]) > tau || diff(self_d, to_s[i]) > tau {
                 continue;
             }
@@ -466,6 +488,7 @@ impl Sgm {
         let mut row = from_s.clone();
         row.push(self_s);
         table.d.push(row);
+        table.diag.push(self_s);
         table.ids.push(new.index());
         self.table = Some(table);
         let max = self.config.max_distance;
@@ -691,6 +714,29 @@ mod tests {
         // far from both ends, the same pair of distances makes its edges
         rebuild(&mut sgm, &[3.0, 3.5]);
         assert_eq!(edges(&sgm), [(3.0, 3.5, 0.5), (3.5, 3.0, 0.5)]);
+    }
+
+    #[test]
+    fn the_kept_table_is_the_graph_s_after_growth_and_a_removed_node() {
+        // d(s, s) = s: every node's own distance differs, as a learned one's does
+        let d = |a: &[f32], b: &[f32]| (a[0] - b[0]).abs() + a[0];
+        let mut sgm = Sgm::new(SgmConfig::default());
+        for x in [1.0, 2.0, 3.0, 4.0] {
+            assert!(matches!(sgm.consider(&[x], &d), Ok(Considered::Added(_))));
+        }
+        let third = sgm.graph().nodes().nth(2).map(|(n, _)| n).unwrap();
+        assert!(sgm.remove_node(third));
+        assert!(matches!(sgm.consider(&[5.0], &d), Ok(Considered::Added(_))));
+        // the new node took the removed one's index: the table keeps its own order
+        let table = sgm.table().unwrap();
+        let x = |id: usize| sgm.graph().state(NodeIndex::new(id)).unwrap()[0];
+        let xs: Vec<f32> = table.ids().iter().map(|&id| x(id)).collect();
+        assert_eq!(xs, [1.0, 2.0, 4.0, 5.0]);
+        for (i, row) in table.rows().iter().enumerate() {
+            let want: Vec<f32> = xs.iter().map(|&b| d(&[xs[i]], &[b])).collect();
+            assert_eq!(*row, want, "row {i}");
+        }
+        assert_eq!(table.diag, xs, "d(s, s) = s");
     }
 
     #[test]

@@ -104,7 +104,7 @@ pub fn measure(states: &[Vec<f32>], config: SgmConfig, d: &dyn Distance) -> Resu
     let table = sgm
         .table()
         .ok_or_else(|| Error::Graph("the SGM lost its distance table".into()))?;
-    let g_twc = threshold_graph(&table.d, config.max_distance + 2.0 * tau);
+    let g_twc = threshold_graph(table.rows(), config.max_distance + 2.0 * tau);
     let mut out = PathBound {
         states: states.len(),
         nodes: nodes.len(),

@@ -21,9 +21,13 @@ use hgb_envs::PointEnv;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
 use pyo3::types::PyDict;
 
 use crate::{core_err, matrix};
+
+/// `numpy.ascontiguousarray`, looked up once.
+static CONTIGUOUS: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
 
 /// A Python callable as a [`Distance`]; the exception it raised, if any, is kept for the
 /// error Python sees.
@@ -80,16 +84,23 @@ impl<'a, 'py> PyDistance<'a, 'py> {
             *self.raised.borrow_mut() = Some(e);
             message
         })?;
-        let asarray = py
-            .import("numpy")
-            .and_then(|np| np.getattr("asarray"))
-            .map_err(|e| e.to_string())?;
-        let out = asarray
-            .call1((out, "float32"))
-            .map_err(|e| format!("the distance returned something that is not numbers ({e})"))?;
-        let out = out
-            .cast_into::<numpy::PyArrayDyn<f32>>()
-            .map_err(|e| e.to_string())?;
+        // a contiguous float32 array (what a numpy or torch distance returns) is read as it is
+        let out = match out.cast_into::<numpy::PyArrayDyn<f32>>() {
+            Ok(array) if array.is_contiguous() => array,
+            other => {
+                let out = other.map_or_else(|e| e.into_inner(), Bound::into_any);
+                let contiguous = CONTIGUOUS
+                    .import(py, "numpy", "ascontiguousarray")
+                    .map_err(|e| e.to_string())?;
+                contiguous
+                    .call1((out, "float32"))
+                    .map_err(|e| {
+                        format!("the distance returned something that is not numbers ({e})")
+                    })?
+                    .cast_into::<numpy::PyArrayDyn<f32>>()
+                    .map_err(|e| e.to_string())?
+            }
+        };
         let shape = out.shape().to_vec();
         if shape != [n] {
             return Err(format!(
@@ -496,7 +507,7 @@ impl Route {
         Ok((reached, ids(&removed)))
     }
 
-    /// `{plans, waypoints_reached, removed, first_plan}` so far.
+    /// `{plans, waypoints_reached, removed, first_plan, first_ends}` so far.
     fn log<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let log = self.route.log();
         let out = PyDict::new(py);
@@ -506,6 +517,9 @@ impl Route {
         let first: Option<Vec<usize>> =
             (log.first_plan.as_ref()).map(|p| p.iter().map(|n| n.index()).collect());
         out.set_item("first_plan", first)?;
+        let ends =
+            (log.first_ends).map(|e| (e.start.map(|n| n.index()), e.goal.map(|n| n.index())));
+        out.set_item("first_ends", ends)?;
         Ok(out)
     }
 }

@@ -61,6 +61,20 @@ def test_a_python_euclidean_distance_makes_hgbs_true_graph_byte_for_byte(tmp_pat
     assert len(calls) == 300 and calls[0] == 1 and max(calls) <= 2 * len(grown) + 1
 
 
+@pytest.mark.parametrize("answer", [
+    lambda d: d.astype(np.float64),                 # another dtype
+    lambda d: np.stack([d, d], axis=1)[:, 0],       # a strided view
+    lambda d: d.tolist(),                           # not an array at all
+], ids=["float64", "strided", "list"])
+def test_an_answer_of_another_dtype_or_layout_is_read_as_the_same_numbers(answer):
+    states = replay_states("hooks-mid", 10)
+    plain = hgb.Memory(euclid, env="hooks-mid", kind="true")
+    other = hgb.Memory(lambda a, b: answer(euclid(a, b)), env="hooks-mid", kind="true")
+    plain.rebuild(states)
+    other.rebuild(states)
+    assert len(plain) > 10 and other.to_json() == plain.to_json()
+
+
 HAND_BUILT = {
     "env": "empty-mid",
     "distance": "true",

@@ -235,6 +235,7 @@ class Planner:
 
     @property
     def log(self) -> dict:
-        """The episode's ``plans``, ``waypoints_reached``, ``removed`` edges and
-        ``first_plan``."""
+        """The episode's ``plans``, ``waypoints_reached``, ``removed`` edges, ``first_plan``
+        and ``first_ends``: the ``(start, goal)`` node ids the first localisation found
+        (``None`` for an end with no node within ``close_enough``)."""
         return self._route.log()
