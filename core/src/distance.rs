@@ -115,7 +115,23 @@ impl KnownPairs {
 
     /// `d` for the pairs not known yet; the known ones as they were computed.
     pub fn reading<'a>(&'a self, d: &'a dyn Distance) -> Reading<'a> {
-        Reading { known: self, d }
+        Reading {
+            known: self,
+            d,
+            to: None,
+        }
+    }
+
+    /// As [`KnownPairs::reading`], keeping only the pairs it computes that end in `to`: for
+    /// a caller whose only pairs asked again are those to one state (a planner that offers
+    /// the graph no state, localising a new start at every step and the same goal), so that
+    /// the start's pairs do not pile up.
+    pub fn reading_to<'a>(&'a self, d: &'a dyn Distance, to: &'a [f32]) -> Reading<'a> {
+        Reading {
+            known: self,
+            d,
+            to: Some(to),
+        }
     }
 }
 
@@ -137,10 +153,12 @@ impl Distance for Recording<'_> {
     }
 }
 
-/// [`KnownPairs::reading`].
+/// [`KnownPairs::reading`], [`KnownPairs::reading_to`].
 pub struct Reading<'a> {
     known: &'a KnownPairs,
     d: &'a dyn Distance,
+    /// Keep only the computed pairs ending in this state (all when `None`).
+    to: Option<&'a [f32]>,
 }
 
 impl Distance for Reading<'_> {
@@ -164,7 +182,18 @@ impl Distance for Reading<'_> {
         if !missing.is_empty() {
             let asked: Vec<(&[f32], &[f32])> = missing.iter().map(|&i| pairs[i]).collect();
             let ds = self.d.batch(&asked)?;
-            keep(&mut self.known.read.borrow_mut(), &asked, &ds);
+            let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            let kept: Vec<usize> = match self.to {
+                Some(to) => {
+                    let to = bits(to);
+                    (0..asked.len())
+                        .filter(|&k| bits(asked[k].1) == to)
+                        .collect()
+                }
+                None => (0..asked.len()).collect(),
+            };
+            let (pairs, values): (Vec<_>, Vec<_>) = kept.iter().map(|&k| (asked[k], ds[k])).unzip();
+            keep(&mut self.known.read.borrow_mut(), &pairs, &values);
             for (&i, d) in missing.iter().zip(ds) {
                 out[i] = d;
             }
@@ -430,6 +459,18 @@ mod tests {
         let (ab, none) = ([1.0f32, 2.0], [0.0f32; 0]);
         let ds = known.reading(&|x: &[f32], y: &[f32]| (x.len() * 100 + y.len()) as f32);
         assert_eq!(ds.one(&ab, &none).unwrap(), 200.0);
+        // reading_to keeps only what it computes to its state: (b, c) is kept, (c, b) is not
+        let to_c = KnownPairs::new(true);
+        let d = Counted::default();
+        let read = to_c.reading_to(&d, &c);
+        let pairs: [(&[f32], &[f32]); 2] = [(&b, &c), (&c, &b)];
+        assert_eq!(read.batch(&pairs).unwrap(), vec![23.0, 32.0]);
+        assert_eq!(read.batch(&pairs).unwrap(), vec![23.0, 32.0]);
+        assert_eq!(
+            (d.batches.get(), d.pairs.get()),
+            (2, 3),
+            "only (c, b) again"
+        );
         // off, both compute every pair
         let off = KnownPairs::new(false);
         let d = Counted::default();

@@ -10,7 +10,7 @@
 
 use std::cell::RefCell;
 
-use hgb_core::distance::{Distance, DistanceKind};
+use hgb_core::distance::{Distance, DistanceKind, KnownPairs};
 use hgb_core::env::GoalEnv;
 use hgb_core::graph::NodeIndex;
 use hgb_core::graph_file::GraphFile;
@@ -457,10 +457,25 @@ impl Memory {
 }
 
 /// One episode's way through a memory ([`hgb_core::memory::Route`]).
+///
+/// The distance is taken as fixed over the route (an episode, with the agent not training
+/// within it, as hgb's runner takes it): the nodes' distances to the goal are computed once
+/// and read again at every step that localises (every step without a plan), where they were
+/// half the pairs.
 #[pyclass(module = "hgb._hgb", unsendable)]
-#[derive(Default)]
 pub struct Route {
     route: CoreRoute,
+    /// The pairs to the goal computed so far.
+    to_goal: KnownPairs,
+}
+
+impl Default for Route {
+    fn default() -> Self {
+        Route {
+            route: CoreRoute::default(),
+            to_goal: KnownPairs::new(true),
+        }
+    }
 }
 
 #[pymethods]
@@ -482,8 +497,11 @@ impl Route {
         cleanup: bool,
     ) -> PyResult<Option<usize>> {
         let (here, goal) = (state("state", &here)?, state("goal", &goal)?);
-        let route = &mut self.route;
-        let w = memory.with(py, |m, d| route.waypoint(m, here, goal, d, d, cleanup))?;
+        let (route, to_goal) = (&mut self.route, &self.to_goal);
+        let w = memory.with(py, |m, d| {
+            let read = to_goal.reading_to(d, goal);
+            route.waypoint(m, here, goal, &read, d, cleanup)
+        })?;
         Ok(w.map(|n| n.index()))
     }
 

@@ -203,8 +203,14 @@ class Planner:
       graph first).
 
     Call ``reset()`` at each episode's start. ``node`` maps an observation to a memory state
-    and ``goal_node`` its goal to one (defaults: ``node_of``, ``goal_node_of``).
-    ``log`` says what the episode's route did.
+    and ``goal_node`` its goal to one (defaults: ``node_of``, ``goal_node_of``); the goal's
+    state is made again only when the observation's ``desired_goal`` changes. ``log`` says
+    what the episode's route did.
+
+    The distance is taken as fixed within an episode (a trained agent's; hgb's own runner
+    trains between episodes): the nodes' distances to the goal are computed once an episode,
+    and every step without a plan localises only its start (one batch of ``N`` pairs, not
+    ``2 N``). Start a new episode with ``reset()`` after the distance changes.
     """
 
     def __init__(self, policy: Callable[[Any, np.ndarray], Any], memory: Memory, *,
@@ -218,6 +224,7 @@ class Planner:
         """Starts a new episode: no plan, nothing counted."""
         self._route = _hgb.Route()
         self._started = False
+        self._goal: Optional[tuple[bytes, np.ndarray]] = None
 
     def __call__(self, observation: Any) -> Any:
         here = _state(self.node(observation), "node(observation)")
@@ -225,7 +232,11 @@ class Planner:
         if self._started:
             self._route.stepped(memory, here, self.cleanup)
         self._started = True
-        goal_node = _state(self.goal_node(observation), "goal_node(observation)")
+        key = (np.asarray(observation["desired_goal"], dtype=np.float32).tobytes()
+               if isinstance(observation, dict) else None)
+        if self._goal is None or key is None or self._goal[0] != key:
+            self._goal = (key, _state(self.goal_node(observation), "goal_node(observation)"))
+        goal_node = self._goal[1]
         waypoint = self._route.waypoint(memory, here, goal_node, self.cleanup)
         goal = np.asarray(observation["desired_goal"] if isinstance(observation, dict)
                           else goal_node, dtype=np.float32)
