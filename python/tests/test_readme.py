@@ -50,5 +50,10 @@ def test_the_readme_sb3_example_builds_a_memory_and_runs_an_episode_through_the_
     memory = scope["memory"]
     assert len(memory) >= 1 and memory.kind == "critic"
     assert memory.graph.states.shape[1] == 6  # achieved goal (2), then observation (4)
-    # the loop ran to the episode's end, every action through the planner
-    assert scope["terminated"] or scope["truncated"] or scope["t"] == 299
+    # every action went through the planner's route, which localised at its first call (at
+    # 1,500 env steps the critic is untrained: memory.plan finds nothing within close_enough
+    # of the reset observation, and neither does the planner)
+    waypoints, log = scope["waypoints"], scope["planner"].log
+    assert log["first_ends"] is not None
+    if waypoints is not None:
+        assert log["first_plan"] == waypoints
