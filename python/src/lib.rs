@@ -267,7 +267,6 @@ fn variants() -> Vec<&'static str> {
     hgb_envs::variant_names().to_vec()
 }
 
-/// The backends compiled into this build of the package.
 /// The map hgb draws a saved memory's Gymnasium-Robotics maze `id` with, as
 /// `(rows, cell size, x centre, y centre)` (rows of `#` and `.`); `None` for another id.
 #[pyfunction]
@@ -275,6 +274,23 @@ fn known_maze(id: &str) -> Option<(Vec<String>, f64, f64, f64)> {
     hgb::picture::mazes::known(id).map(|m| (m.rows, m.scale, m.x_center, m.y_center))
 }
 
+/// The steps to go of critic values `q` of a -1-per-step reward, each clipped to
+/// `[0, max]`: hgb's own conversion ([`hgb_core::distance::steps_from_q`]).
+#[pyfunction]
+fn steps_from_q<'py>(
+    py: Python<'py>,
+    q: PyReadonlyArray1<'py, f32>,
+    gamma: f32,
+    max: f32,
+) -> PyResult<Bound<'py, PyArray1<f32>>> {
+    let q = q.as_slice()?;
+    let d = q
+        .iter()
+        .map(|&q| hgb_core::distance::steps_from_q(q, gamma, max));
+    Ok(PyArray1::from_vec(py, d.collect()))
+}
+
+/// The backends compiled into this build of the package.
 #[pyfunction]
 fn backends() -> Vec<&'static str> {
     hgb::backends::compiled()
@@ -728,6 +744,7 @@ fn _hgb(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(variants, m)?)?;
     m.add_function(wrap_pyfunction!(backends, m)?)?;
     m.add_function(wrap_pyfunction!(known_maze, m)?)?;
+    m.add_function(wrap_pyfunction!(steps_from_q, m)?)?;
     m.add_function(wrap_pyfunction!(train, m)?)?;
     m.add_function(wrap_pyfunction!(train_env, m)?)?;
     m.add_function(wrap_pyfunction!(resume_env, m)?)?;

@@ -7,10 +7,11 @@ agent's critic and actor; a PyTorch network of your own works as well, wrapped t
 
 from __future__ import annotations
 
-import math
 from typing import Any, Callable, Optional
 
 import numpy as np
+
+from . import _hgb
 
 REWARDS = ("zero-one", "minus-one")
 
@@ -33,12 +34,10 @@ def steps_from_q(q: np.ndarray, gamma: float, reward: str, max_steps: float) -> 
     """
     if reward not in REWARDS:
         raise ValueError(f"reward {reward!r}: one of {REWARDS} expected")
-    q = np.asarray(q, dtype=np.float64)
+    q = np.ravel(np.asarray(q, dtype=np.float64))
     if reward == "zero-one":
         q = q - 1.0 / (1.0 - gamma)
-    g_d = 1.0 + (1.0 - gamma) * q  # gamma^d
-    d = np.log(np.clip(g_d, gamma ** max_steps, 1.0)) / math.log(gamma)
-    return (np.clip(d, 0.0, max_steps) + 0.0).astype(np.float32)  # + 0.0: no -0.0
+    return _hgb.steps_from_q(q.astype(np.float32), float(gamma), float(max_steps))
 
 
 def _reward_convention(env: Any) -> str:
