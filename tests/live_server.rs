@@ -15,7 +15,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use common::browser::wait_for;
-use common::http::Served;
+use common::http::{Served, page_data};
 use common::{episodes, ok, refused, rows};
 use serde_json::{Value, json};
 
@@ -251,13 +251,6 @@ fn bad_requests_are_refused_and_the_run_goes_on_unaffected() {
     let plain = tmp.path().join("plain");
     ok(&args(plain.to_str().unwrap(), "60"));
     assert_eq!(episodes(&dir), episodes(&plain));
-}
-
-/// The JSON data a served page carries.
-fn page_data(html: &str) -> Value {
-    let start = html.find(r#"id="hgb-data">"#).unwrap() + r#"id="hgb-data">"#.len();
-    let end = start + html[start..].find("</script>").unwrap();
-    serde_json::from_str(&html[start..end]).unwrap()
 }
 
 #[test]

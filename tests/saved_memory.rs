@@ -8,7 +8,7 @@ mod common;
 use std::path::Path;
 use std::process::{Command, Output};
 
-use common::http::Served;
+use common::http::{Served, page_data};
 use serde_json::Value;
 
 fn hgb(args: &[&str]) -> Output {
@@ -37,13 +37,6 @@ fn write_graph(dir: &Path, env: &str, a: [f32; 2], b: [f32; 2]) -> String {
     });
     std::fs::write(&path, text.to_string()).unwrap();
     path.to_str().unwrap().to_string()
-}
-
-/// The JSON data of a page of `hgb view`.
-fn page_data(html: &str) -> Value {
-    let start = html.find(r#"id="hgb-data">"#).unwrap() + r#"id="hgb-data">"#.len();
-    let end = start + html[start..].find("</script>").unwrap();
-    serde_json::from_str(&html[start..end]).unwrap()
 }
 
 #[test]

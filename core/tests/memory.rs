@@ -82,18 +82,21 @@ fn a_route_heads_for_each_waypoint_and_reports_the_edge_it_cannot_travel() {
     };
     let (mut memory, [a, b, _, d, _]) = hand_built(planner);
     let mut route = Route::new();
-    let goal = [3.0, 0.0];
+    // the waypoint for an agent at A heading for D, under the euclidean distance
+    let at_a = |route: &mut Route, memory: &mut Memory| {
+        route
+            .waypoint(
+                memory,
+                &[0.0, 0.0],
+                &[3.0, 0.0],
+                &euclidean,
+                &euclidean,
+                true,
+            )
+            .unwrap()
+    };
     // at A: the first waypoint, A, is reached at once, so the route heads for B
-    let w = route
-        .waypoint(
-            &mut memory,
-            &[0.0, 0.0],
-            &goal,
-            &euclidean,
-            &euclidean,
-            true,
-        )
-        .unwrap();
+    let w = at_a(&mut route, &mut memory);
     assert_eq!(w, Some(b));
     assert_eq!(route.log().first_plan.as_deref(), Some(&[a, b, d][..]));
     // an agent stuck at A: two tries are allowed, the third removes A <-> B
@@ -105,30 +108,12 @@ fn a_route_heads_for_each_waypoint_and_reports_the_edge_it_cannot_travel() {
             .unwrap();
         assert_eq!(removed, if tries < 3 { vec![] } else { vec![(a, b)] });
         if tries < 3 {
-            route
-                .waypoint(
-                    &mut memory,
-                    &[0.0, 0.0],
-                    &goal,
-                    &euclidean,
-                    &euclidean,
-                    true,
-                )
-                .unwrap();
+            at_a(&mut route, &mut memory);
         }
     }
     assert_eq!(memory.graph().edge_weight(a, b), None);
     // the plan was dropped: the next one goes the long way, A -> D
-    let w = route
-        .waypoint(
-            &mut memory,
-            &[0.0, 0.0],
-            &goal,
-            &euclidean,
-            &euclidean,
-            true,
-        )
-        .unwrap();
+    let w = at_a(&mut route, &mut memory);
     assert_eq!(w, Some(d));
     assert_eq!(route.log().plans, 2);
 }

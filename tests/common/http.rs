@@ -190,3 +190,10 @@ pub fn first_update(addr: &str, path: &str) -> Value {
         }
     }
 }
+
+/// The JSON a page of hgb's view carries (its `hgb-data` script).
+pub fn page_data(html: &str) -> Value {
+    let start = html.find(r#"id="hgb-data">"#).unwrap() + r#"id="hgb-data">"#.len();
+    let end = start + html[start..].find("</script>").unwrap();
+    serde_json::from_str(&html[start..end]).unwrap()
+}
