@@ -381,6 +381,11 @@ impl Memory {
         Ok(ids(&removed))
     }
 
+    /// The number of nodes.
+    fn __len__(&self) -> usize {
+        self.memory.graph().node_count()
+    }
+
     /// The state of node `id`.
     fn state<'py>(&self, py: Python<'py>, id: usize) -> PyResult<Bound<'py, PyArray1<f32>>> {
         let s = self

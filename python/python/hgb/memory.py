@@ -139,7 +139,7 @@ class Memory:
         return self._inner.options
 
     def __len__(self) -> int:
-        return len(self.graph.ids)
+        return len(self._inner)
 
     def to_json(self) -> str:
         """The graph as ``graph.json`` text, as ``hgb graph show`` and ``hgb view`` read it."""
@@ -161,8 +161,8 @@ class Memory:
         return path
 
     def __repr__(self) -> str:
-        g = self.graph
-        return f"hgb.Memory({len(g.ids)} nodes, {len(g.weights)} edges, env={self.env!r}, kind={self.kind!r})"
+        edges = len(self.graph.weights)
+        return f"hgb.Memory({len(self)} nodes, {edges} edges, env={self.env!r}, kind={self.kind!r})"
 
 
 def node_of(observation: Any) -> np.ndarray:
