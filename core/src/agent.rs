@@ -435,9 +435,14 @@ impl<B: Backend> Agent<B> {
     pub fn set_memory(&mut self, memory: Option<(SgmConfig, PlannerConfig)>) {
         match (memory, self.memory.is_some()) {
             (Some((sgm, planner)), false) => {
+                // a transition's end is the next one's start: each state once
                 self.visited = reservoir_for(&sgm).map(|mut r| {
+                    let mut last: Option<Cow<[f32]>> = None;
                     for s in buffer_states(&self.replay, &self.spec) {
-                        r.push(&s);
+                        if last.as_deref() != Some(&*s) {
+                            r.push(&s);
+                        }
+                        last = Some(s);
                     }
                     r
                 });

@@ -125,6 +125,31 @@ fn a_reservoir_remembers_what_the_buffer_forgot() {
     assert_eq!(leftmost_node_after_rebuild(RebuildFrom::Reservoir), 0.0);
 }
 
+#[test]
+fn a_graph_switched_on_fills_its_reservoir_from_the_buffer_with_each_state_once() {
+    let mut env = Scripted {
+        speed: 0.6,
+        goal_x: 20.0,
+        limit: 10,
+        nan_at: None,
+        steps: 0,
+    };
+    let mut agent = agent_with(&env, None, 100);
+    episode_on_the_graph(&mut agent, &mut env);
+    assert_eq!(agent.replay().len(), 10);
+    let sgm = SgmConfig {
+        rebuild_from: RebuildFrom::Reservoir,
+        reservoir_capacity: 100,
+        ..SgmConfig::default()
+    };
+    agent.set_memory(Some((sgm, PlannerConfig::default())));
+    // ten transitions, eleven states: a transition's end is the next one's start
+    let r = agent.visited().unwrap();
+    let xs: Vec<f32> = r.states().iter().map(|s| s[0]).collect();
+    let want: Vec<f32> = (0..=10).map(|i| 0.6 * i as f32).collect();
+    assert_eq!((xs, r.seen()), (want, 11));
+}
+
 /// One episode of `limit` steps of an agent that cannot move, at x = 0, with the goal at
 /// `(goal_x, 0)`, on a graph of nodes at `xs` along the x axis, the pairs `joined` joined
 /// both ways (weighted by their distance); no growth.

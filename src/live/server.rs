@@ -323,6 +323,7 @@ fn refused(refusal: Refusal) -> Response {
         Refusal::NotFound(_) => StatusCode::NOT_FOUND,
         Refusal::Invalid(_) => StatusCode::UNPROCESSABLE_ENTITY,
         Refusal::Ended => StatusCode::CONFLICT,
+        Refusal::Busy => StatusCode::TOO_MANY_REQUESTS,
     };
     json(status, serde_json::json!({ "error": refusal.to_string() }))
 }

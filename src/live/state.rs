@@ -25,6 +25,11 @@ use crate::picture::snapshot::Snapshot;
 /// How many of the latest pictures an edit's node ids may refer to.
 pub const KEPT_FRAMES: usize = 16;
 
+/// How many edits may wait for the next episode boundary: a burst beyond it is refused,
+/// not buffered without end (an episode boundary applies them all, and a paused run's
+/// boundary comes at once).
+pub const MAX_QUEUED_EDITS: usize = 1_000;
+
 /// Where the run stands.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct Status {
@@ -79,6 +84,11 @@ pub enum Refusal {
     /// The run has ended.
     #[error("the run has ended: it takes no more edits")]
     Ended,
+    /// [`MAX_QUEUED_EDITS`] edits wait already.
+    #[error(
+        "{MAX_QUEUED_EDITS} edits wait for the next episode boundary already: send this one after it"
+    )]
+    Busy,
 }
 
 #[derive(Debug, Default)]
@@ -329,6 +339,9 @@ impl Live {
         };
         edit.validate(self.dim)
             .map_err(|e| Refusal::Invalid(e.to_string()))?;
+        if s.queued.len() >= MAX_QUEUED_EDITS {
+            return Err(Refusal::Busy);
+        }
         s.queued.push(edit);
         self.resumed.notify_all();
         Ok(s.status.episode)
@@ -454,6 +467,20 @@ mod tests {
             live.queue(&request(v, r#"{"op": "remove_node", "node": 2}"#)),
             Err(Refusal::Ended)
         );
+    }
+
+    #[test]
+    fn a_burst_beyond_the_queue_s_cap_is_refused_until_a_boundary_takes_the_queue() {
+        let live = Live::new(10, 2, true);
+        live.episode(&record(0), 1, Some(picture()));
+        let v = live.update(0).frame.unwrap().0;
+        let edit = request(v, r#"{"op": "remove_edge", "from": 2, "to": 7}"#);
+        for _ in 0..MAX_QUEUED_EDITS {
+            assert_eq!(live.queue(&edit), Ok(1));
+        }
+        assert_eq!(live.queue(&edit), Err(Refusal::Busy));
+        assert_eq!(live.take_edits().len(), MAX_QUEUED_EDITS);
+        assert_eq!(live.queue(&edit), Ok(1));
     }
 
     #[test]
