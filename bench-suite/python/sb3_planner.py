@@ -15,7 +15,9 @@ any such checkpoint instead (an ablation's), writing to ``--out`` itself. The me
 ``hgb.Memory`` over ``hgb.distance.from_sb3(model)`` (the agent's own critic, the lower of
 the twin critics, as steps to go), rebuilt from the replay states as hgb's nodes
 (``achieved_goal`` then ``observation``); ``--tau``, ``--max-distance``, ``--close-enough``
-(in steps) and ``--knn`` are its thresholds. Each contender plays the same ``--episodes``
+(in steps) and ``--knn`` are its thresholds; ``--memory FILE`` takes a memory built before
+over the same agent (another run's ``memory.json``) instead of building it, for an ablation of
+the planner's options alone (``--close-enough``). Each contender plays the same ``--episodes``
 evaluation episodes (the env reset with seeds ``10**6 + i``), SB3's deterministic actions
 throughout:
 
@@ -37,6 +39,7 @@ import json
 import pathlib
 import statistics
 import time
+from typing import Optional
 
 import numpy as np
 
@@ -56,7 +59,8 @@ def episode(env, act, seed: int) -> tuple[bool, int]:
 
 
 def evaluate(agent: pathlib.Path, job: pathlib.Path, maze: str, seed: int, episodes: int,
-             thresholds: dict, contenders: list[str]) -> dict:
+             thresholds: dict, contenders: list[str],
+             reuse: Optional[pathlib.Path] = None) -> dict:
     import torch
     from stable_baselines3 import SAC
 
@@ -74,10 +78,14 @@ def evaluate(agent: pathlib.Path, job: pathlib.Path, maze: str, seed: int, episo
         return model.predict({**obs, "desired_goal": goal}, deterministic=True)[0]
 
     start = time.time()
-    memory = hgb.Memory(hgb.distance.from_sb3(model), env=f"PointMaze_{maze}-v3", **thresholds)
-    memory.rebuild(states)
+    if reuse is None:
+        memory = hgb.Memory(hgb.distance.from_sb3(model), env=f"PointMaze_{maze}-v3",
+                            **thresholds)
+        memory.rebuild(states)
+    else:
+        memory = hgb.Memory.load(reuse, hgb.distance.from_sb3(model), **thresholds)
     built = {"nodes": len(memory), "edges": len(memory.graph.weights),
-             "seconds": time.time() - start}
+             "seconds": time.time() - start, "from": str(reuse) if reuse else "replay states"}
     memory.save(job / "memory.json")
     results = {}
     for contender in contenders:
@@ -145,6 +153,9 @@ def main() -> None:
     ap.add_argument("--close-enough", type=float, default=10.0)
     ap.add_argument("--knn", type=int)
     ap.add_argument("--contenders", default=",".join(CONTENDERS))
+    ap.add_argument("--memory", type=pathlib.Path,
+                    help="a memory.json built over the same agent with the same [sgm] "
+                         "thresholds, used as it is (for an ablation of planner options)")
     ap.add_argument("--table", action="store_true")
     a = ap.parse_args()
     if a.table:
@@ -164,7 +175,7 @@ def main() -> None:
     contenders = a.contenders.split(",")
     if not set(contenders) <= set(CONTENDERS):
         ap.error(f"--contenders: some of {','.join(CONTENDERS)}")
-    evaluate(agent, job, a.maze, a.seed, a.episodes, thresholds, contenders)
+    evaluate(agent, job, a.maze, a.seed, a.episodes, thresholds, contenders, a.memory)
 
 
 if __name__ == "__main__":
