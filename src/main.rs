@@ -378,15 +378,7 @@ fn live_view(
         addr,
         allow_remote: flags.serve_allow_remote,
     };
-    listen.check()?;
-    config.validate()?;
-    let env = hgb_envs::PointEnv::new(config.run.env_config()?)?;
-    let live = hgb::live::state::Live::new(
-        config.algorithm.experiment.episodes,
-        hgb_core::env::GoalEnv::spec(&env).goal_dim,
-        config.algorithm.agent == hgb_core::agent::AgentKind::Hgb,
-    );
-    let server = hgb::live::server::live(&listen, out, &env, live.clone())?;
+    let (server, live) = hgb::live::start(&listen, config, out)?;
     announce("live view", &server);
     Ok(Some((server, live)))
 }

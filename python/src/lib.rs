@@ -314,6 +314,10 @@ struct Flags {
     set: Vec<String>,
     progress: bool,
     force: bool,
+    /// Where the live view listens (`host:port`, a loopback address), if at all.
+    serve: Option<String>,
+    /// Called with the live view's URL (its token in it) once it listens.
+    on_serve: Option<Py<PyAny>>,
 }
 
 impl Flags {
@@ -323,7 +327,7 @@ impl Flags {
         self,
         env: Option<String>,
         stop: &Arc<AtomicUsize>,
-    ) -> PyResult<(RunConfig, TrainOptions)> {
+    ) -> PyResult<(RunConfig, TrainOptions, Serve)> {
         let agent = AgentKind::from_name(&self.agent).ok_or_else(|| {
             PyValueError::new_err(format!(
                 "unknown agent `{}`; known agents: hddpg, hgb",
@@ -354,7 +358,76 @@ impl Flags {
             stop: Some(stop.clone()),
             ..TrainOptions::default()
         };
-        Ok((config, opts))
+        let serve = Serve {
+            addr: self.serve,
+            on_serve: self.on_serve,
+        };
+        Ok((config, opts, serve))
+    }
+}
+
+/// What `serve=` asks for: a live view on `addr`, its URL given to `on_serve`.
+struct Serve {
+    addr: Option<String>,
+    on_serve: Option<Py<PyAny>>,
+}
+
+impl Serve {
+    /// Starts the live view of a run of `config` (its env final) when asked, and has `opts`
+    /// publish to it.
+    fn start(self, config: &RunConfig, opts: &mut TrainOptions) -> PyResult<Option<Served>> {
+        let Some(addr) = self.addr else {
+            return Ok(None);
+        };
+        let served = Served::start(&addr, self.on_serve, config, &opts.out)?;
+        opts.live = Some(served.live.clone());
+        Ok(Some(served))
+    }
+}
+
+/// A run's live view (`serve=`): the page is served while this lives, and told the run
+/// ended when it is dropped.
+struct Served {
+    _server: hgb::live::server::Server,
+    live: Arc<hgb::live::state::Live>,
+}
+
+impl Served {
+    /// Serves the live view of a run of `config` into `out` on the loopback address `addr`,
+    /// then calls `on_serve` with its URL.
+    fn start(
+        addr: &str,
+        on_serve: Option<Py<PyAny>>,
+        config: &RunConfig,
+        out: &Path,
+    ) -> PyResult<Self> {
+        let addr: std::net::SocketAddr = addr.parse().map_err(|e| {
+            PyValueError::new_err(format!("serve={addr:?}: not an address host:port ({e})"))
+        })?;
+        if !addr.ip().is_loopback() {
+            return Err(PyValueError::new_err(format!(
+                "serve={addr}: not a loopback address; from Python the live view listens on \
+                 this machine only (127.0.0.1 or [::1])"
+            )));
+        }
+        let listen = hgb::live::server::Listen {
+            addr,
+            allow_remote: false,
+        };
+        let (server, live) = hgb::live::start(&listen, config, out).map_err(py_err)?;
+        if let Some(f) = on_serve {
+            Python::attach(|py| f.call1(py, (server.url(),)))?;
+        }
+        Ok(Served {
+            _server: server,
+            live,
+        })
+    }
+}
+
+impl Drop for Served {
+    fn drop(&mut self) {
+        self.live.end();
     }
 }
 
@@ -366,7 +439,8 @@ impl Flags {
 #[pyfunction]
 fn train(py: Python<'_>, env: String, flags: Flags) -> PyResult<(String, String)> {
     let stop = Arc::new(AtomicUsize::new(0));
-    let (config, opts) = flags.resolve(Some(env), &stop)?;
+    let (config, mut opts, serve) = flags.resolve(Some(env), &stop)?;
+    let _served = serve.start(&config, &mut opts)?;
     let out = opts.out.clone();
     let run = std::thread::spawn(move || {
         let _thread = hgb::backends::init_training_thread()?;
@@ -446,7 +520,7 @@ fn train_env(
 ) -> PyResult<(String, String)> {
     let stop = Arc::new(AtomicUsize::new(0));
     let bridge = GymEnv::new(env, id.clone(), max_episode_steps, stop.clone())?;
-    let (mut config, opts) = flags.resolve(None, &stop)?;
+    let (mut config, mut opts, serve) = flags.resolve(None, &stop)?;
     let s = bridge.spec();
     config.run.gym = Some(hgb::run::config::GymEnv {
         id,
@@ -465,6 +539,7 @@ fn train_env(
             },
         ),
     });
+    let _served = serve.start(&config, &mut opts)?;
     let failure = bridge.failure();
     let _thread = hgb::backends::init_training_thread().map_err(py_err)?;
     let result = hgb::run::train::train_on(&config, &opts, bridge);

@@ -347,3 +347,51 @@ def test_a_run_trains_with_flush_to_zero_and_gives_the_caller_its_mode_back(tmp_
     hgb.train("hgb", env, out=tmp_path / "run", **SMALL, **HER)
     assert seen and not any(seen)  # every step ran with subnormals flushed
     assert subnormals_survive()
+
+
+def test_a_maze_run_serves_its_live_view_over_its_maze_while_it_trains(tmp_path):
+    import threading
+    import urllib.request
+
+    seen = {}
+
+    def watch(url):
+        """The page, then the event stream until an update carries a picture."""
+        def read():
+            with urllib.request.urlopen(url, timeout=30) as page:
+                seen["page"] = page.read().decode()
+            events = url.replace("/?token=", "/events?token=")
+            with urllib.request.urlopen(events, timeout=60) as stream:
+                for line in stream:
+                    line = line.decode().strip()
+                    if line.startswith("data:") and '"frame":{' in line:
+                        seen["frame"] = json.loads(line[len("data:"):])["frame"]
+                        return
+
+        seen["thread"] = threading.Thread(target=read, daemon=True)
+        seen["thread"].start()
+        seen["url"] = url
+
+    run = hgb.train(
+        "hgb",
+        "PointMaze_UMaze-v3",
+        out=tmp_path / "run",
+        env_kwargs={"continuing_task": False},
+        collect_episodes=3,
+        episodes=6,
+        iterations=10,
+        serve=True,
+        on_serve=watch,
+        **HER,
+    )
+    seen["thread"].join(timeout=60)
+    assert seen["url"].startswith("http://127.0.0.1:") and "token=" in seen["url"]
+    # the page draws the maze in the env's coordinates, as hgb view does
+    assert '"x0":-2.5,"y0":-2.5,"width":5.0,"height":5.0' in seen["page"]
+    # a picture of an episode: the graph's nodes are goals then observations (2 + 4)
+    frame = seen["frame"]
+    assert frame["graph"]["nodes"] and len(frame["graph"]["nodes"][0]["state"]) == 6
+    assert run.summary["episodes"] == 6
+    # the page stops with the run
+    with pytest.raises(OSError):
+        urllib.request.urlopen(seen["url"], timeout=5)

@@ -140,3 +140,26 @@ def test_an_hddpg_run_acts_but_has_no_graph(hddpg_run):
         agent.plan(np.zeros(2), np.ones(2))
     with pytest.raises(OSError, match="config.toml"):
         hgb.load(hddpg_run.path / "missing")
+
+
+def test_a_pointenv_run_serves_its_live_view_and_the_run_is_the_same(tmp_path):
+    import urllib.request
+
+    pages = []
+
+    def fetch(url):
+        with urllib.request.urlopen(url, timeout=30) as page:
+            pages.append((page.status, page.read().decode()))
+
+    served = hgb.train("hgb", "oneline-mid", out=tmp_path / "served", **SMALL, serve=True,
+                       on_serve=fetch)
+    plain = hgb.train("hgb", "oneline-mid", out=tmp_path / "plain", **SMALL)
+    [(status, page)] = pages
+    assert status == 200 and '"name":"oneline-mid"' in page
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_seconds"} for r in rows]
+    assert strip(episodes(served.path)) == strip(episodes(plain.path))
+    # only a loopback address, and an address at all
+    with pytest.raises(ValueError, match="loopback"):
+        hgb.train("hgb", "oneline-mid", out=tmp_path / "remote", **SMALL, serve="0.0.0.0:0")
+    with pytest.raises(ValueError, match="not an address"):
+        hgb.train("hgb", "oneline-mid", out=tmp_path / "bad", **SMALL, serve="here")

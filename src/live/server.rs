@@ -25,7 +25,6 @@ use axum::middleware::{self, Next};
 use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::{get, post};
-use hgb_envs::PointEnv;
 use serde::Serialize;
 use tokio_stream::StreamExt;
 use tokio_stream::wrappers::WatchStream;
@@ -33,6 +32,7 @@ use tokio_stream::wrappers::WatchStream;
 use crate::error::{Error, Result};
 use crate::live::state::{EditRequest, Live, Refusal};
 use crate::live::view::{Frame, PageHtml};
+use crate::picture::env::EnvPicture;
 
 /// The address `--serve` listens on when given none: loopback, a free port.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:0";
@@ -216,7 +216,7 @@ pub fn page(listen: &Listen, page: PageHtml) -> Result<Server> {
 /// The live view's state behind the routes.
 struct LiveApp {
     live: Arc<Live>,
-    env: PointEnv,
+    env: EnvPicture,
     page: PageHtml,
     /// The latest picture as JSON, made once for every page.
     frame: Mutex<Option<(u64, Arc<str>)>>,
@@ -259,11 +259,11 @@ impl LiveApp {
 }
 
 /// Serves the live view of a training run: the page, its pushed updates, edits and pause.
-pub fn live(listen: &Listen, run: &Path, env: &PointEnv, live: Arc<Live>) -> Result<Server> {
+pub fn live(listen: &Listen, run: &Path, env: EnvPicture, live: Arc<Live>) -> Result<Server> {
     let app = Arc::new(LiveApp {
         live,
-        env: env.clone(),
-        page: crate::live::view::live_html(run, env)?,
+        page: crate::live::view::live_html(run, &env)?,
+        env,
         frame: Mutex::new(None),
     });
     let routes = Router::new()

@@ -15,7 +15,6 @@ use std::path::{Path, PathBuf};
 use hgb_core::experiment::EpisodeRecord;
 use hgb_core::graph::Graph;
 use hgb_core::graph_file::GraphFile;
-use hgb_envs::PointEnv;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
@@ -141,12 +140,12 @@ impl Frame {
     }
 
     /// The frame of a live run's picture (`hgb train --serve`).
-    pub fn live(picture: &Snapshot, env: &PointEnv) -> Result<Frame> {
+    pub fn live(picture: &Snapshot, env: &EnvPicture) -> Result<Frame> {
         let graph = picture.graph.to_graph()?;
         Frame::of_snapshot(
             picture.clone(),
             &graph,
-            &EnvPicture::of(env),
+            env,
             "the running training".into(),
             format!("{}-episode-{:04}-graph.json", picture.env, picture.episode),
         )
@@ -295,10 +294,10 @@ pub fn html(opts: &ViewOptions, editable: bool) -> Result<PageHtml> {
 
 /// The HTML text of the live page of a training run (`hgb train --serve`): no frames yet,
 /// they come from the server that serves it.
-pub fn live_html(run: &Path, env: &PointEnv) -> Result<PageHtml> {
+pub fn live_html(run: &Path, env: &EnvPicture) -> Result<PageHtml> {
     to_html(&Page {
         run: run.display().to_string(),
-        env: EnvPicture::of(env),
+        env: env.clone(),
         frames: Vec::new(),
         records: Vec::new(),
         live: true,

@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 
 use crate::picture::env::EnvPicture;
 use hgb_core::edits::Edit;
+use hgb_core::env::{EnvSpec, GoalEnv};
 use hgb_core::experiment::{EpisodeRecord, EvalRecord};
 use hgb_envs::PointEnv;
 use serde::Serialize;
@@ -49,14 +50,28 @@ pub fn read_env(dir: &Path) -> Result<(RunConfig, PointEnv)> {
 /// a Gymnasium maze's, or a Gymnasium env's goal space.
 pub fn read_picture(dir: &Path) -> Result<(RunConfig, EnvPicture)> {
     let config = read_config(dir)?;
-    let picture = match &config.run.gym {
+    let picture = picture_of(&config)?;
+    Ok((config, picture))
+}
+
+/// The picture of the env a run of `config` trains on: a PointEnv's, a Gymnasium maze's, or
+/// a Gymnasium env's goal space.
+pub fn picture_of(config: &RunConfig) -> Result<EnvPicture> {
+    Ok(match &config.run.gym {
         Some(gym) => match &gym.maze {
             Some(maze) => EnvPicture::of_maze(&gym.id, maze),
             None => EnvPicture::goal_space(&gym.id),
         },
         None => EnvPicture::of(&PointEnv::new(config.run.env_config()?)?),
-    };
-    Ok((config, picture))
+    })
+}
+
+/// The sizes of the env a run of `config` trains on.
+pub fn spec_of(config: &RunConfig) -> Result<EnvSpec> {
+    Ok(match &config.run.gym {
+        Some(gym) => gym.spec(),
+        None => PointEnv::new(config.run.env_config()?)?.spec(),
+    })
 }
 
 /// Writes `bytes` to `path` atomically: temporary file, fsync, rename, fsync of the directory.

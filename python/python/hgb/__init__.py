@@ -19,7 +19,7 @@ import json
 import math
 import pathlib
 from dataclasses import dataclass
-from typing import Any, NamedTuple, Optional, Union
+from typing import Any, Callable, NamedTuple, Optional, Union
 
 import gymnasium
 import numpy as np
@@ -262,6 +262,8 @@ def train(
     max_episode_steps: Optional[int] = None,
     progress: bool = False,
     force: bool = False,
+    serve: Union[bool, str] = False,
+    on_serve: Optional[Callable[[str], Any]] = None,
     **overrides: Any,
 ) -> Run:
     """Trains ``agent`` (``"hddpg"`` or ``"hgb"``) on ``env`` as ``hgb train`` does.
@@ -280,7 +282,20 @@ def train(
     non-empty one only with ``force``). Ctrl-C stops it after the current episode with a
     checkpoint (``hgb.resume`` or ``hgb train --resume`` continues it) and raises
     ``KeyboardInterrupt``.
+
+    ``serve=True`` (or a loopback ``"host:port"``; ``True`` is ``"127.0.0.1:0"``, a free
+    port) serves the run's live view while it trains, as ``hgb train --serve`` does, on a
+    Gymnasium env too (its maze's walls, or its goal space); its URL, token included, is
+    given to ``on_serve`` (by default printed) once it listens. The page stops with the run.
     """
+    if serve is True:
+        serve = "127.0.0.1:0"
+    elif serve is False:
+        serve = None
+    elif not isinstance(serve, str):
+        raise ValueError(f"serve={serve!r}: True, False or a \"host:port\" address")
+    if serve is not None and on_serve is None:
+        on_serve = lambda url: print(f"live view: {url}", flush=True)  # noqa: E731
     flags = dict(
         agent=agent,
         backend=backend,
@@ -293,6 +308,8 @@ def train(
         set=[],
         progress=progress,
         force=force,
+        serve=serve,
+        on_serve=on_serve,
     )
     if _is_point_env(env):
         if env_kwargs is not None or max_episode_steps is not None:
