@@ -289,20 +289,18 @@ def test_normalised_inputs_are_kept_and_loaded(tmp_path):
         hgb.load(run.path)
 
 
+def umaze_run(tmp_path, **flags):
+    """A short HGB-DDPG run with HER on PointMaze_UMaze-v3 (3 collection episodes)."""
+    return hgb.train("hgb", "PointMaze_UMaze-v3", out=tmp_path / "run",
+                     env_kwargs={"continuing_task": False}, collect_episodes=3, iterations=10,
+                     **flags, **HER)
+
+
 def test_a_maze_run_is_drawn_over_its_maze(tmp_path):
     import os
     import subprocess
 
-    run = hgb.train(
-        "hgb",
-        "PointMaze_UMaze-v3",
-        out=tmp_path / "run",
-        env_kwargs={"continuing_task": False},
-        collect_episodes=3,
-        episodes=2,
-        iterations=10,
-        **HER,
-    )
+    run = umaze_run(tmp_path, episodes=2)
     config = (run.path / "config.toml").read_text()
     assert 'rows = [\n    "#####",\n    "#...#",\n    "###.#",' in config, config
     binary = os.environ["HGB_BIN"]
@@ -372,18 +370,7 @@ def test_a_maze_run_serves_its_live_view_over_its_maze_while_it_trains(tmp_path)
         seen["thread"].start()
         seen["url"] = url
 
-    run = hgb.train(
-        "hgb",
-        "PointMaze_UMaze-v3",
-        out=tmp_path / "run",
-        env_kwargs={"continuing_task": False},
-        collect_episodes=3,
-        episodes=6,
-        iterations=10,
-        serve=True,
-        on_serve=watch,
-        **HER,
-    )
+    run = umaze_run(tmp_path, episodes=6, serve=True, on_serve=watch)
     seen["thread"].join(timeout=60)
     assert seen["url"].startswith("http://127.0.0.1:") and "token=" in seen["url"]
     # the page draws the maze in the env's coordinates, as hgb view does
