@@ -48,4 +48,21 @@ fn main() {
     write("graph_json", "hooks-mid.json", graph.to_json().as_bytes());
     let tiny = r#"{"env":"e","distance":"true","nodes":[{"id":0,"state":[0.0,0.0]},{"id":3,"state":[1.0,0.0]}],"edges":[{"from":0,"to":3,"weight":1.0}]}"#;
     write("graph_json", "tiny.json", tiny.as_bytes());
+
+    // edit requests as the live page sends them, for picture 1 of the fuzz target's grid
+    for (name, edit) in [
+        ("remove-edge", r#"{"op":"remove_edge","from":0,"to":1}"#),
+        (
+            "remove-edge-both",
+            r#"{"op":"remove_edge","from":1,"to":2,"both":true}"#,
+        ),
+        (
+            "add-edge",
+            r#"{"op":"add_edge","from":0,"to":7,"weight":2.5}"#,
+        ),
+        ("remove-node", r#"{"op":"remove_node","node":5}"#),
+    ] {
+        let body = format!(r#"{{"frame":1,"edit":{edit}}}"#);
+        write("edit_request", &format!("{name}.json"), body.as_bytes());
+    }
 }

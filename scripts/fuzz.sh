@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Runs each cargo-fuzz target (config, graph_json, checkpoint) for SECONDS seconds (default 30).
+# Runs each cargo-fuzz target (config, graph_json, checkpoint, edit_request) for SECONDS seconds (default 30).
 #   scripts/fuzz.sh [SECONDS] [TARGET...]
 # Needs cargo-fuzz (`cargo install cargo-fuzz`). Its nightly flags are enabled on the stable
 # toolchain with RUSTC_BOOTSTRAP=1. The committed seed corpus (fuzz/corpus/TARGET, written by
@@ -12,7 +12,7 @@ seconds="${1:-30}"
 shift || true
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
-    targets=(config graph_json checkpoint)
+    targets=(config graph_json checkpoint edit_request)
 fi
 export RUSTC_BOOTSTRAP=1
 for target in "${targets[@]}"; do
