@@ -135,6 +135,17 @@ pub fn to_jsonl(edits: &[Edit]) -> Result<String> {
     Ok(text)
 }
 
+/// How much of cleanup's record [`Vetoes`] holds: at most `strikes` counts
+/// ([`Vetoes::strikes`]) and `kept` removals kept for good ([`Vetoes::kept`]), the oldest
+/// forgotten past each (`planner.max_strikes`, `planner.max_kept_removals`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Caps {
+    /// Strikes counted at once.
+    pub strikes: usize,
+    /// Removals kept for good at once.
+    pub kept: usize,
+}
+
 /// The standing consequences of the edits so far, which the SGM keeps as it grows and
 /// rebuilds the graph.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -146,9 +157,17 @@ pub struct Vetoes {
     /// Added edges, `(from, to, weight)`.
     pub added: Vec<(Vec<f32>, Vec<f32>, Option<f32>)>,
     /// Cleanup's removals counted towards a veto (`planner.keep_removed_after`): `(from, to,
-    /// times)`, the states of the first removal between those places.
+    /// times)`, the states of the first removal between those places; oldest first, at most
+    /// [`Caps::strikes`] (each costs four distances at every removal, and a long run removes
+    /// edges between ever new places).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub strikes: Vec<(Vec<f32>, Vec<f32>, usize)>,
+    /// Cleanup's removals kept for good (`planner.keep_removed_after`), `(from, to)`, oldest
+    /// first, at most [`Caps::kept`]: each is compared with every candidate node, and past
+    /// the cap the oldest is forgotten (its edge may be made again, and cleanup removes it again
+    /// if it is still infeasible). Hand edits' removals (`edges`) are never forgotten.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub kept: Vec<(Vec<f32>, Vec<f32>)>,
 }
 
 impl Vetoes {
@@ -176,27 +195,39 @@ impl Vetoes {
             }
             GraphEdit::AddEdge { from, to, weight } => {
                 self.edges.retain(|(f, t)| !(f == from && t == to));
+                self.kept.retain(|(f, t)| !(f == from && t == to));
                 self.added.push((from.clone(), to.clone(), *weight));
             }
             GraphEdit::RemoveNode { state } => self.nodes.push(state.clone()),
         }
     }
 
-    /// Forbids the edge `from -> to` (a cleanup's removal kept for good), once.
-    pub fn forbid_edge(&mut self, from: &[f32], to: &[f32]) {
-        if !self.edges.iter().any(|(f, t)| f == from && t == to) {
-            self.edges.push((from.to_vec(), to.to_vec()));
+    /// Forbids the edge `from -> to` (a cleanup's removal kept for good), once; past `cap`
+    /// of them, the oldest is forgotten.
+    pub fn forbid_edge(&mut self, from: &[f32], to: &[f32], cap: usize) {
+        if !self.removed_edges().any(|(f, t)| f == from && t == to) {
+            if self.kept.len() >= cap {
+                self.kept.remove(0);
+            }
+            self.kept.push((from.to_vec(), to.to_vec()));
         }
     }
 
+    /// Every removed edge that stays out: the hand edits' (`edges`), then cleanup's kept
+    /// ones (`kept`).
+    pub fn removed_edges(&self) -> impl Iterator<Item = &(Vec<f32>, Vec<f32>)> {
+        self.edges.iter().chain(&self.kept)
+    }
+
     /// Counts a removal of the edge `from -> to` against the strike of the same places (both
-    /// ends the same as its ends: equal, or within `tau` both ways under `d`), or a new one;
-    /// returns that strike's count.
+    /// ends the same as its ends: equal, or within `tau` both ways under `d`), or a new one
+    /// (past `cap` of them, the oldest is forgotten); returns that strike's count.
     pub fn strike(
         &mut self,
         from: &[f32],
         to: &[f32],
         tau: f32,
+        cap: usize,
         d: &dyn Distance,
     ) -> Result<usize> {
         Ok(match self.find_strike(from, to, tau, d)? {
@@ -205,6 +236,9 @@ impl Vetoes {
                 self.strikes[i].2
             }
             None => {
+                if self.strikes.len() >= cap {
+                    self.strikes.remove(0);
+                }
                 self.strikes.push((from.to_vec(), to.to_vec(), 1));
                 1
             }
@@ -255,15 +289,16 @@ impl Vetoes {
     pub fn is_empty(&self) -> bool {
         self.nodes.is_empty()
             && self.edges.is_empty()
+            && self.kept.is_empty()
             && self.added.is_empty()
             && self.strikes.is_empty()
     }
 
     /// The states a candidate node is compared with: the removed nodes, then each removed
-    /// edge's `from` and `to`.
+    /// edge's `from` and `to` ([`Vetoes::removed_edges`]).
     pub(crate) fn anchors(&self) -> Vec<&[f32]> {
         let mut a: Vec<&[f32]> = self.nodes.iter().map(Vec::as_slice).collect();
-        for (from, to) in &self.edges {
+        for (from, to) in self.removed_edges() {
             a.push(from);
             a.push(to);
         }
@@ -385,6 +420,37 @@ mod tests {
             v.anchors(),
             vec![&[5.0][..], &[0.0], &[1.0], &[1.0], &[0.0]]
         );
+    }
+
+    #[test]
+    fn cleanup_s_record_keeps_the_newest_up_to_its_caps_and_hand_edits_for_good() {
+        let d = |a: &[f32], b: &[f32]| (a[0] - b[0]).abs();
+        let x = |v: f32| vec![v];
+        let mut v = Vetoes::default();
+        v.record(&GraphEdit::RemoveEdge {
+            from: x(0.0),
+            to: x(1.0),
+            both: false,
+        });
+        // three places struck, two counted at most: the oldest (10 -> 11) is forgotten
+        for a in [10.0, 20.0, 30.0] {
+            assert_eq!(v.strike(&[a], &[a + 1.0], 0.1, 2, &d).unwrap(), 1);
+        }
+        let struck: Vec<f32> = v.strikes.iter().map(|(f, _, _)| f[0]).collect();
+        assert_eq!(struck, [20.0, 30.0]);
+        assert_eq!(
+            v.strike(&[10.0], &[11.0], 0.1, 2, &d).unwrap(),
+            1,
+            "counted anew"
+        );
+        assert_eq!(v.strike(&[30.0], &[31.0], 0.1, 2, &d).unwrap(), 2);
+        // three removals kept, two at most: the oldest goes, the hand edit's stays
+        for a in [10.0, 20.0, 30.0] {
+            v.forbid_edge(&[a], &[a + 1.0], 2);
+        }
+        v.forbid_edge(&[0.0], &[1.0], 2); // the hand edit's own: already out
+        let out: Vec<f32> = v.removed_edges().map(|(f, _)| f[0]).collect();
+        assert_eq!(out, [0.0, 20.0, 30.0]);
     }
 
     #[test]

@@ -201,9 +201,12 @@ impl Memory {
         let keep_after = self.planner.keep_removed_after;
         let both = [(from, to), (to, from)];
         if keep_after > 0 {
-            return self
-                .sgm
-                .remove_edges_counted(&both, keep_after, &Checked(d));
+            return self.sgm.remove_edges_counted(
+                &both,
+                keep_after,
+                self.planner.caps(),
+                &Checked(d),
+            );
         }
         Ok(both
             .into_iter()

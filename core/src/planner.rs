@@ -5,6 +5,7 @@ use petgraph::stable_graph::NodeIndex;
 use serde::{Deserialize, Serialize};
 
 use crate::distance::Distance;
+use crate::edits::Caps;
 use crate::error::{Result, check};
 use crate::graph::Graph;
 
@@ -34,6 +35,15 @@ pub struct PlannerConfig {
     /// apart, which over a long run cut the only way to the goal; a wall's edge, never
     /// travelled, still is. Off: every removal counts.
     pub removals_in_a_row: bool,
+    /// With `keep_removed_after`, the most removals kept for good at once; past it the oldest
+    /// is forgotten (its edge can be made again, and cleanup removes it again if it still
+    /// fails). Each is compared with every state offered to the graph, four distances each.
+    /// hgb-plus on hooks-far keeps 602 over the thesis protocol (seed 0).
+    pub max_kept_removals: usize,
+    /// With `keep_removed_after`, the most places whose removals are counted at once; past
+    /// it the oldest count is forgotten. Each costs four distances at every removal.
+    /// hgb-plus on hooks-far counts 996 over the thesis protocol (seed 0).
+    pub max_strikes: usize,
     /// What the agent heads for when no path joins the start node to the goal node (or no
     /// node is near the goal): the goal itself, as H-DDPG does (the SPEC's), or, along the
     /// graph, the node reachable from the start node nearest to the goal, and the goal from
@@ -81,6 +91,8 @@ impl Default for PlannerConfig {
             waypoint_terminal: false,
             keep_removed_after: 0,
             removals_in_a_row: false,
+            max_kept_removals: 1_000,
+            max_strikes: 2_000,
             fallback: Fallback::Goal,
             reached: Reached::Distance,
         }
@@ -88,6 +100,14 @@ impl Default for PlannerConfig {
 }
 
 impl PlannerConfig {
+    /// How much of cleanup's record the vetoes hold.
+    pub fn caps(&self) -> Caps {
+        Caps {
+            strikes: self.max_strikes,
+            kept: self.max_kept_removals,
+        }
+    }
+
     /// Refuses values out of range.
     pub fn validate(&self) -> Result<()> {
         check(
@@ -107,6 +127,18 @@ impl PlannerConfig {
             "planner.waypoint_reward",
             self.waypoint_reward,
             "must be finite",
+        )?;
+        check(
+            self.max_kept_removals >= 1,
+            "planner.max_kept_removals",
+            self.max_kept_removals,
+            "must be >= 1",
+        )?;
+        check(
+            self.max_strikes >= 1,
+            "planner.max_strikes",
+            self.max_strikes,
+            "must be >= 1",
         )?;
         check(
             !self.removals_in_a_row || self.keep_removed_after > 0,

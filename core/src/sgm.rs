@@ -5,7 +5,7 @@ use petgraph::stable_graph::NodeIndex;
 use serde::{Deserialize, Serialize};
 
 use crate::distance::{Distance, all_pairs};
-use crate::edits::{GraphEdit, Vetoes, same};
+use crate::edits::{Caps, GraphEdit, Vetoes, same};
 use crate::error::{Error, Result, check};
 use crate::graph::Graph;
 
@@ -250,6 +250,7 @@ impl Sgm {
         &mut self,
         edges: &[(NodeIndex, NodeIndex)],
         keep_after: usize,
+        caps: Caps,
         d: &dyn Distance,
     ) -> Result<Vec<(NodeIndex, NodeIndex)>> {
         let mut vetoes = self.vetoes.clone();
@@ -261,8 +262,8 @@ impl Sgm {
             if self.graph.edge_weight(from, to).is_none() || removed.contains(&(from, to)) {
                 continue;
             }
-            if vetoes.strike(a, b, self.config.tau, d)? >= keep_after {
-                vetoes.forbid_edge(a, b);
+            if vetoes.strike(a, b, self.config.tau, caps.strikes, d)? >= keep_after {
+                vetoes.forbid_edge(a, b, caps.kept);
             }
             removed.push((from, to));
         }
@@ -525,7 +526,7 @@ impl Sgm {
         // (node i, is it s's out-edge, the state node i must not be the same node as)
         let mut checks: Vec<(usize, bool, &[f32])> = Vec::new();
         let max = self.config.max_distance;
-        for (j, (from, to)) in self.vetoes.edges.iter().enumerate() {
+        for (j, (from, to)) in self.vetoes.removed_edges().enumerate() {
             let (near_from, near_to) = (near[first + 2 * j], near[first + 2 * j + 1]);
             if !(near_from || near_to) {
                 continue;

@@ -244,7 +244,8 @@ fn strikes_and_edge_after_travelling(in_a_row: bool) -> (usize, bool) {
         let (a, b) = (at(0.0), at(0.8));
         let both = [(a, b), (b, a)];
         assert_eq!(
-            sgm.remove_edges_counted(&both, 2, &euclidean).unwrap(),
+            sgm.remove_edges_counted(&both, 2, planner.caps(), &euclidean)
+                .unwrap(),
             both
         );
         sgm.rebuild(states.iter().map(Vec::as_slice), &euclidean)
