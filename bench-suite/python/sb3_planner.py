@@ -27,7 +27,9 @@ throughout:
   the episodes, in order.
 
 Writes ``OUT/MAZE/seedN/planner.json``: per contender the success rate, the mean episode
-length (steps to success or the limit) with its standard error, and the memory's size, with
+length (steps to success or the limit) with its standard error, and for the planner's, in
+how many episodes the first step localised the start and the goal, in how many a plan was
+made at all, and the waypoints reached per episode; the memory's size, with
 the thresholds, the agent's env steps and the wall time. ``--table`` writes ``OUT/table.md``
 (mean +- s.e. over seeds).
 """
@@ -97,17 +99,27 @@ def evaluate(agent: pathlib.Path, job: pathlib.Path, maze: str, seed: int, episo
             m = hgb.Memory.load(job / "memory.json", hgb.distance.from_sb3(model), **thresholds)
             planner = hgb.Planner(policy, m, cleanup=contender.endswith("cleanup"))
             act, reset = planner, planner.reset
-        wins, lengths = [], []
+        wins, lengths, logs = [], [], []
         for i in range(episodes):
             reset()
             won, steps = episode(env, act, 10**6 + i)
             wins.append(won)
             lengths.append(steps)
+            if contender != "sb3":
+                logs.append(planner.log)
         results[contender] = {"success": float(np.mean(wins)), "length": float(np.mean(lengths)),
                               "length_se": float(np.std(lengths, ddof=1) / len(lengths) ** 0.5),
                               "seconds": time.time() - start}
         if contender != "sb3":
-            results[contender]["edges_after"] = len(m.graph.weights)
+            ends = [log["first_ends"] for log in logs]
+            results[contender].update({
+                "edges_after": len(m.graph.weights),
+                # what the route did: localised at the first step, planned at all, waypoints
+                "start_found_first": sum(e is not None and e[0] is not None for e in ends),
+                "goal_found_first": sum(e is not None and e[1] is not None for e in ends),
+                "episodes_with_a_plan": sum(log["plans"] > 0 for log in logs),
+                "waypoints_reached": float(np.mean([log["waypoints_reached"] for log in logs])),
+            })
         print(f"{maze} seed {seed} {contender}: {results[contender]}", flush=True)
     record = {"maze": maze, "seed": seed, "agent": str(agent),
               "agent_env_steps": progress["env_steps"], "episodes": episodes,
