@@ -1,0 +1,233 @@
+#!/usr/bin/env python3
+"""A long run under a live view that is used hard, sampled as it goes (issue 45's soak).
+
+    python3 scripts/soak.py --out DIR [--episodes 5000] [--kind true|critic] [--clients 10]
+        [--edit-every 100] [--sample-every 100] [--hgb target/release/hgb]
+
+Trains HGB-DDPG on hooks-far with presets/hgb-plus.toml (``--kind critic`` adds
+``distance.kind = "critic"``) for ``--episodes`` training episodes, with ``--serve``, while
+``--clients`` threads read its event stream and each drops and reopens it at random (1-20 s
+connected, 0-5 s away), and one more removes a random edge of the latest picture from the
+page's API every ``--edit-every`` episodes. Every ``--sample-every`` episodes it records
+(``DIR/samples.csv``): the run's resident memory (``VmRSS``), the graph's nodes and edges,
+the vetoes (removals kept, strikes) and the reservoir in the checkpoint written at that
+episode (``run.checkpoint_every``), and the mean time per episode over the window. Then it
+trains the same run again without the live view and its clients, replaying the edits the
+first one recorded (``--edits DIR/served/edits.jsonl``), and says whether the two
+``episodes.csv`` are the same, all but wall time. ``DIR/samples.png`` plots the samples when
+matplotlib is there. Standard library otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import pathlib
+import random
+import re
+import struct
+import subprocess
+import sys
+import threading
+import time
+import urllib.error
+import urllib.request
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+
+def run_state(path: pathlib.Path) -> dict:
+    """The run state a checkpoint carries (plain JSON in its ``hgb.run_state`` tensor)."""
+    with open(path, "rb") as f:
+        (n,) = struct.unpack("<Q", f.read(8))
+        header = json.loads(f.read(n))
+        start, end = header["hgb.run_state"]["data_offsets"]
+        f.seek(8 + n + start)
+        return json.loads(f.read(end - start))
+
+
+def rss_kib(pid: int) -> int:
+    for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    return 0
+
+
+def rows(path: pathlib.Path) -> list[dict]:
+    try:
+        with open(path) as f:
+            return list(csv.DictReader(f))
+    except FileNotFoundError:
+        return []
+
+
+class Page:
+    """The live view as its clients see it: the latest picture and status, shared."""
+
+    def __init__(self, url: str):
+        self.url, self.stop = url, threading.Event()
+        self.lock = threading.Lock()
+        self.frame: dict | None = None
+        self.episode = 0
+
+    def api(self, path: str) -> str:
+        return self.url.replace("/?token=", f"/{path}?token=")
+
+    def read(self, seconds: float) -> None:
+        """Reads the event stream for about `seconds`, keeping what it says."""
+        until = time.time() + seconds
+        try:
+            with urllib.request.urlopen(self.api("events"), timeout=30) as stream:
+                for line in stream:
+                    if self.stop.is_set() or time.time() > until:
+                        return
+                    line = line.decode().strip()
+                    if not line.startswith("data:"):
+                        continue
+                    update = json.loads(line[len("data:"):])
+                    with self.lock:
+                        self.episode = update["status"]["episode"]
+                        if update.get("frame"):
+                            self.frame = update["frame"]
+        except (urllib.error.URLError, OSError, ValueError):
+            time.sleep(0.5)
+
+    def client(self, seed: int) -> None:
+        rng = random.Random(seed)
+        while not self.stop.is_set():
+            self.read(rng.uniform(1, 20))
+            self.stop.wait(rng.uniform(0, 5))
+
+    def editor(self, every: int, seed: int, log: list) -> None:
+        """Removes a random edge of the latest picture once every `every` episodes."""
+        rng, done = random.Random(seed), 0
+        while not self.stop.is_set():
+            with self.lock:
+                episode, frame = self.episode, self.frame
+            if frame and episode // every > done:
+                done = episode // every
+                edges = frame["graph"]["edges"]
+                if edges:
+                    e = rng.choice(edges)
+                    body = json.dumps({"frame": frame["version"], "edit": {
+                        "op": "remove_edge", "from": e["from"], "to": e["to"]}}).encode()
+                    request = urllib.request.Request(self.api("edit"), data=body, method="POST")
+                    try:
+                        with urllib.request.urlopen(request, timeout=30) as answer:
+                            log.append((episode, answer.status))
+                    except urllib.error.HTTPError as refused:
+                        log.append((episode, refused.code))
+                    except (urllib.error.URLError, OSError):
+                        pass
+            self.stop.wait(1.0)
+
+
+def train(hgb: str, out: pathlib.Path, args, extra: list[str]) -> subprocess.Popen:
+    flags = [hgb, "train", "--agent", "hgb", "--env", "hooks-far", "--config",
+             str(ROOT / "presets/hgb-plus.toml"), "--episodes", str(args.episodes),
+             "--out", str(out), "--force", "--quiet",
+             "--set", f"run.checkpoint_every={args.sample_every}"]
+    if args.kind == "critic":
+        flags += ["--set", 'distance.kind="critic"']
+    return subprocess.Popen(flags + extra, stdout=subprocess.PIPE, text=True)
+
+
+def sample(run: pathlib.Path, pid: int, episode: int, window: list[dict]) -> dict:
+    row = window[-1]
+    walls = [float(r["wall_seconds"]) for r in window]
+    per_episode = (walls[-1] - walls[0]) / max(len(walls) - 1, 1)
+    vetoes, reservoir = {}, 0
+    try:
+        agent = run_state(run / "checkpoint.safetensors")["agent"]
+        vetoes = agent.get("vetoes") or {}
+        reservoir = len((agent.get("visited") or {}).get("kept", []))
+    except (OSError, KeyError, ValueError, struct.error):
+        pass
+    return {"episode": episode, "rss_kib": rss_kib(pid), "nodes": row["graph_nodes"],
+            "edges": row["graph_edges"], "kept": len(vetoes.get("kept", [])),
+            "strikes": len(vetoes.get("strikes", [])),
+            "hand_edits": len(vetoes.get("edges", [])) + len(vetoes.get("nodes", [])),
+            "reservoir": reservoir, "seconds_per_episode": round(per_episode, 4)}
+
+
+def served_run(args, hgb: str) -> list[dict]:
+    run = args.out / "served"
+    proc = train(hgb, run, args, ["--serve", "127.0.0.1:0"])
+    url = None
+    for line in proc.stdout:
+        found = re.search(r"live view: (\S+)", line)
+        if found:
+            url = found.group(1)
+            break
+    if url is None:
+        sys.exit(f"the run printed no live view URL (exit {proc.wait()})")
+    page = Page(url)
+    threads = [threading.Thread(target=page.client, args=(i,), daemon=True)
+               for i in range(args.clients)]
+    edits: list = []
+    threads.append(threading.Thread(target=page.editor, args=(args.edit_every, 99, edits),
+                                    daemon=True))
+    for t in threads:
+        t.start()
+    samples, taken = [], 0
+    while proc.poll() is None:
+        done = rows(run / "episodes.csv")
+        if len(done) >= (taken + 1) * args.sample_every:
+            taken += 1
+            window = done[(taken - 1) * args.sample_every: taken * args.sample_every]
+            time.sleep(1.0)  # the checkpoint of that episode is written just after its row
+            samples.append(sample(run, proc.pid, taken * args.sample_every, window))
+            print(json.dumps(samples[-1]), flush=True)
+        time.sleep(1.0)
+    page.stop.set()
+    for line in proc.stdout:
+        pass
+    if proc.returncode != 0:
+        sys.exit(f"the served run failed (exit {proc.returncode})")
+    statuses = sorted({s for _, s in edits})
+    print(f"edits sent: {len(edits)}, answered {statuses}", flush=True)
+    return samples
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=pathlib.Path, required=True)
+    ap.add_argument("--episodes", type=int, default=5000)
+    ap.add_argument("--kind", choices=["true", "critic"], default="true")
+    ap.add_argument("--clients", type=int, default=10)
+    ap.add_argument("--edit-every", type=int, default=100)
+    ap.add_argument("--sample-every", type=int, default=100)
+    ap.add_argument("--hgb", default=str(ROOT / "target/release/hgb"))
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    samples = served_run(args, args.hgb)
+    with open(args.out / "samples.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(samples[0]))
+        w.writeheader()
+        w.writerows(samples)
+    plain = args.out / "plain"
+    proc = train(args.hgb, plain, args, ["--edits", str(args.out / "served/edits.jsonl")])
+    proc.communicate()
+    strip = lambda rs: [{k: v for k, v in r.items() if k != "wall_seconds"} for r in rs]  # noqa: E731
+    same = strip(rows(args.out / "served/episodes.csv")) == strip(rows(plain / "episodes.csv"))
+    print(f"episodes.csv with the live view and without it: {'the same' if same else 'DIFFERENT'}")
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return
+    keys = ["rss_kib", "nodes", "edges", "kept", "strikes", "seconds_per_episode"]
+    fig, axes = plt.subplots(len(keys), 1, figsize=(6, 2 * len(keys)), sharex=True)
+    for ax, key in zip(axes, keys):
+        ax.plot([s["episode"] for s in samples], [float(s[key]) for s in samples])
+        ax.set_ylabel(key)
+    axes[-1].set_xlabel("training episode")
+    fig.tight_layout()
+    fig.savefig(args.out / "samples.png", dpi=100)
+
+
+if __name__ == "__main__":
+    main()
