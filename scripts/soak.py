@@ -15,7 +15,8 @@ episode (``run.checkpoint_every``), and the mean time per episode over the windo
 trains the same run again without the live view and its clients, replaying the edits the
 first one recorded (``--edits DIR/served/edits.jsonl``), and says whether the two
 ``episodes.csv`` are the same, all but wall time. ``DIR/samples.png`` plots the samples when
-matplotlib is there. Standard library otherwise.
+matplotlib is there (``--plot`` draws it again from ``samples.csv``). Standard library
+otherwise.
 """
 
 from __future__ import annotations
@@ -190,6 +191,26 @@ def served_run(args, hgb: str) -> list[dict]:
     return samples
 
 
+def plot(out: pathlib.Path) -> None:
+    """Draws ``out/samples.csv`` to ``out/samples.png`` when matplotlib is there."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return
+    samples = rows(out / "samples.csv")
+    keys = ["rss_kib", "nodes", "edges", "kept", "strikes", "seconds_per_episode"]
+    fig, axes = plt.subplots(len(keys), 1, figsize=(6, 2 * len(keys)), sharex=True)
+    for ax, key in zip(axes, keys):
+        ax.plot([int(s["episode"]) for s in samples], [float(s[key]) for s in samples])
+        ax.set_ylabel(key)
+    axes[-1].set_xlabel("training episode")
+    fig.tight_layout()
+    fig.savefig(out / "samples.png", dpi=100)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=pathlib.Path, required=True)
@@ -199,7 +220,11 @@ def main() -> None:
     ap.add_argument("--edit-every", type=int, default=100)
     ap.add_argument("--sample-every", type=int, default=100)
     ap.add_argument("--hgb", default=str(ROOT / "target/release/hgb"))
+    ap.add_argument("--plot", action="store_true", help="only draw OUT/samples.csv again")
     args = ap.parse_args()
+    if args.plot:
+        plot(args.out)
+        return
     args.out.mkdir(parents=True, exist_ok=True)
     samples = served_run(args, args.hgb)
     with open(args.out / "samples.csv", "w", newline="") as f:
@@ -212,21 +237,7 @@ def main() -> None:
     strip = lambda rs: [{k: v for k, v in r.items() if k != "wall_seconds"} for r in rs]  # noqa: E731
     same = strip(rows(args.out / "served/episodes.csv")) == strip(rows(plain / "episodes.csv"))
     print(f"episodes.csv with the live view and without it: {'the same' if same else 'DIFFERENT'}")
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        return
-    keys = ["rss_kib", "nodes", "edges", "kept", "strikes", "seconds_per_episode"]
-    fig, axes = plt.subplots(len(keys), 1, figsize=(6, 2 * len(keys)), sharex=True)
-    for ax, key in zip(axes, keys):
-        ax.plot([s["episode"] for s in samples], [float(s[key]) for s in samples])
-        ax.set_ylabel(key)
-    axes[-1].set_xlabel("training episode")
-    fig.tight_layout()
-    fig.savefig(args.out / "samples.png", dpi=100)
+    plot(args.out)
 
 
 if __name__ == "__main__":
