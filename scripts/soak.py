@@ -36,16 +36,8 @@ import urllib.error
 import urllib.request
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-
-
-def run_state(path: pathlib.Path) -> dict:
-    """The run state a checkpoint carries (plain JSON in its ``hgb.run_state`` tensor)."""
-    with open(path, "rb") as f:
-        (n,) = struct.unpack("<Q", f.read(8))
-        header = json.loads(f.read(n))
-        start, end = header["hgb.run_state"]["data_offsets"]
-        f.seek(8 + n + start)
-        return json.loads(f.read(end - start))
+sys.path.insert(0, str(ROOT / "bench-suite/python"))
+from vetoes_of import run_state  # noqa: E402  (the checkpoint's run state, read once)
 
 
 def rss_kib(pid: int) -> int:
