@@ -1,6 +1,6 @@
 //! `hgb train --serve` in a real headless Chromium (see `common/browser.rs`), against a real
-//! run: the page's episode counter advances while the run trains; Pause holds it and Resume
-//! starts it again; an edge deleted by clicking it is gone from the next pushed graph, from
+//! run: the page shows a run paused from its API before it trains; Resume starts it and the
+//! page's episode counter advances while it trains; Pause holds it and Resume starts it again; an edge deleted by clicking it is gone from the next pushed graph, from
 //! the final `graph.json`, and is in `edits.jsonl` with its episode; and a SIGKILL after the
 //! edit, then `--resume`, gives the same `episodes.csv` (all columns but wall time) as an
 //! uninterrupted run given that `edits.jsonl`. The screenshot in docs/guide/live-view.md is
@@ -62,13 +62,18 @@ fn the_live_page_follows_the_run_pauses_it_and_its_edits_survive_a_kill() {
     let mut a = args(dir.to_str().unwrap(), &total);
     a.push("--serve");
     let run = Served::start(&a);
+    // Held before its first training episode until the page resumes it: the run must not
+    // end before the test is done with it, however long the browser takes to start (it
+    // trains 150 episodes in seconds, and the test once lost that race).
+    assert_eq!(run.post(&run.with_token("/pause"), b"").0, 200);
     let (_browser, mut cdp) = Browser::launch(&tmp.path().join("profile"));
     let s = cdp.open(&run.url);
     let s = s.as_str();
-
-    // The counter advances as the run trains.
-    wait_for("the counter to reach 3", || counter(&mut cdp, s) >= 3);
-    // under the served page's policy its own script runs (the counter moved), nothing else
+    wait_for("the page to show the run paused", || {
+        cdp.text(s, "live-state") == "paused"
+    });
+    assert_eq!(counter(&mut cdp, s), 0);
+    // under the served page's policy its own script runs (it shows the state), nothing else
     assert!(!injected_script_runs(&mut cdp, s));
     let (_, headers, html) = run.get_with_headers(&run.with_token("/"));
     let policy = &headers["content-security-policy"];
@@ -85,8 +90,10 @@ fn the_live_page_follows_the_run_pauses_it_and_its_edits_survive_a_kill() {
     assert_eq!(headers["referrer-policy"], "no-referrer");
     assert_eq!(headers["cache-control"], "no-store");
     assert_eq!(headers["x-content-type-options"], "nosniff");
-    let seen = counter(&mut cdp, s);
-    wait_for("the counter to advance", || counter(&mut cdp, s) > seen);
+
+    // Resume: the counter advances as the run trains.
+    cdp.click_id(s, "resume");
+    wait_for("the counter to reach 3", || counter(&mut cdp, s) >= 3);
     assert_eq!(cdp.text(s, "live-state"), "training");
 
     // Pause holds it at an episode boundary: the counter and the run's rows stop there.
@@ -169,11 +176,9 @@ fn the_live_page_follows_the_run_pauses_it_and_its_edits_survive_a_kill() {
     // Resume starts the counter again; then the run is killed mid-way.
     cdp.click_id(s, "resume");
     wait_for("the counter to move on", || counter(&mut cdp, s) >= at + 4);
-    // waited for, not read once: the page shows "disconnected" between an event stream's
-    // error and its reconnection (seen once in CI), and "training" again at the next update
-    wait_for("the page to show training", || {
-        cdp.text(s, "live-state") == "training"
-    });
+    assert_eq!(cdp.text(s, "live-state"), "training");
+    // the page's event stream never broke while the run lived
+    assert_eq!(cdp.eval(s, "window.hgbView.streamErrors()"), json!(0));
     run.kill();
     let killed_at = rows(&dir);
     assert!(killed_at < EPISODES, "the run ended before the kill");

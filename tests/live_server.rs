@@ -3,6 +3,9 @@
 //! the URL's token (403); malformed, oversized and impossible edits refused with a 4xx and a
 //! message while the run's files stay as they were; a page that never reads its stream does
 //! not stall the run; and the run with its live view gives the same episodes as without.
+//! Under load: 50 pages read the stream to its end (one slowly), each getting every record
+//! once and the end, while a burst of 1,000 requests from 8 threads, valid and not, gets the
+//! documented status each, no panic, and the run's episodes as its accepted edits alone make.
 //! `hgb serve RUN_DIR` serves the page of `hgb view` behind a token, read-only unless
 //! `--edit`.
 
@@ -61,6 +64,38 @@ fn held(run: &Served, dir: &Path) -> usize {
     at
 }
 
+/// `hgb train --serve` of 60 episodes into `dir`, paused from its API before it trains.
+fn served_paused(dir: &Path) -> Served {
+    let mut a = args(dir.to_str().unwrap(), "60");
+    a.push("--serve");
+    let run = Served::start(&a);
+    assert_eq!(run.post(&run.with_token("/pause"), b"").0, 200);
+    run
+}
+
+/// Resumes `run` until a page would be shown a picture, pauses it again and waits until it
+/// holds: the episode it holds at and the latest picture, with its first edge and an id no
+/// node has.
+fn held_with_a_picture(run: &Served, dir: &Path) -> (usize, Value, (u64, u64), u64) {
+    assert_eq!(run.post(&run.with_token("/resume"), b"").0, 200);
+    wait_for("a picture", || !run.update()["frame"].is_null());
+    assert_eq!(run.post(&run.with_token("/pause"), b"").0, 200);
+    let at = held(run, dir);
+    let frame = run.update()["frame"].clone();
+    let graph = &frame["graph"];
+    let edge = &graph["edges"][0];
+    let edge = (edge["from"].as_u64().unwrap(), edge["to"].as_u64().unwrap());
+    let missing = graph["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n["id"].as_u64().unwrap())
+        .max()
+        .unwrap()
+        + 1;
+    (at, frame, edge, missing)
+}
+
 #[test]
 fn a_remote_address_is_refused_before_anything_is_written() {
     let tmp = tempfile::tempdir().unwrap();
@@ -79,15 +114,10 @@ fn a_remote_address_is_refused_before_anything_is_written() {
 fn bad_requests_are_refused_and_the_run_goes_on_unaffected() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("served");
-    let mut a = args(dir.to_str().unwrap(), "60");
-    a.push("--serve");
-    let run = Served::start(&a);
+    // Held before its first episode, then watched by a page that never reads what it is sent.
+    let run = served_paused(&dir);
     assert!(run.addr.starts_with("127.0.0.1:"), "{}", run.url);
     assert_eq!(run.token.len(), 32);
-
-    // Held before its first episode, then watched by a page that never reads what it is sent.
-    let (code, _) = run.post(&run.with_token("/pause"), b"");
-    assert_eq!(code, 200);
     let mut stalled = TcpStream::connect(&run.addr).unwrap();
     write!(
         stalled,
@@ -96,24 +126,10 @@ fn bad_requests_are_refused_and_the_run_goes_on_unaffected() {
         run.addr
     )
     .unwrap();
-    assert_eq!(run.post(&run.with_token("/resume"), b"").0, 200);
-    wait_for("a picture", || !run.update()["frame"].is_null());
-    assert_eq!(run.post(&run.with_token("/pause"), b"").0, 200);
-    let at = held(&run, &dir);
+    let (at, frame, (from, to), missing) = held_with_a_picture(&run, &dir);
     let paused = std::time::Instant::now();
-    let frame = run.update()["frame"].clone();
     let version = frame["version"].as_u64().unwrap();
     let graph = &frame["graph"];
-    let edge = &graph["edges"][0];
-    let (from, to) = (edge["from"].as_u64().unwrap(), edge["to"].as_u64().unwrap());
-    let missing = graph["nodes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|n| n["id"].as_u64().unwrap())
-        .max()
-        .unwrap()
-        + 1;
     let no_edge_to = graph["nodes"]
         .as_array()
         .unwrap()
@@ -282,4 +298,134 @@ fn hgb_serve_shows_a_finished_run_behind_its_token_and_edits_only_when_asked() {
     }
     let err = refused(&["serve", d, "--addr", "0.0.0.0:0"]);
     assert!(err.contains("--serve-allow-remote"), "{err}");
+}
+
+#[test]
+fn fifty_pages_and_a_burst_of_a_thousand_edits_leave_the_run_as_its_accepted_edits_make_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("served");
+    let run = served_paused(&dir);
+
+    // 50 pages read the event stream to its end, one of them an update every 200 ms: each
+    // gets every episode's record once, in order, and the end.
+    let pages: Vec<_> = (0..50)
+        .map(|page| {
+            let mut events = run.events();
+            std::thread::spawn(move || {
+                let mut records = Vec::new();
+                let mut last = Value::Null;
+                while let Some(u) = events.next() {
+                    let episodes = u["records"].as_array().unwrap().iter();
+                    records.extend(episodes.map(|r| r["episode"].as_u64().unwrap()));
+                    last = u["status"].clone();
+                    if page == 0 {
+                        std::thread::sleep(Duration::from_millis(200));
+                    }
+                }
+                (records, last)
+            })
+        })
+        .collect();
+
+    let (_, frame, (from, to), missing) = held_with_a_picture(&run, &dir);
+    let version = frame["version"].as_u64().unwrap();
+    let edit = |e: Value| {
+        json!({ "frame": version, "edit": e })
+            .to_string()
+            .into_bytes()
+    };
+    let valid = edit(json!({ "op": "remove_edge", "from": from, "to": to }));
+    // (what, with the token, body, the status documented for it); the first four are
+    // answered before the picture is looked up
+    let kinds: Vec<(&str, bool, Vec<u8>, u16)> =
+        vec![
+        ("no token", false, valid.clone(), 403),
+        ("too big a body", true, vec![b' '; 5000], 413),
+        ("not JSON", true, b"{\"frame\": ".to_vec(), 400),
+        ("an unknown op", true, edit(json!({ "op": "move_node", "node": from })), 400),
+        ("a valid edit", true, valid.clone(), 202),
+        ("an unknown node", true, edit(json!({ "op": "remove_node", "node": missing })), 404),
+        (
+            "an unknown picture",
+            true,
+            json!({ "frame": version + 100_000, "edit": { "op": "remove_node", "node": from } })
+                .to_string()
+                .into_bytes(),
+            404,
+        ),
+        (
+            "a negative weight",
+            true,
+            edit(json!({ "op": "add_edge", "from": to, "to": from, "weight": -1.0 })),
+            422,
+        ),
+    ];
+    let send = |kind: usize| {
+        let (_, token, body, _) = &kinds[kind];
+        let path = if *token {
+            run.with_token("/edit")
+        } else {
+            "/edit".into()
+        };
+        let (code, message) = run.post(&path, body);
+        (kind, code, message)
+    };
+    let mut accepted = 0;
+    // Each kind once: its status.
+    for (kind, (what, _, _, want)) in kinds.iter().enumerate() {
+        let (_, code, message) = send(kind);
+        assert_eq!(code, *want, "{what}: {message}");
+        accepted += usize::from(code == 202);
+    }
+    // A burst: 1,000 requests from 8 threads at once, the kinds in turn.
+    let answers: Vec<(usize, u16, String)> = std::thread::scope(|scope| {
+        let threads: Vec<_> = (0..8)
+            .map(|t| {
+                let (send, n) = (&send, kinds.len());
+                scope.spawn(move || (0..125).map(|i| send((t + i * 8) % n)).collect::<Vec<_>>())
+            })
+            .collect();
+        threads
+            .into_iter()
+            .flat_map(|t| t.join().unwrap())
+            .collect()
+    });
+    assert_eq!(answers.len(), 1000);
+    for (kind, code, message) in &answers {
+        let (what, _, _, want) = &kinds[*kind];
+        assert!(!message.trim().is_empty(), "{what}: no message");
+        if *kind >= 4 && *code == 404 && message.contains("reload the page") {
+            // each accepted edit is applied at once (the run is paused) and shown in a new
+            // picture: once 16 newer ones are out, the picture the edits name is gone, and
+            // every edit that names it is refused so
+            continue;
+        }
+        assert_eq!(code, want, "{what}: {message}");
+        accepted += usize::from(*code == 202);
+    }
+    assert!(accepted >= 1, "no valid edit was taken");
+    let logged = std::fs::read_to_string(dir.join("edits.jsonl")).unwrap();
+    assert_eq!(
+        logged.lines().count(),
+        accepted,
+        "every accepted edit logged once"
+    );
+
+    assert_eq!(run.post(&run.with_token("/resume"), b"").0, 200);
+    for page in pages {
+        let (records, last) = page.join().unwrap();
+        assert_eq!(records, (0..60).collect::<Vec<u64>>());
+        assert_eq!(last["ended"], json!(true), "{last}");
+    }
+    let stderr = run.stderr();
+    let (status, _) = run.wait();
+    assert!(status.success());
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    // the refused requests changed nothing: the same run given only the accepted edits
+    let replay = tmp.path().join("replay");
+    let mut b = args(replay.to_str().unwrap(), "60");
+    let edits = dir.join("edits.jsonl");
+    b.extend(["--edits", edits.to_str().unwrap()]);
+    ok(&b);
+    assert_eq!(episodes(&dir), episodes(&replay));
 }

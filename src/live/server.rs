@@ -279,15 +279,24 @@ pub fn live(listen: &Listen, run: &Path, env: EnvPicture, live: Arc<Live>) -> Re
     start(listen, routes)
 }
 
-/// Server-sent events, one `update` per publication: `{"status", "records", "frame"}`, the
-/// records the page has not had yet and the latest picture when it is new to the page.
+/// Server-sent events, one `update` per publication ([`updates`]).
 async fn events(
     State(app): State<Arc<LiveApp>>,
 ) -> Sse<impl tokio_stream::Stream<Item = Result<Event, std::convert::Infallible>>> {
+    let stream = updates(app).map(|data| Ok(Event::default().event("update").data(data)));
+    Sse::new(stream).keep_alive(KeepAlive::new().interval(Duration::from_secs(15)))
+}
+
+/// What one page is sent: at each publication it can take, `{"status", "records", "frame"}`,
+/// the records it has not had yet and the latest picture when it is new to the page. A page
+/// that reads slowly skips publications, never records: the stream holds no update of its
+/// own, only the watch's latest version, so nothing piles up behind a slow page. After the
+/// update that says the run ended, the stream ends.
+fn updates(app: Arc<LiveApp>) -> impl tokio_stream::Stream<Item = String> {
     let viewer = app.live.viewer();
     let mut seen = 0;
     let mut shown = None;
-    let stream = WatchStream::new(app.live.subscribe()).map(move |_| {
+    WatchStream::new(app.live.subscribe()).map(move |_| {
         let _watching = &viewer;
         let u = app.live.update(seen);
         seen += u.records.len();
@@ -298,15 +307,13 @@ async fn events(
             }
             _ => None,
         };
-        let data = format!(
+        format!(
             r#"{{"status":{},"records":{},"frame":{}}}"#,
             serde_json::to_string(&u.status).unwrap_or_else(|_| "null".into()),
             serde_json::to_string(&u.records).unwrap_or_else(|_| "[]".into()),
             frame.as_deref().unwrap_or("null"),
-        );
-        Ok(Event::default().event("update").data(data))
-    });
-    Sse::new(stream).keep_alive(KeepAlive::new().interval(Duration::from_secs(15)))
+        )
+    })
 }
 
 fn json(status: StatusCode, body: serde_json::Value) -> Response {
@@ -359,7 +366,11 @@ async fn set_paused(State(app): State<Arc<LiveApp>>, paused: bool) -> Response {
 
 #[cfg(test)]
 mod tests {
+    use std::pin::Pin;
+    use std::task::{Context, Poll, Waker};
+
     use super::*;
+    use crate::live::state::fixtures::{picture, record};
 
     #[test]
     fn only_loopback_addresses_unless_allowed() {
@@ -372,6 +383,81 @@ mod tests {
         let err = at("0.0.0.0:8080", false).check().unwrap_err().to_string();
         assert!(err.contains("0.0.0.0:8080"), "{err}");
         assert!(at("0.0.0.0:8080", true).check().is_ok());
+    }
+
+    /// Polls `stream` once, with no waker to wake: what it has ready now.
+    fn ready<S: tokio_stream::Stream + Unpin>(stream: &mut S) -> Poll<Option<S::Item>> {
+        Pin::new(stream).poll_next(&mut Context::from_waker(Waker::noop()))
+    }
+
+    fn app(live: &Arc<Live>) -> Arc<LiveApp> {
+        Arc::new(LiveApp {
+            live: live.clone(),
+            env: EnvPicture::named("empty-close").unwrap(),
+            page: PageHtml {
+                html: String::new(),
+                csp: String::new(),
+            },
+            frame: Mutex::new(None),
+        })
+    }
+
+    fn update(data: Poll<Option<String>>) -> serde_json::Value {
+        match data {
+            Poll::Ready(Some(data)) => serde_json::from_str(&data).unwrap(),
+            other => panic!("no update ready: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_page_that_does_not_read_holds_one_update_however_many_are_published() {
+        let live = Live::new(200, 2, true);
+        let mut stream = Box::pin(updates(app(&live)));
+        live.episode(&record(0), 1, Some(picture()));
+        let first = update(ready(&mut stream));
+        assert_eq!(first["records"].as_array().unwrap().len(), 1);
+        let shown = first["frame"]["version"].clone();
+        assert!(ready(&mut stream).is_pending());
+        // 100 publications while the page reads nothing: one update waits, the latest, with
+        // every record the page has not had and the latest picture only
+        for e in 1..=100 {
+            live.episode(&record(e), e + 1, Some(picture()));
+        }
+        let next = update(ready(&mut stream));
+        let records: Vec<u64> = next["records"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["episode"].as_u64().unwrap())
+            .collect();
+        assert_eq!(records, (1..=100).collect::<Vec<_>>());
+        assert_eq!(next["status"]["episode"], 101);
+        assert_eq!(next["frame"]["version"], live.update(0).frame.unwrap().0);
+        assert_ne!(next["frame"]["version"], shown);
+        assert!(ready(&mut stream).is_pending());
+        // the end: one last update that says so, then the stream ends, which lets end() return
+        let ending = std::thread::spawn({
+            let live = live.clone();
+            move || live.end()
+        });
+        let last = loop {
+            match ready(&mut stream) {
+                Poll::Pending => std::thread::sleep(Duration::from_millis(1)),
+                data => break update(data),
+            }
+        };
+        assert_eq!(last["status"]["ended"], true);
+        assert!(last["records"].as_array().unwrap().is_empty());
+        assert!(matches!(ready(&mut stream), Poll::Ready(None)));
+        drop(stream);
+        ending.join().unwrap();
+        assert!(!live.watched());
+        // a page that comes after the end is sent the end, and its stream ends
+        let mut late = Box::pin(updates(app(&live)));
+        let all = update(ready(&mut late));
+        assert_eq!(all["status"]["ended"], true);
+        assert_eq!(all["records"].as_array().unwrap().len(), 101);
+        assert!(matches!(ready(&mut late), Poll::Ready(None)));
     }
 
     #[test]

@@ -30,6 +30,9 @@ pub const KEPT_FRAMES: usize = 16;
 /// boundary comes at once).
 pub const MAX_QUEUED_EDITS: usize = 1_000;
 
+/// How long [`Live::end`] waits for the pages' event streams to send the end and close.
+pub const END_PATIENCE: Duration = Duration::from_secs(2);
+
 /// Where the run stands.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct Status {
@@ -98,6 +101,9 @@ struct State {
     /// The latest pictures with their versions, oldest first.
     frames: VecDeque<(u64, Arc<Snapshot>)>,
     version: u64,
+    /// Tells the pages' event streams of each publication; dropped when the run ends, so
+    /// that each stream sends the last update and closes.
+    changed: Option<watch::Sender<u64>>,
     queued: Vec<GraphEdit>,
 }
 
@@ -114,7 +120,6 @@ pub struct Update {
 pub struct Live {
     state: Mutex<State>,
     resumed: Condvar,
-    changed: watch::Sender<u64>,
     viewers: AtomicUsize,
     dim: usize,
     graph: bool,
@@ -139,12 +144,12 @@ impl Live {
                 total,
                 ..Status::default()
             },
+            changed: Some(watch::Sender::new(0)),
             ..State::default()
         };
         Arc::new(Live {
             state: Mutex::new(state),
             resumed: Condvar::new(),
-            changed: watch::Sender::new(0),
             viewers: AtomicUsize::new(0),
             dim,
             graph,
@@ -158,7 +163,9 @@ impl Live {
 
     fn notify(&self, state: &mut State) {
         state.version += 1;
-        self.changed.send_replace(state.version);
+        if let Some(changed) = &state.changed {
+            changed.send_replace(state.version);
+        }
     }
 
     // ---- the training thread ----
@@ -229,12 +236,21 @@ impl Live {
         s.status.paused
     }
 
-    /// Marks the run ended; pages are told, and edits are refused from now on.
+    /// Marks the run ended: edits are refused from now on, and each page's event stream sends
+    /// the last update and closes. Waits up to [`END_PATIENCE`] for them to close, so that a
+    /// page shows the end before the server stops (a stalled page is not waited for longer).
     pub fn end(&self) {
-        let mut s = self.lock();
-        s.status.ended = true;
-        s.status.paused = false;
-        self.notify(&mut s);
+        {
+            let mut s = self.lock();
+            s.status.ended = true;
+            s.status.paused = false;
+            self.notify(&mut s);
+            s.changed = None;
+        }
+        let start = std::time::Instant::now();
+        while self.watched() && start.elapsed() < END_PATIENCE {
+            std::thread::sleep(Duration::from_millis(5));
+        }
     }
 
     // ---- the server ----
@@ -245,9 +261,14 @@ impl Live {
         Viewer(self.clone())
     }
 
-    /// A receiver that changes with every publication.
+    /// A receiver that changes with every publication, and closes once the run has ended
+    /// (at once, after its current value, when it has ended already).
     pub fn subscribe(&self) -> watch::Receiver<u64> {
-        self.changed.subscribe()
+        let s = self.lock();
+        match &s.changed {
+            Some(changed) => changed.subscribe(),
+            None => watch::channel(s.version).1,
+        }
     }
 
     /// The status, the records from the `seen`-th on, and the latest picture.
@@ -348,13 +369,14 @@ impl Live {
     }
 }
 
+/// A small picture and an episode's record, for the tests of the live view.
 #[cfg(test)]
-mod tests {
+pub(crate) mod fixtures {
     use super::*;
     use hgb_core::distance::DistanceKind;
     use hgb_core::graph_file::{EdgeRecord, NodeRecord};
 
-    fn picture() -> Snapshot {
+    pub(crate) fn picture() -> Snapshot {
         let node = |id, x| NodeRecord {
             id,
             state: vec![x, 0.0],
@@ -385,7 +407,7 @@ mod tests {
         }
     }
 
-    fn record(episode: usize) -> EpisodeRecord {
+    pub(crate) fn record(episode: usize) -> EpisodeRecord {
         EpisodeRecord {
             episode,
             success: 1,
@@ -398,6 +420,12 @@ mod tests {
             actor_loss: None,
         }
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fixtures::{picture, record};
+    use super::*;
 
     fn request(frame: u64, edit: &str) -> EditRequest {
         serde_json::from_str(&format!(r#"{{"frame": {frame}, "edit": {edit}}}"#)).unwrap()

@@ -1,9 +1,10 @@
 //! `hgb train --serve` run in the background, and a minimal HTTP/1.1 client to talk to it:
-//! whole responses for ordinary requests, the first update of the event stream.
+//! whole responses for ordinary requests, the event stream's updates one by one.
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::process::{Child, ChildStdout, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use serde_json::Value;
@@ -18,6 +19,8 @@ pub struct Served {
     pub token: String,
     /// The URL the run printed, token included.
     pub url: String,
+    /// What the run wrote to stderr so far (also passed on to the test's own).
+    stderr: Arc<Mutex<String>>,
 }
 
 impl Served {
@@ -28,9 +31,20 @@ impl Served {
             .args(args)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
+            .stderr(Stdio::piped())
             .spawn()
             .expect("run hgb");
+        let stderr = Arc::new(Mutex::new(String::new()));
+        let mut from = BufReader::new(child.stderr.take().unwrap());
+        let into = stderr.clone();
+        std::thread::spawn(move || {
+            let mut line = String::new();
+            while from.read_line(&mut line).is_ok_and(|n| n > 0) {
+                eprint!("{line}");
+                into.lock().unwrap().push_str(&line);
+                line.clear();
+            }
+        });
         let mut stdout = BufReader::new(child.stdout.take().unwrap());
         let mut line = String::new();
         stdout.read_line(&mut line).expect("read the URL line");
@@ -46,6 +60,7 @@ impl Served {
             addr: addr.to_string(),
             token: query.to_string(),
             url,
+            stderr,
         }
     }
 
@@ -75,7 +90,7 @@ impl Served {
 
     /// The first update the event stream sends (the state now).
     pub fn update(&self) -> Value {
-        first_update(&self.addr, &self.with_token("/events"))
+        self.events().next().expect("an update")
     }
 
     /// Waits for the run to end; its stdout's rest.
@@ -84,6 +99,16 @@ impl Served {
         self.stdout.read_to_string(&mut rest).unwrap();
         let status = self.child.take().unwrap().wait().unwrap();
         (status, rest)
+    }
+
+    /// What the run has written to stderr so far.
+    pub fn stderr(&self) -> String {
+        self.stderr.lock().unwrap().clone()
+    }
+
+    /// A new reader of the event stream.
+    pub fn events(&self) -> EventStream {
+        EventStream::open(&self.addr, &self.with_token("/events"))
     }
 
     /// Kills the run at once (SIGKILL).
@@ -152,41 +177,66 @@ pub fn request_with_headers(
     (status, headers, body.to_string())
 }
 
-/// The status of `GET path` and, when 200, the JSON of the first `update` event of the
-/// stream (chunked transfer decoded).
-pub fn first_update(addr: &str, path: &str) -> Value {
-    let mut stream = connect(addr);
-    let head = format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\nAccept: text/event-stream\r\n\r\n");
-    stream.write_all(head.as_bytes()).unwrap();
-    let mut r = BufReader::new(stream);
-    let mut line = String::new();
-    r.read_line(&mut line).unwrap();
-    assert!(
-        line.starts_with("HTTP/1.1 200"),
-        "the event stream answered {line:?}"
-    );
-    loop {
-        line.clear();
-        r.read_line(&mut line).unwrap();
-        if line == "\r\n" {
-            break;
+/// An event stream being read: `GET path` answered 200, its updates read as they come.
+pub struct EventStream {
+    reader: BufReader<TcpStream>,
+    /// Bytes of events read but not yet taken (chunked transfer decoded).
+    pending: Vec<u8>,
+}
+
+impl EventStream {
+    /// Opens `path` (with its token) and reads the answer's head, which must be 200.
+    pub fn open(addr: &str, path: &str) -> EventStream {
+        let mut stream = connect(addr);
+        let head =
+            format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\nAccept: text/event-stream\r\n\r\n");
+        stream.write_all(head.as_bytes()).unwrap();
+        let mut reader = BufReader::new(stream);
+        let mut line = String::new();
+        reader.read_line(&mut line).unwrap();
+        assert!(
+            line.starts_with("HTTP/1.1 200"),
+            "the event stream answered {line:?}"
+        );
+        loop {
+            line.clear();
+            reader.read_line(&mut line).unwrap();
+            if line == "\r\n" {
+                break;
+            }
+        }
+        EventStream {
+            reader,
+            pending: Vec::new(),
         }
     }
-    let mut events = Vec::new();
-    loop {
-        line.clear();
-        r.read_line(&mut line).unwrap();
-        let size = usize::from_str_radix(line.trim(), 16).expect("a chunk size");
-        let mut chunk = vec![0; size + 2];
-        r.read_exact(&mut chunk).unwrap();
-        events.extend_from_slice(&chunk[..size]);
-        let text = String::from_utf8_lossy(&events);
-        if let Some(end) = text.find("\n\n") {
-            let event = &text[..end];
-            if let Some(data) = event.lines().find_map(|l| l.strip_prefix("data: ")) {
-                return serde_json::from_str(data).expect("an update is JSON");
+
+    /// The next `update` event's JSON; `None` when the server ended the stream (its last
+    /// chunk) or closed the connection.
+    pub fn next(&mut self) -> Option<Value> {
+        let mut line = String::new();
+        loop {
+            let text = String::from_utf8_lossy(&self.pending).into_owned();
+            if let Some(end) = text.find("\n\n") {
+                self.pending.drain(..end + 2);
+                match text[..end].lines().find_map(|l| l.strip_prefix("data: ")) {
+                    Some(data) => {
+                        return Some(serde_json::from_str(data).expect("an update is JSON"));
+                    }
+                    None => continue,
+                }
             }
-            events.drain(..end + 2);
+            line.clear();
+            if self.reader.read_line(&mut line).ok()? == 0 {
+                return None;
+            }
+            let size = usize::from_str_radix(line.trim(), 16).expect("a chunk size");
+            let mut chunk = vec![0; size + 2];
+            self.reader.read_exact(&mut chunk).ok()?;
+            if size == 0 {
+                return None;
+            }
+            self.pending.extend_from_slice(&chunk[..size]);
         }
     }
 }
