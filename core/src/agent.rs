@@ -20,7 +20,7 @@ use crate::normalizer::Normalizer;
 use crate::planner::{Ends, PlannerConfig, Reached};
 use crate::replay::{Relabel, ReplayBuffer, Transition};
 use crate::reservoir::Reservoir;
-use crate::sgm::{DistanceTable, RebuildFrom, Sgm, SgmConfig};
+use crate::sgm::{DistanceTable, RebuildFrom, Sgm, SgmConfig, Unseen};
 use crate::tensor::Backend;
 use crate::tensor_file::TensorFile;
 
@@ -186,6 +186,10 @@ pub struct AgentState {
     /// The reservoir of visited states (with `sgm.rebuild_from = "reservoir"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub visited: Option<Reservoir>,
+    /// The nodes rebuilds kept without offering their states, with how many rebuilds in a
+    /// row did (with `sgm.kept_node_rebuilds`; absent when there are none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unseen: Option<Unseen>,
     /// The inputs' normaliser (with `ddpg.normalize`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub normalizer: Option<Normalizer>,
@@ -354,6 +358,11 @@ impl<B: Backend> Agent<B> {
                 .map(|m| m.sgm().vetoes().clone())
                 .filter(|v| !v.is_empty()),
             visited: self.visited.clone(),
+            unseen: self
+                .memory
+                .as_ref()
+                .map(|m| m.sgm().unseen().clone())
+                .filter(|u| !u.is_empty()),
             normalizer: self.ddpg.normalizer().cloned(),
         })
     }
@@ -391,6 +400,20 @@ impl<B: Backend> Agent<B> {
             *sgm.graph_mut() = graph;
             if let Some(vetoes) = state.vetoes {
                 sgm.set_vetoes(vetoes);
+            }
+            if let Some(unseen) = state.unseen {
+                let dim = self.spec.node_dim();
+                let limit = sgm.config().kept_node_rebuilds.unwrap_or(0);
+                if let Some((s, n)) = unseen
+                    .iter()
+                    .find(|(s, n)| s.len() != dim || *n == 0 || *n > limit)
+                {
+                    return Err(Error::Checkpoint(format!(
+                        "a kept node's count of rebuilds without its state is {n} for a state of                          {} numbers; this config keeps nodes of {dim} numbers through at most                          {limit} (sgm.kept_node_rebuilds)",
+                        s.len()
+                    )));
+                }
+                sgm.set_unseen(unseen);
             }
             if let Some(ids) = state.graph_table {
                 let n = ids.len();

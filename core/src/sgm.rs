@@ -39,6 +39,10 @@ pub struct SgmConfig {
     /// (`planner.keep_removed_after`) meet the same edges again. The edges are made anew,
     /// as in every rebuild. Off (the SPEC's): the graph is made from the states alone.
     pub rebuild_keeps_nodes: bool,
+    /// With `rebuild_keeps_nodes`: how many rebuilds in a row a node is kept through while
+    /// its state is not among the states the rebuild offers (it has left the buffer, or the
+    /// reservoir), so that the graph can shrink again; absent (the default): kept for good.
+    pub kept_node_rebuilds: Option<usize>,
 }
 
 /// Where [`SgmConfig::rebuild_from`] takes the states of a rebuild from.
@@ -64,6 +68,7 @@ impl Default for SgmConfig {
             rebuild_from: RebuildFrom::Buffer,
             reservoir_capacity: 10_000,
             rebuild_keeps_nodes: false,
+            kept_node_rebuilds: None,
         }
     }
 }
@@ -92,6 +97,14 @@ impl SgmConfig {
             self.reservoir_capacity,
             "must be >= 1",
         )?;
+        if let Some(n) = self.kept_node_rebuilds {
+            check(
+                self.rebuild_keeps_nodes,
+                "sgm.kept_node_rebuilds",
+                n,
+                "needs sgm.rebuild_keeps_nodes = true (without it no node is kept)",
+            )?;
+        }
         Ok(())
     }
 }
@@ -180,6 +193,17 @@ pub struct Sgm {
     table: Option<DistanceTable>,
     /// What hand edits keep out of the graph, or in it ([`crate::edits`]).
     vetoes: Vetoes,
+    /// With [`SgmConfig::kept_node_rebuilds`]: the nodes kept by the rebuilds in a row that
+    /// did not offer their states, and how many (nodes not named: none).
+    unseen: Unseen,
+}
+
+/// Nodes (their states) and the rebuilds in a row that kept them without offering them.
+pub type Unseen = Vec<(Vec<f32>, usize)>;
+
+/// A state's bits, to find it among others exactly.
+fn bits(state: &[f32]) -> Vec<u32> {
+    state.iter().map(|x| x.to_bits()).collect()
 }
 
 impl Sgm {
@@ -190,6 +214,7 @@ impl Sgm {
             graph: Graph::new(),
             table: Some(DistanceTable::default()),
             vetoes: Vetoes::default(),
+            unseen: Unseen::new(),
         }
     }
 
@@ -201,6 +226,7 @@ impl Sgm {
             graph,
             table: None,
             vetoes: Vetoes::default(),
+            unseen: Unseen::new(),
         }
     }
 
@@ -299,6 +325,17 @@ impl Sgm {
     /// Sets the vetoes without applying them (a resumed run's graph already has them).
     pub fn set_vetoes(&mut self, vetoes: Vetoes) {
         self.vetoes = vetoes;
+    }
+
+    /// The nodes the last rebuilds kept without offering their states, with how many rebuilds
+    /// in a row did so ([`SgmConfig::kept_node_rebuilds`]), in the graph's node order.
+    pub fn unseen(&self) -> &Unseen {
+        &self.unseen
+    }
+
+    /// Sets what [`Sgm::unseen`] returns (a resumed run's).
+    pub fn set_unseen(&mut self, unseen: Unseen) {
+        self.unseen = unseen;
     }
 
     /// Applies a hand edit to the graph now and keeps its veto for the growth and rebuilds
@@ -575,19 +612,17 @@ impl Sgm {
 
     /// Rebuilds the graph from scratch by offering `states` in order, after the current
     /// nodes with `rebuild_keeps_nodes` (edges removed by cleanup come back; hand edits'
-    /// vetoes hold, and their added edges are made again). A state equal to the one offered
-    /// just before it is skipped: the graph has not changed since, so it would be redundant
-    /// again (a transition's end is the next one's start).
+    /// vetoes hold, and their added edges are made again), less those kept through
+    /// `kept_node_rebuilds` rebuilds already without their states among `states`. A state
+    /// equal to the one offered just before it is skipped: the graph has not changed since,
+    /// so it would be redundant again (a transition's end is the next one's start).
     pub fn rebuild<'s>(
         &mut self,
         states: impl IntoIterator<Item = &'s [f32]>,
         d: &dyn Distance,
     ) -> Result<()> {
-        let kept: Vec<Vec<f32>> = if self.config.rebuild_keeps_nodes {
-            self.graph.nodes().map(|(_, s)| s.to_vec()).collect()
-        } else {
-            Vec::new()
-        };
+        let states: Vec<&[f32]> = states.into_iter().collect();
+        let (kept, unseen) = self.kept_by_a_rebuild(&states);
         self.graph.clear();
         self.table = Some(DistanceTable::default());
         for s in &kept {
@@ -603,7 +638,45 @@ impl Sgm {
         for (from, to, weight) in self.vetoes.added.clone() {
             self.add_edge(&from, &to, weight, d)?;
         }
+        // a kept node the rebuild found redundant is gone, and so is its count
+        let nodes: std::collections::HashSet<Vec<u32>> =
+            self.graph.nodes().map(|(_, s)| bits(s)).collect();
+        self.unseen = unseen
+            .into_iter()
+            .filter(|(s, _)| nodes.contains(&bits(s)))
+            .collect();
         Ok(())
+    }
+
+    /// The nodes a rebuild offering `states` keeps, in the graph's order, and those of them
+    /// not among `states` with the rebuilds in a row that kept them so (this one included).
+    fn kept_by_a_rebuild(&self, states: &[&[f32]]) -> (Vec<Vec<f32>>, Unseen) {
+        if !self.config.rebuild_keeps_nodes {
+            return (Vec::new(), Unseen::new());
+        }
+        let nodes = self.graph.nodes().map(|(_, s)| s.to_vec());
+        let Some(limit) = self.config.kept_node_rebuilds else {
+            return (nodes.collect(), Unseen::new());
+        };
+        let offered: std::collections::HashSet<Vec<u32>> = states.iter().map(|s| bits(s)).collect();
+        let before: std::collections::HashMap<Vec<u32>, usize> =
+            self.unseen.iter().map(|(s, n)| (bits(s), *n)).collect();
+        let mut unseen = Unseen::new();
+        let kept = nodes
+            .filter(|s| {
+                let key = bits(s);
+                if offered.contains(&key) {
+                    return true;
+                }
+                let n = before.get(&key).copied().unwrap_or(0) + 1;
+                if n > limit {
+                    return false;
+                }
+                unseen.push((s.clone(), n));
+                true
+            })
+            .collect();
+        (kept, unseen)
     }
 }
 
@@ -954,6 +1027,47 @@ mod tests {
         assert_eq!(xs, [0.0, 0.5, 1.0, 1.5, 2.0, 3.0]);
         // the removed edge is made again, and 2.0 <-> 3.0 (weight 1.0) is not below MAXDIST
         assert_eq!(edges(&keeping), all);
+    }
+
+    #[test]
+    fn a_kept_node_goes_after_its_rebuilds_without_its_state_and_a_seen_one_starts_again() {
+        let mut sgm = Sgm::new(SgmConfig {
+            rebuild_keeps_nodes: true,
+            kept_node_rebuilds: Some(2),
+            ..Default::default()
+        });
+        let xs = |sgm: &Sgm| -> Vec<f32> { sgm.graph().nodes().map(|(_, s)| s[0]).collect() };
+        rebuild(&mut sgm, &[0.0, 0.5, 1.0, 1.5]);
+        assert!(sgm.unseen().is_empty());
+        // 1.0 and 1.5 left the states: kept through two rebuilds, counted
+        rebuild(&mut sgm, &[0.0, 0.5]);
+        assert_eq!(xs(&sgm), [0.0, 0.5, 1.0, 1.5]);
+        assert_eq!(sgm.unseen(), &vec![(vec![1.0], 1), (vec![1.5], 1)]);
+        // 1.5 comes back among the states: its count starts again
+        rebuild(&mut sgm, &[0.0, 0.5, 1.5]);
+        assert_eq!(xs(&sgm), [0.0, 0.5, 1.0, 1.5]);
+        assert_eq!(sgm.unseen(), &vec![(vec![1.0], 2)]);
+        // a third rebuild without 1.0: gone
+        rebuild(&mut sgm, &[0.0, 0.5]);
+        assert_eq!(xs(&sgm), [0.0, 0.5, 1.5]);
+        assert_eq!(sgm.unseen(), &vec![(vec![1.5], 1)]);
+        // without the limit, as before: kept for good, nothing counted
+        let mut forever = Sgm::new(SgmConfig {
+            rebuild_keeps_nodes: true,
+            ..Default::default()
+        });
+        rebuild(&mut forever, &[0.0, 0.5, 1.0]);
+        for _ in 0..5 {
+            rebuild(&mut forever, &[0.0]);
+        }
+        assert_eq!(xs(&forever), [0.0, 0.5, 1.0]);
+        assert!(forever.unseen().is_empty());
+        let bad = SgmConfig {
+            kept_node_rebuilds: Some(2),
+            ..Default::default()
+        };
+        let err = bad.validate().unwrap_err().to_string();
+        assert!(err.contains("sgm.kept_node_rebuilds"), "{err}");
     }
 
     #[test]
