@@ -4,10 +4,10 @@
 
 mod common;
 
-use common::Sled;
+use common::{Sled, train_records};
 use hgb_core::agent::AgentKind;
 use hgb_core::env::GoalEnv;
-use hgb_core::experiment::{Config, EpisodeRecord, Phase, Runner};
+use hgb_core::experiment::{Config, EpisodeRecord, Runner};
 use hgb_core::native::NativeBackend;
 
 /// A small HGB-DDPG whose buffer holds a few episodes and whose graph is rebuilt after each.
@@ -24,16 +24,6 @@ fn config(kept_node_rebuilds: Option<usize>) -> Config {
     c
 }
 
-/// `n` training episodes' records, less their wall time.
-fn episodes(runner: &mut Runner<NativeBackend>, env: &mut Sled, n: usize) -> Vec<EpisodeRecord> {
-    (0..n)
-        .map(|_| EpisodeRecord {
-            wall_seconds: 0.0,
-            ..runner.episode(env, Phase::Train).unwrap().0
-        })
-        .collect()
-}
-
 #[test]
 fn kept_nodes_go_after_their_rebuilds_without_their_states_and_the_count_resumes_exactly() {
     let (mut a, mut b) = (Sled::new(), Sled::new());
@@ -41,8 +31,8 @@ fn kept_nodes_go_after_their_rebuilds_without_their_states_and_the_count_resumes
     let mut limited = Runner::new(NativeBackend, config(Some(2)), b.spec()).unwrap();
     forever.collect(&mut a).unwrap();
     limited.collect(&mut b).unwrap();
-    let kept_for_good = episodes(&mut forever, &mut a, 30);
-    let with_limit = episodes(&mut limited, &mut b, 30);
+    let kept_for_good = train_records(&mut forever, &mut a, 30);
+    let with_limit = train_records(&mut limited, &mut b, 30);
     let nodes = |r: &[EpisodeRecord]| r.iter().map(|e| e.graph_nodes).collect::<Vec<_>>();
     // kept for good, the graph never shrinks; with the limit it does, and ends smaller
     let grown = nodes(&kept_for_good);
@@ -62,7 +52,7 @@ fn kept_nodes_go_after_their_rebuilds_without_their_states_and_the_count_resumes
         Runner::resume(NativeBackend, limited.config().clone(), b.spec(), &bytes).unwrap();
     assert_eq!(back.agent().memory().unwrap().sgm().unseen(), &unseen);
     assert_eq!(
-        episodes(&mut limited, &mut b, 5),
-        episodes(&mut back, &mut Sled::new(), 5)
+        train_records(&mut limited, &mut b, 5),
+        train_records(&mut back, &mut Sled::new(), 5)
     );
 }

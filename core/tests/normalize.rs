@@ -3,10 +3,10 @@
 
 mod common;
 
-use common::Sled;
+use common::{Sled, train_records};
 use hgb_core::agent::{Agent, AgentKind};
 use hgb_core::env::GoalEnv;
-use hgb_core::experiment::{Config, EpisodeRecord, Phase, Runner};
+use hgb_core::experiment::{Config, Runner};
 use hgb_core::native::NativeBackend;
 use hgb_core::normalizer::NormalizeConfig;
 use hgb_core::tensor_file::TensorFile;
@@ -18,15 +18,6 @@ fn config(normalize: bool) -> Config {
     c.experiment.collect_episodes = 10;
     c.experiment.iterations = 20;
     c
-}
-
-fn episodes(runner: &mut Runner<NativeBackend>, env: &mut Sled, n: usize) -> Vec<EpisodeRecord> {
-    (0..n)
-        .map(|_| EpisodeRecord {
-            wall_seconds: 0.0,
-            ..runner.episode(env, Phase::Train).unwrap().0
-        })
-        .collect()
 }
 
 #[test]
@@ -64,8 +55,8 @@ fn normalising_changes_the_run_and_resumes_exactly() {
     let mut normalised = Runner::new(NativeBackend, config(true), b.spec()).unwrap();
     plain.collect(&mut a).unwrap();
     normalised.collect(&mut b).unwrap();
-    let first = episodes(&mut normalised, &mut b, 2);
-    assert_ne!(episodes(&mut plain, &mut a, 2), first);
+    let first = train_records(&mut normalised, &mut b, 2);
+    assert_ne!(train_records(&mut plain, &mut a, 2), first);
     let bytes = normalised.checkpoint().unwrap();
     let mut back =
         Runner::resume(NativeBackend, normalised.config().clone(), b.spec(), &bytes).unwrap();
@@ -74,8 +65,8 @@ fn normalising_changes_the_run_and_resumes_exactly() {
         normalised.agent().ddpg().normalizer()
     );
     assert_eq!(
-        episodes(&mut normalised, &mut b, 2),
-        episodes(&mut back, &mut Sled::new(), 2)
+        train_records(&mut normalised, &mut b, 2),
+        train_records(&mut back, &mut Sled::new(), 2)
     );
 }
 

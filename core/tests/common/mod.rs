@@ -5,7 +5,7 @@
 use hgb_core::agent::{Agent, EpisodeOptions, EpisodeOutcome};
 use hgb_core::ddpg::DdpgConfig;
 use hgb_core::env::{EnvError, EnvSpec, GoalEnv, Obs, Step};
-use hgb_core::experiment::Rngs;
+use hgb_core::experiment::{EpisodeRecord, Phase, Rngs, Runner};
 use hgb_core::graph::euclidean;
 use hgb_core::native::NativeBackend;
 use hgb_core::noise::NoiseConfig;
@@ -210,4 +210,20 @@ pub fn episode_on_the_graph(
     agent
         .run_episode(env, opts, &mut Rngs::new(1).episode())
         .unwrap()
+}
+
+/// `n` training episodes of `runner` on `env`: their records, less the wall time (which no
+/// two runs share).
+#[allow(dead_code)]
+pub fn train_records(
+    runner: &mut Runner<NativeBackend>,
+    env: &mut impl GoalEnv,
+    n: usize,
+) -> Vec<EpisodeRecord> {
+    (0..n)
+        .map(|_| EpisodeRecord {
+            wall_seconds: 0.0,
+            ..runner.episode(env, Phase::Train).unwrap().0
+        })
+        .collect()
 }
