@@ -277,6 +277,9 @@ pub struct Route {
     /// path it searches all that is reachable from the start, and it would do so again at
     /// every step while nothing changes.
     no_path: Option<(Ends, u64)>,
+    /// With cleanup off, a waypoint was not reached within `max_tries`: the route plans no
+    /// more this episode (the graph is kept as it is, so it would plan the same way again).
+    given_up: bool,
     log: RouteLog,
 }
 
@@ -290,8 +293,8 @@ impl Route {
     /// after a cleanup, and while none is found), then moves past every waypoint `here` has
     /// reached by `reach` (within `planner.close_enough`), reporting each edge travelled to
     /// the memory when `cleanup` is on ([`Memory::travelled`]). `None`: head for `goal`
-    /// itself (no plan, or every waypoint reached). Localisation and the fallback measure
-    /// with `d`.
+    /// itself (no plan, every waypoint reached, or the route gave up: [`Route::stepped`]).
+    /// Localisation and the fallback measure with `d`.
     pub fn waypoint(
         &mut self,
         memory: &mut Memory,
@@ -301,6 +304,9 @@ impl Route {
         reach: &dyn Distance,
         cleanup: bool,
     ) -> Result<Option<NodeIndex>> {
+        if self.given_up {
+            return Ok(None);
+        }
         if self.plan.is_none() {
             let ends = memory.localise(here, goal, d)?;
             self.log.first_ends.get_or_insert(ends);
@@ -332,10 +338,11 @@ impl Route {
     }
 
     /// After a step towards the waypoint: when it was not `reached`, counts a try, and past
-    /// `planner.max_tries` with `cleanup` on, reports the edge to the waypoint as failed
-    /// ([`Memory::failed`]) and drops the plan, so that the next [`Route::waypoint`] plans
-    /// again. `reached` is `None` when the step headed for no waypoint. Returns the edges
-    /// removed.
+    /// `planner.max_tries` drops the plan. With `cleanup` on, it reports the edge to the
+    /// waypoint as failed ([`Memory::failed`]) first, so that the next [`Route::waypoint`]
+    /// plans again without it; with `cleanup` off the graph is left as it is, and the route
+    /// gives up for the episode: it heads for the goal from then on. `reached` is `None`
+    /// when the step headed for no waypoint. Returns the edges removed.
     pub fn stepped(
         &mut self,
         memory: &mut Memory,
@@ -346,7 +353,13 @@ impl Route {
         let Some(p) = &mut self.plan else {
             return Ok(Vec::new());
         };
-        if reached != Some(false) || p.count_try() <= memory.planner.max_tries || !cleanup {
+        if reached != Some(false) || p.count_try() <= memory.planner.max_tries {
+            return Ok(Vec::new());
+        }
+        if !cleanup {
+            self.plan = None;
+            self.target = None;
+            self.given_up = true;
             return Ok(Vec::new());
         }
         let removed = match (p.previous(), p.current()) {

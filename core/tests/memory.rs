@@ -118,6 +118,51 @@ fn a_route_heads_for_each_waypoint_and_reports_the_edge_it_cannot_travel() {
     assert_eq!(route.log().plans, 2);
 }
 
+#[test]
+fn with_cleanup_off_a_route_gives_a_waypoint_up_for_the_episode_and_keeps_the_graph() {
+    let planner = PlannerConfig {
+        max_tries: 2,
+        ..PlannerConfig::default()
+    };
+    let (mut memory, [_, b, _, _, _]) = hand_built(planner);
+    let edges_before = memory.graph().edge_count();
+    let mut route = Route::new();
+    let at_a = |route: &mut Route, memory: &mut Memory| {
+        let w = route.waypoint(
+            memory,
+            &[0.0, 0.0],
+            &[3.0, 0.0],
+            &euclidean,
+            &euclidean,
+            false,
+        );
+        w.unwrap()
+    };
+    assert_eq!(at_a(&mut route, &mut memory), Some(b));
+    // stuck at A: two tries, then the third gives B up, and nothing is removed
+    for _ in 1..=3 {
+        let reached = memory.reached(&route, &[0.0, 0.0], &euclidean).unwrap();
+        assert_eq!(reached, Some(false));
+        let removed = route.stepped(&mut memory, reached, false, &euclidean);
+        assert_eq!(removed.unwrap(), vec![]);
+        if route.plan().is_some() {
+            assert_eq!(at_a(&mut route, &mut memory), Some(b));
+        }
+    }
+    assert!(route.plan().is_none());
+    // the rest of the episode heads for the goal: no waypoint, no plan made again
+    for _ in 0..3 {
+        assert_eq!(at_a(&mut route, &mut memory), None);
+        let reached = memory.reached(&route, &[0.0, 0.0], &euclidean).unwrap();
+        assert_eq!(reached, None);
+    }
+    assert_eq!(route.log().plans, 1);
+    assert_eq!(memory.graph().edge_count(), edges_before);
+    // a new episode plans again, the same way
+    let mut next = Route::new();
+    assert_eq!(at_a(&mut next, &mut memory), Some(b));
+}
+
 /// Points one unit apart on the x axis, and the memory grown from them (MAXDIST 1.5: each
 /// joined to its neighbours both ways).
 fn line(keep_removed_after: usize) -> (Memory, Vec<Vec<f32>>) {

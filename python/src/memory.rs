@@ -511,8 +511,8 @@ impl Route {
     }
 
     /// After a step that ended in `here`: whether it reached the waypoint, and past
-    /// `max_tries` misses (with `cleanup`) the failed edge reported; returns the edges
-    /// removed.
+    /// `max_tries` misses the failed edge reported (with `cleanup`; without it the route
+    /// gives up for the episode); returns the edges removed.
     #[pyo3(signature = (memory, here, cleanup=true))]
     fn stepped(
         &mut self,

@@ -45,7 +45,8 @@ pub struct EvalOptions {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Remove the edges the agent fails to travel (SPEC §3); `--no-cleanup` keeps the graph
-    /// fixed.
+    /// fixed (a waypoint missed for `max_tries` steps is then given up for the episode, and
+    /// the agent heads for the goal).
     #[arg(long = "no-cleanup", action = clap::ArgAction::SetFalse)]
     pub cleanup: bool,
     /// The backend (the run's by default).
