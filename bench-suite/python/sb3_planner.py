@@ -15,7 +15,7 @@ any such checkpoint instead (an ablation's), writing to ``--out`` itself. The me
 ``hgb.Memory`` over ``hgb.distance.from_sb3(model)`` (the agent's own critic, the lower of
 the twin critics, as steps to go), rebuilt from the replay states as hgb's nodes
 (``achieved_goal`` then ``observation``); ``--tau``, ``--max-distance``, ``--close-enough``
-(in steps), ``--knn`` and ``--max-tries`` are its thresholds; ``--memory FILE`` takes a memory built before
+(in steps), ``--knn`` and ``--max-tries`` (by default ``--max-distance``'s steps) are its thresholds; ``--memory FILE`` takes a memory built before
 over the same agent (another run's ``memory.json``) instead of building it, for an ablation of
 the planner's options alone (``--close-enough``). Each contender plays the same ``--episodes``
 evaluation episodes (the env reset with seeds ``10**6 + i``), SB3's deterministic actions
@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import pathlib
 import statistics
 import time
@@ -164,8 +165,12 @@ def main() -> None:
     ap.add_argument("--max-distance", type=float, default=40.0)
     ap.add_argument("--close-enough", type=float, default=10.0)
     ap.add_argument("--knn", type=int)
-    ap.add_argument("--max-tries", type=int, help="steps towards one waypoint before cleanup "
-                    "removes its edge (hgb's default 5 is PointEnv's)")
+    ap.add_argument("--max-tries", type=int,
+                    help="steps towards one waypoint before it is given up (and, with cleanup, "
+                         "its edge removed); default: --max-distance rounded up, the longest an "
+                         "edge is in the critic's steps (hgb's own default, 5, is PointEnv's "
+                         "unit moves: on the ablation agent it made cleanup remove 2,979 edges, "
+                         "40 removed 373)")
     ap.add_argument("--contenders", default=",".join(CONTENDERS))
     ap.add_argument("--memory", type=pathlib.Path,
                     help="a memory.json built over the same agent with the same [sgm] "
@@ -186,8 +191,7 @@ def main() -> None:
     thresholds = {"tau": a.tau, "max_distance": a.max_distance, "close_enough": a.close_enough}
     if a.knn is not None:
         thresholds["knn"] = a.knn
-    if a.max_tries is not None:
-        thresholds["max_tries"] = a.max_tries
+    thresholds["max_tries"] = a.max_tries if a.max_tries is not None else math.ceil(a.max_distance)
     contenders = a.contenders.split(",")
     if not set(contenders) <= set(CONTENDERS):
         ap.error(f"--contenders: some of {','.join(CONTENDERS)}")
