@@ -217,7 +217,8 @@ pub fn parse_shard(text: &str) -> Result<(usize, usize)> {
 }
 
 /// The files a finished job keeps; the rest (checkpoint, weights, graph, snapshots) is
-/// deleted to keep sweeps small. The pretraining runs keep their checkpoint and config.
+/// deleted to keep sweeps small (unless the sweep keeps everything: `--keep`). The
+/// pretraining runs keep their checkpoint and config.
 pub const KEPT: &[&str] = &["config.toml", "summary.json", "episodes.csv", "ood.json"];
 
 fn prune(dir: &Path, keep_checkpoint: bool) -> Result<()> {
@@ -239,9 +240,20 @@ fn prune(dir: &Path, keep_checkpoint: bool) -> Result<()> {
     Ok(())
 }
 
+/// What a finished job's directory keeps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Keep {
+    /// [`KEPT`] only.
+    Results,
+    /// [`KEPT`] and the checkpoint (a pretraining run, which the ood jobs start from).
+    Checkpoint,
+    /// Every file.
+    All,
+}
+
 /// One `hgb::run::train::train` run with `overrides` into `dir` (resumed from its checkpoint
-/// when an earlier attempt was interrupted), then pruned.
-pub fn train_run(dir: &Path, overrides: &[String], keep_checkpoint: bool) -> Result<Summary> {
+/// when an earlier attempt was interrupted), then pruned to what `keep` says.
+pub fn train_run(dir: &Path, overrides: &[String], keep: Keep) -> Result<Summary> {
     let opts = TrainOptions {
         out: dir.to_path_buf(),
         force: true,
@@ -260,7 +272,11 @@ pub fn train_run(dir: &Path, overrides: &[String], keep_checkpoint: bool) -> Res
         Outcome::Finished(summary) => summary,
         Outcome::Interrupted { signal, .. } => bail!("interrupted by signal {signal}"),
     };
-    prune(dir, keep_checkpoint)?;
+    match keep {
+        Keep::All => {}
+        Keep::Checkpoint => prune(dir, true)?,
+        Keep::Results => prune(dir, false)?,
+    }
     Ok(summary)
 }
 
@@ -277,11 +293,18 @@ fn indist_overrides(job: &Job, budget: &Budget) -> Vec<String> {
     o
 }
 
-/// Runs `job` into its directory under `root`.
-pub fn run_job(job: &Job, root: &Path, budget: &Budget) -> Result<Summary> {
+/// Runs `job` into its directory under `root`; `keep_all`: keep every file it writes.
+pub fn run_job(job: &Job, root: &Path, budget: &Budget, keep_all: bool) -> Result<Summary> {
     let dir = job.dir(root);
+    let keep = if keep_all {
+        Keep::All
+    } else if *job == job.pretrain() {
+        Keep::Checkpoint
+    } else {
+        Keep::Results
+    };
     match job.protocol {
-        Protocol::Indist => train_run(&dir, &indist_overrides(job, budget), *job == job.pretrain()),
+        Protocol::Indist => train_run(&dir, &indist_overrides(job, budget), keep),
         Protocol::OodFrozen | Protocol::OodFinetune => {
             let pre = job.pretrain();
             let mut pre_dir = pre.dir(root);
@@ -295,7 +318,7 @@ pub fn run_job(job: &Job, root: &Path, budget: &Budget) -> Result<Summary> {
                     job.label(),
                     pre.label()
                 );
-                train_run(&own, &indist_overrides(&pre, budget), true)?;
+                train_run(&own, &indist_overrides(&pre, budget), Keep::Checkpoint)?;
                 pre_dir = own.clone();
                 private = Some(own);
             }
@@ -318,7 +341,9 @@ pub fn run_job(job: &Job, root: &Path, budget: &Budget) -> Result<Summary> {
             if let Some(own) = private {
                 std::fs::remove_dir_all(&own).ok();
             }
-            prune(&dir, false)?;
+            if !keep_all {
+                prune(&dir, false)?;
+            }
             Ok(summary)
         }
     }
@@ -386,7 +411,13 @@ impl JobLock {
 /// another process working on the same directory finishes while this one runs. A job that
 /// fails is reported in the outcome; a runner thread that cannot be readied for the
 /// backends' pools stops the sweep.
-pub fn run_all(jobs: &[Job], root: &Path, budget: &Budget, workers: usize) -> Result<SweepOutcome> {
+pub fn run_all(
+    jobs: &[Job],
+    root: &Path,
+    budget: &Budget,
+    workers: usize,
+    keep_all: bool,
+) -> Result<SweepOutcome> {
     let todo: Vec<&Job> = jobs.iter().filter(|j| !j.is_done(root)).collect();
     let skipped = jobs.len() - todo.len();
     if skipped > 0 {
@@ -418,7 +449,7 @@ pub fn run_all(jobs: &[Job], root: &Path, budget: &Budget, workers: usize) -> Re
                     continue;
                 }
                 let start = Instant::now();
-                let result = run_job(job, root, budget);
+                let result = run_job(job, root, budget, keep_all);
                 let mut p = progress.lock().expect("progress");
                 p.ran += 1;
                 match result {

@@ -102,6 +102,11 @@ enum Command {
         /// Print the shard's jobs (and whether each is done) and exit.
         #[arg(long)]
         list: bool,
+        /// Keep every file of each finished job (checkpoint, weights, graph, snapshots), to
+        /// look at its networks and graph afterwards; by default a job keeps only its config,
+        /// summary and episodes (a sweep's files stay small).
+        #[arg(long)]
+        keep: bool,
         #[arg(long)]
         out: PathBuf,
     },
@@ -280,6 +285,7 @@ fn main() -> Result<()> {
             set,
             jobs: workers,
             list: print,
+            keep,
             out,
         } => {
             let names = backends(list)?;
@@ -365,7 +371,7 @@ fn main() -> Result<()> {
                 todo.len(),
                 out.display()
             );
-            let outcome = jobs::run_all(&todo, &out, &budget, workers)?;
+            let outcome = jobs::run_all(&todo, &out, &budget, workers, keep)?;
             let failed: Vec<String> = outcome
                 .failed
                 .iter()

@@ -393,7 +393,7 @@ fn learned_protocol(
     learned.extend(sets.iter().map(|s| s.to_string()));
     let timed = |dir: PathBuf, overrides: &[String]| -> Result<(f64, f64)> {
         let start = Instant::now();
-        let summary = crate::jobs::train_run(&dir, overrides, false)?;
+        let summary = crate::jobs::train_run(&dir, overrides, crate::jobs::Keep::Results)?;
         Ok((start.elapsed().as_secs_f64(), summary.success_rate))
     };
     let (learned_run, true_run) = std::thread::scope(|scope| {
@@ -477,7 +477,7 @@ pub fn run(quick: bool, backends: &[String], out: &Path) -> Result<SpeedReport> 
         o.push(format!("run.backend={name}"));
         let dir = out.join("protocol-run").join(name);
         let start = Instant::now();
-        let summary = crate::jobs::train_run(&dir, &o, false)?;
+        let summary = crate::jobs::train_run(&dir, &o, crate::jobs::Keep::Results)?;
         let seconds = start.elapsed().as_secs_f64();
         let rate_64 = m.updates_per_second[0].median;
         measured.push(BackendSpeed {

@@ -420,7 +420,30 @@ fn results_runs_a_part_of_the_table_with_overrides() {
     let plain = tmp.path().join("plain");
     let mut plain_part = part.to_vec();
     *plain_part.last_mut().unwrap() = plain.to_str().unwrap();
+    plain_part.push("--keep");
     bench(&plain_part);
+    // --keep keeps the job's networks, checkpoint and graph; without it they are gone
+    let files = |d: &Path| -> Vec<String> {
+        let job = d.join("jobs/native/indist/oneline-mid/hgb/seed0");
+        let mut names: Vec<String> = std::fs::read_dir(job)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        names
+    };
+    for name in ["actor.safetensors", "checkpoint.safetensors", "graph.json"] {
+        assert!(
+            files(&plain).contains(&name.to_string()),
+            "{:?}",
+            files(&plain)
+        );
+    }
+    assert_eq!(
+        files(&out),
+        ["config.toml", "episodes.csv", "summary.json"],
+        "a sweep without --keep"
+    );
     let err = bench_fails(&["merge", dir, plain.to_str().unwrap()]);
     assert!(err.contains("different budgets"), "{err}");
 
