@@ -3,6 +3,7 @@
 
     python3 scripts/soak.py --out DIR [--episodes 5000] [--kind true|critic] [--clients 10]
         [--edit-every 100] [--sample-every 100] [--hgb target/release/hgb]
+        [--served-only | --replay-only]
 
 Trains HGB-DDPG on hooks-far with presets/hgb-plus.toml (``--kind critic`` adds
 ``distance.kind = "critic"``) for ``--episodes`` training episodes, with ``--serve``, while
@@ -14,7 +15,12 @@ the vetoes (removals kept, strikes) and the reservoir in the checkpoint written 
 episode (``run.checkpoint_every``), and the mean time per episode over the window. Then it
 trains the same run again without the live view and its clients, replaying the edits the
 first one recorded (``--edits DIR/served/edits.jsonl``), and says whether the two
-``episodes.csv`` are the same, all but wall time. ``DIR/samples.png`` plots the samples when
+``episodes.csv`` are the same, all but wall time. The served run is one process from start
+to end (its resident memory is the measurement); each sample is added to ``samples.csv`` as
+it is taken, so a run cut short keeps what it measured. ``--served-only`` stops after it;
+``--replay-only`` makes the replay of a finished served run, and resumes it from its
+checkpoint when an earlier replay was cut short (a critic soak's two halves take some 2 h
+each here, more than a session's spare core). ``DIR/samples.png`` plots the samples when
 matplotlib is there (``--plot`` draws it again from ``samples.csv``). Standard library
 otherwise.
 """
@@ -171,6 +177,7 @@ def served_run(args, hgb: str) -> list[dict]:
             window = done[(taken - 1) * args.sample_every: taken * args.sample_every]
             time.sleep(1.0)  # the checkpoint of that episode is written just after its row
             samples.append(sample(run, proc.pid, taken * args.sample_every, window))
+            keep(args.out / "samples.csv", samples)
             print(json.dumps(samples[-1]), flush=True)
         time.sleep(1.0)
     page.stop.set()
@@ -181,6 +188,36 @@ def served_run(args, hgb: str) -> list[dict]:
     statuses = sorted({s for _, s in edits})
     print(f"edits sent: {len(edits)}, answered {statuses}", flush=True)
     return samples
+
+
+def keep(path: pathlib.Path, samples: list[dict]) -> None:
+    """Writes ``samples`` to ``path`` whole (a temporary file renamed over it)."""
+    part = path.with_suffix(".csv.part")
+    with open(part, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(samples[0]))
+        w.writeheader()
+        w.writerows(samples)
+    part.replace(path)
+
+
+def replay(args) -> None:
+    """The served run again without the live view, its edits replayed; compared."""
+    plain = args.out / "plain"
+    summary = plain / "summary.json"
+    # a run stopped by a signal writes its summary too, with the episodes it had trained
+    finished = summary.is_file() and json.loads(summary.read_text())["episodes"] == args.episodes
+    if (plain / "checkpoint.safetensors").is_file() and not finished:
+        print("resuming the replay from its checkpoint", flush=True)
+        proc = subprocess.Popen([args.hgb, "train", "--resume", str(plain), "--quiet"],
+                                stdout=subprocess.PIPE, text=True)
+    else:
+        proc = train(args.hgb, plain, args, ["--edits", str(args.out / "served/edits.jsonl")])
+    proc.communicate()
+    if proc.returncode != 0:
+        sys.exit(f"the replay failed (exit {proc.returncode})")
+    strip = lambda rs: [{k: v for k, v in r.items() if k != "wall_seconds"} for r in rs]  # noqa: E731
+    same = strip(rows(args.out / "served/episodes.csv")) == strip(rows(plain / "episodes.csv"))
+    print(f"episodes.csv with the live view and without it: {'the same' if same else 'DIFFERENT'}")
 
 
 def plot(out: pathlib.Path) -> None:
@@ -213,23 +250,26 @@ def main() -> None:
     ap.add_argument("--sample-every", type=int, default=100)
     ap.add_argument("--hgb", default=str(ROOT / "target/release/hgb"))
     ap.add_argument("--plot", action="store_true", help="only draw OUT/samples.csv again")
+    half = ap.add_mutually_exclusive_group()
+    half.add_argument("--served-only", action="store_true", help="no replay after the run")
+    half.add_argument("--replay-only", action="store_true",
+                      help="only the replay of OUT's finished served run (resumed if cut short)")
     args = ap.parse_args()
     if args.plot:
         plot(args.out)
         return
     args.out.mkdir(parents=True, exist_ok=True)
-    samples = served_run(args, args.hgb)
-    with open(args.out / "samples.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(samples[0]))
-        w.writeheader()
-        w.writerows(samples)
-    plain = args.out / "plain"
-    proc = train(args.hgb, plain, args, ["--edits", str(args.out / "served/edits.jsonl")])
-    proc.communicate()
-    strip = lambda rs: [{k: v for k, v in r.items() if k != "wall_seconds"} for r in rs]  # noqa: E731
-    same = strip(rows(args.out / "served/episodes.csv")) == strip(rows(plain / "episodes.csv"))
-    print(f"episodes.csv with the live view and without it: {'the same' if same else 'DIFFERENT'}")
+    if args.replay_only:
+        if not (args.out / "served/summary.json").is_file():
+            sys.exit(f"{args.out}/served: no finished served run to replay")
+        replay(args)
+        return
+    served_run(args, args.hgb)
     plot(args.out)
+    if args.served_only:
+        print("the replay is left for --replay-only", flush=True)
+        return
+    replay(args)
 
 
 if __name__ == "__main__":
