@@ -46,11 +46,16 @@ sys.path.insert(0, str(ROOT / "bench-suite/python"))
 from vetoes_of import run_state  # noqa: E402  (the checkpoint's run state, read once)
 
 
-def rss_kib(pid: int) -> int:
-    for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines():
+def rss_kib(pid: int) -> int | str:
+    """The process's resident memory, or "" when it has ended (a last window sampled late)."""
+    try:
+        status = pathlib.Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return ""
+    for line in status.splitlines():
         if line.startswith("VmRSS:"):
             return int(line.split()[1])
-    return 0
+    return ""
 
 
 def rows(path: pathlib.Path) -> list[dict]:
@@ -170,8 +175,12 @@ def served_run(args, hgb: str) -> list[dict]:
     for t in threads:
         t.start()
     samples, taken = [], 0
-    while proc.poll() is None:
+    while True:
+        running = proc.poll() is None
         done = rows(run / "episodes.csv")
+        # after the run's end, the windows it finished since the last poll (no memory then)
+        if not running and len(done) < (taken + 1) * args.sample_every:
+            break
         if len(done) >= (taken + 1) * args.sample_every:
             taken += 1
             window = done[(taken - 1) * args.sample_every: taken * args.sample_every]
@@ -233,7 +242,8 @@ def plot(out: pathlib.Path) -> None:
     keys = ["rss_kib", "nodes", "edges", "kept", "strikes", "seconds_per_episode"]
     fig, axes = plt.subplots(len(keys), 1, figsize=(6, 2 * len(keys)), sharex=True)
     for ax, key in zip(axes, keys):
-        ax.plot([int(s["episode"]) for s in samples], [float(s[key]) for s in samples])
+        ax.plot([int(s["episode"]) for s in samples],
+                [float(s[key]) if s[key] != "" else float("nan") for s in samples])
         ax.set_ylabel(key)
     axes[-1].set_xlabel("training episode")
     fig.tight_layout()
