@@ -10,7 +10,8 @@ bounds, offered with ``memory.add``, then taken out again by reloading the saved
 ``--candidates`` offers (the reload is not timed; neither is the first offer after it, which
 computes the node-to-node table). Under the euclidean distance every candidate is redundant
 (within 0.354 of a grid node), so the memory stays at 1,000 nodes; under the untrained MLP
-most are added, so it grows to at most ``--nodes + --candidates``.
+too (measured: 100 offers, 1,000 nodes after them). The candidates are drawn before the
+timed loop.
 Per offer: the whole ``add`` and the time inside the distance callable; hgb's own cost is the
 difference (the arrays built for the call, the two-way-consistency test, the graph's edges).
 
@@ -77,10 +78,11 @@ def measure(name, distance, nodes, candidates, repeats, tmp):
     for _ in range(repeats):
         memory = hgb.Memory.load(tmp, distance if distance == "true" else timed)
         memory.add(rng.uniform(0, high).astype(np.float32))  # the table: not timed
+        offered = rng.uniform(0, high, size=(candidates, 2)).astype(np.float32)
         inside[0] = 0.0
         t = time.perf_counter()
-        for _ in range(candidates):
-            memory.add(rng.uniform(0, high).astype(np.float32))
+        for state in offered:
+            memory.add(state)
         totals.append((time.perf_counter() - t) / candidates)
         calls.append(inside[0] / candidates)
     total, call = statistics.median(totals), statistics.median(calls)
