@@ -16,13 +16,7 @@ use hgb_core::tensor_file::TensorFile;
 const STATE: &str = "hgb.run_state";
 
 fn env() -> Scripted {
-    Scripted {
-        speed: 0.3,
-        goal_x: 5.0,
-        limit: 20,
-        nan_at: None,
-        steps: 0,
-    }
+    Scripted::new(0.3, 5.0, 20)
 }
 
 fn config() -> Config {

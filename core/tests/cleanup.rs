@@ -9,13 +9,7 @@ use petgraph::stable_graph::NodeIndex;
 #[test]
 fn cleanup_removes_exactly_the_failed_edges_and_replans() {
     // The agent cannot move: it stays at the origin, the goal at (2.2, 0).
-    let mut env = Scripted {
-        speed: 0.0,
-        goal_x: 2.2,
-        limit: 20,
-        nan_at: None,
-        steps: 0,
-    };
+    let mut env = Scripted::new(0.0, 2.2, 20);
     let mut agent = small_agent(&env, true);
     // A (0,0) -> B (1,0) -> C (2,0), plus a direct A -> C that costs more, and D off the way.
     let graph = agent.memory_mut().unwrap().sgm_mut().graph_mut();

@@ -21,13 +21,7 @@ fn edges_after_cleanups_and_rebuilds(
     episodes: usize,
     b_last: f32,
 ) -> Vec<(usize, Vec<(f32, f32)>)> {
-    let mut env = Scripted {
-        speed: 0.0,
-        goal_x: 1.7,
-        limit: 10,
-        nan_at: None,
-        steps: 0,
-    };
+    let mut env = Scripted::new(0.0, 1.7, 10);
     let planner = PlannerConfig {
         keep_removed_after,
         ..PlannerConfig::default()
@@ -89,13 +83,7 @@ fn removals_are_kept_through_rebuilds_once_counted_often_enough() {
 /// The least x among the graph's nodes after one 10-step episode along x (0, 0.6, ..., 6.0)
 /// with a replay buffer of 5 transitions, then a rebuild.
 fn leftmost_node_after_rebuild(rebuild_from: RebuildFrom) -> f32 {
-    let mut env = Scripted {
-        speed: 0.6,
-        goal_x: 20.0,
-        limit: 10,
-        nan_at: None,
-        steps: 0,
-    };
+    let mut env = Scripted::new(0.6, 20.0, 10);
     let sgm = SgmConfig {
         rebuild_from,
         reservoir_capacity: 100,
@@ -127,13 +115,7 @@ fn a_reservoir_remembers_what_the_buffer_forgot() {
 
 #[test]
 fn a_graph_switched_on_fills_its_reservoir_from_the_buffer_with_each_state_once() {
-    let mut env = Scripted {
-        speed: 0.6,
-        goal_x: 20.0,
-        limit: 10,
-        nan_at: None,
-        steps: 0,
-    };
+    let mut env = Scripted::new(0.6, 20.0, 10);
     let mut agent = agent_with(&env, None, 100);
     episode_on_the_graph(&mut agent, &mut env);
     assert_eq!(agent.replay().len(), 10);
@@ -225,13 +207,7 @@ fn with_the_success_rule_a_node_the_agent_is_not_at_is_not_reached_and_no_edge_i
 /// edge again); then cleanup removes A <-> B once more, and the graph is rebuilt. Returns
 /// the strikes counted after the episode, and whether A -> B is in the last graph.
 fn strikes_and_edge_after_travelling(in_a_row: bool) -> (usize, bool) {
-    let mut env = Scripted {
-        speed: 0.2,
-        goal_x: 1.6,
-        limit: 12,
-        nan_at: None,
-        steps: 0,
-    };
+    let mut env = Scripted::new(0.2, 1.6, 12);
     let planner = PlannerConfig {
         keep_removed_after: 2,
         removals_in_a_row: in_a_row,

@@ -12,11 +12,8 @@ use hgb_core::experiment::Rngs;
 fn a_nan_from_the_env_stops_the_episode_and_is_not_stored() {
     // Walks right by 0.1 per step; the third step's position is NaN.
     let mut env = Scripted {
-        speed: 0.1,
-        goal_x: 5.0,
-        limit: 50,
         nan_at: Some(3),
-        steps: 0,
+        ..Scripted::new(0.1, 5.0, 50)
     };
     let mut agent = small_agent(&env, false);
     let mut rngs = Rngs::new(1);

@@ -11,13 +11,7 @@ use hgb_core::planner::{Ends, PlannerConfig};
 /// (goal x, reward, terminated) of every stored transition of one episode along
 /// A (0,0) -> B (1,0) -> C (2,0) -> D (3,0), the goal at (3.2, 0), moving 0.6 a step.
 fn stored(waypoint_terminal: bool) -> Vec<(f32, f32, bool)> {
-    let mut env = Scripted {
-        speed: 0.6,
-        goal_x: 3.2,
-        limit: 6,
-        nan_at: None,
-        steps: 0,
-    };
+    let mut env = Scripted::new(0.6, 3.2, 6);
     let mut agent = small_agent(&env, true);
     let memory = agent.memory_mut().unwrap();
     let planner = PlannerConfig {

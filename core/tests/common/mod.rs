@@ -69,6 +69,17 @@ impl GoalEnv for Scripted {
 
 #[allow(dead_code)]
 impl Scripted {
+    /// At the origin, moving `speed` a step, the goal at `(goal_x, 0)`, `limit` steps, no NaN.
+    pub fn new(speed: f32, goal_x: f32, limit: usize) -> Scripted {
+        Scripted {
+            speed,
+            goal_x,
+            limit,
+            nan_at: None,
+            steps: 0,
+        }
+    }
+
     fn obs(&self) -> Obs {
         let x = if self.nan_at == Some(self.steps) {
             f32::NAN
