@@ -3,6 +3,7 @@
 hgb's own (issue 42's speed goal: at most 10% of the distance call's time).
 
     python bench-suite/python/memory_speed.py [--nodes 1000] [--candidates 100] [--repeats 5]
+        [--distances true,numpy,torch-mlp]
 
 The memory is a grid of ``--nodes`` states in the plane, 0.5 apart, so that every one is a
 node (``kind="true"``: tau 0.4). Each candidate is a uniform random point in the grid's
@@ -18,7 +19,9 @@ difference (the arrays built for the call, the two-way-consistency test, the gra
 Distances, each on one thread: ``true`` (PointEnv's own euclidean distance, computed in Rust:
 the offer with no Python call at all, hgb's own cost alone), ``numpy`` (the same distance in
 numpy, float64 as PointEnv's), ``torch-mlp`` (an MLP 4 -> 64 -> 64 -> 1 with a softplus out,
-untrained, in float32 under ``torch.no_grad``). Prints one line per distance: the median over
+untrained, in float32 under ``torch.no_grad``); ``numpy-flat`` (asked for by name: 0.65 +
+0.01 x euclidean, as nearly constant as the MLP's, to test whether such a distance costs
+hgb's loop more). Prints one line per distance: the median over
 repeats of the mean per offer, in microseconds, and hgb's share.
 """
 
@@ -39,6 +42,16 @@ def numpy_distance():
         return np.sqrt(((a - b) ** 2).sum(axis=1)).astype(np.float32)
 
     return d
+
+
+def flat_distance():
+    """As flat as the untrained MLP's (0.65-0.69): 0.65 + 0.01 x euclidean, in numpy."""
+    d = numpy_distance()
+
+    def flat(a, b):
+        return (0.65 + 0.01 * d(a, b)).astype(np.float32)
+
+    return flat
 
 
 def torch_distance():
@@ -99,13 +112,16 @@ def main():
     ap.add_argument("--nodes", type=int, default=1000)
     ap.add_argument("--candidates", type=int, default=100)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--distances", default="true,numpy,torch-mlp",
+                    help="comma-separated, of true, numpy, numpy-flat, torch-mlp")
     a = ap.parse_args()
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:
-        for name, d in [("true", "true"), ("numpy", numpy_distance()),
-                        ("torch-mlp", torch_distance())]:
-            measure(name, d, a.nodes, a.candidates, a.repeats, f"{tmp}/graph.json")
+        made = {"true": lambda: "true", "numpy": numpy_distance, "numpy-flat": flat_distance,
+                "torch-mlp": torch_distance}
+        for name in a.distances.split(","):
+            measure(name, made[name](), a.nodes, a.candidates, a.repeats, f"{tmp}/graph.json")
 
 
 if __name__ == "__main__":

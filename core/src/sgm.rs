@@ -638,13 +638,18 @@ impl Sgm {
         for (from, to, weight) in self.vetoes.added.clone() {
             self.add_edge(&from, &to, weight, d)?;
         }
-        // a kept node the rebuild found redundant is gone, and so is its count
-        let nodes: std::collections::HashSet<Vec<u32>> =
-            self.graph.nodes().map(|(_, s)| bits(s)).collect();
-        self.unseen = unseen
-            .into_iter()
-            .filter(|(s, _)| nodes.contains(&bits(s)))
-            .collect();
+        // a kept node the rebuild found redundant is gone, and so is its count (nothing to
+        // look up without kept_node_rebuilds: no counts)
+        if !unseen.is_empty() {
+            let nodes: std::collections::HashSet<Vec<u32>> =
+                self.graph.nodes().map(|(_, s)| bits(s)).collect();
+            self.unseen = unseen
+                .into_iter()
+                .filter(|(s, _)| nodes.contains(&bits(s)))
+                .collect();
+        } else {
+            self.unseen = unseen;
+        }
         Ok(())
     }
 
