@@ -209,13 +209,17 @@ def keep(path: pathlib.Path, samples: list[dict]) -> None:
     part.replace(path)
 
 
+def finished(run: pathlib.Path, episodes: int) -> bool:
+    """Whether ``run`` trained all its ``episodes``: a run stopped by a signal writes its
+    summary too, with the episodes it had trained."""
+    summary = run / "summary.json"
+    return summary.is_file() and json.loads(summary.read_text())["episodes"] == episodes
+
+
 def replay(args) -> None:
     """The served run again without the live view, its edits replayed; compared."""
     plain = args.out / "plain"
-    summary = plain / "summary.json"
-    # a run stopped by a signal writes its summary too, with the episodes it had trained
-    finished = summary.is_file() and json.loads(summary.read_text())["episodes"] == args.episodes
-    if (plain / "checkpoint.safetensors").is_file() and not finished:
+    if (plain / "checkpoint.safetensors").is_file() and not finished(plain, args.episodes):
         print("resuming the replay from its checkpoint", flush=True)
         proc = subprocess.Popen([args.hgb, "train", "--resume", str(plain), "--quiet"],
                                 stdout=subprocess.PIPE, text=True)
@@ -270,8 +274,8 @@ def main() -> None:
         return
     args.out.mkdir(parents=True, exist_ok=True)
     if args.replay_only:
-        if not (args.out / "served/summary.json").is_file():
-            sys.exit(f"{args.out}/served: no finished served run to replay")
+        if not finished(args.out / "served", args.episodes):
+            sys.exit(f"{args.out}/served: no finished served run of {args.episodes} episodes")
         replay(args)
         return
     served_run(args, args.hgb)
