@@ -15,12 +15,13 @@ the vetoes (removals kept, strikes) and the reservoir in the checkpoint written 
 episode (``run.checkpoint_every``), and the mean time per episode over the window. Then it
 trains the same run again without the live view and its clients, replaying the edits the
 first one recorded (``--edits DIR/served/edits.jsonl``), and says whether the two
-``episodes.csv`` are the same, all but wall time. The served run is one process from start
-to end (its resident memory is the measurement); each sample is added to ``samples.csv`` as
-it is taken, so a run cut short keeps what it measured. ``--served-only`` stops after it;
-``--replay-only`` makes the replay of a finished served run, and resumes it from its
-checkpoint when an earlier replay was cut short (a critic soak's two halves take some 2 h
-each here, more than a session's spare core). ``DIR/samples.png`` plots the samples when
+``episodes.csv`` are the same, all but wall time. Each sample is added to ``samples.csv``
+as it is taken, so a run cut short keeps what it measured, and the same command goes on
+from the served run's last checkpoint in a new process (a critic soak's served half takes
+more than a session's spare core here): each sample names the process that took it
+(``process``), and resident memory is compared within one. ``--served-only`` stops after
+the served run; ``--replay-only`` makes the replay of a finished served run, and resumes it
+from its checkpoint when an earlier replay was cut short. ``DIR/samples.png`` plots the samples when
 matplotlib is there (``--plot`` draws it again from ``samples.csv``). Standard library
 otherwise.
 """
@@ -66,6 +67,13 @@ def rows(path: pathlib.Path) -> list[dict]:
         return []
 
 
+def lines(path: pathlib.Path) -> list[str]:
+    try:
+        return path.read_text().splitlines()
+    except FileNotFoundError:
+        return []
+
+
 class Page:
     """The live view as its clients see it: the latest picture and status, shared."""
 
@@ -103,9 +111,10 @@ class Page:
             self.read(rng.uniform(1, 20))
             self.stop.wait(rng.uniform(0, 5))
 
-    def editor(self, every: int, seed: int, log: list) -> None:
-        """Removes a random edge of the latest picture once every `every` episodes."""
-        rng, done = random.Random(seed), 0
+    def editor(self, every: int, seed: int, log: list, done: int) -> None:
+        """Removes a random edge of the latest picture once in every `every` episodes,
+        from episode `(done + 1) * every` on."""
+        rng = random.Random(seed)
         while not self.stop.is_set():
             with self.lock:
                 episode, frame = self.episode, self.frame
@@ -137,7 +146,8 @@ def train(hgb: str, out: pathlib.Path, args, extra: list[str]) -> subprocess.Pop
     return subprocess.Popen(flags + extra, stdout=subprocess.PIPE, text=True)
 
 
-def sample(run: pathlib.Path, pid: int, episode: int, window: list[dict]) -> dict:
+def sample(run: pathlib.Path, pid: int, episode: int, window: list[dict],
+           process: int) -> dict:
     row = window[-1]
     walls = [float(r["wall_seconds"]) for r in window]
     per_episode = (walls[-1] - walls[0]) / max(len(walls) - 1, 1)
@@ -152,12 +162,39 @@ def sample(run: pathlib.Path, pid: int, episode: int, window: list[dict]) -> dic
             "edges": row["graph_edges"], "kept": len(vetoes.get("kept", [])),
             "strikes": len(vetoes.get("strikes", [])),
             "hand_edits": len(vetoes.get("edges", [])) + len(vetoes.get("nodes", [])),
-            "reservoir": reservoir, "seconds_per_episode": round(per_episode, 4)}
+            "reservoir": reservoir, "seconds_per_episode": round(per_episode, 4),
+            "process": process}
 
 
 def served_run(args, hgb: str) -> list[dict]:
     run = args.out / "served"
-    proc = train(hgb, run, args, ["--serve", "127.0.0.1:0"])
+    checkpoint = run / "checkpoint.safetensors"
+    samples = rows(args.out / "samples.csv") if checkpoint.is_file() else []
+    # a resumed run: no second edit in the windows whose edit the last process made (the
+    # run applies again those edits.jsonl holds after its checkpoint); read before the run
+    # rewrites the file
+    made = [json.loads(line)["episode"] for line in lines(run / "edits.jsonl")]
+    first = max(made) // args.edit_every if made and samples else 0
+    if samples:
+        # a served run cut short (a session's end) goes on from its checkpoint in a new
+        # process; each sample says which process took it, so that memory is compared
+        # within one, and those after the checkpoint are taken again
+        for taken in samples:  # samples from before this column were one process's
+            taken.setdefault("process", "1")
+        process = int(samples[-1]["process"]) + 1
+        at = run_state(checkpoint)["next_episode"]
+        samples = samples[: at // args.sample_every]
+        old = (run / "episodes.csv").stat().st_ino
+        proc = subprocess.Popen([hgb, "train", "--resume", str(run), "--quiet",
+                                 "--serve", "127.0.0.1:0"], stdout=subprocess.PIPE, text=True)
+        print(f"resuming the served run at episode {at} (process {process})", flush=True)
+        # until the run has replaced its episodes.csv with the checkpoint's, the file holds
+        # the rows the last process wrote after it
+        while (run / "episodes.csv").stat().st_ino == old and proc.poll() is None:
+            time.sleep(0.2)
+    else:
+        process = 1
+        proc = train(hgb, run, args, ["--serve", "127.0.0.1:0"])
     url = None
     for line in proc.stdout:
         found = re.search(r"live view: (\S+)", line)
@@ -170,11 +207,12 @@ def served_run(args, hgb: str) -> list[dict]:
     threads = [threading.Thread(target=page.client, args=(i,), daemon=True)
                for i in range(args.clients)]
     edits: list = []
-    threads.append(threading.Thread(target=page.editor, args=(args.edit_every, 99, edits),
+    threads.append(threading.Thread(target=page.editor,
+                                    args=(args.edit_every, 99 + process - 1, edits, first),
                                     daemon=True))
     for t in threads:
         t.start()
-    samples, taken = [], 0
+    taken = len(samples)
     while True:
         running = proc.poll() is None
         done = rows(run / "episodes.csv")
@@ -185,7 +223,7 @@ def served_run(args, hgb: str) -> list[dict]:
             taken += 1
             window = done[(taken - 1) * args.sample_every: taken * args.sample_every]
             time.sleep(1.0)  # the checkpoint of that episode is written just after its row
-            samples.append(sample(run, proc.pid, taken * args.sample_every, window))
+            samples.append(sample(run, proc.pid, taken * args.sample_every, window, process))
             keep(args.out / "samples.csv", samples)
             print(json.dumps(samples[-1]), flush=True)
         time.sleep(1.0)

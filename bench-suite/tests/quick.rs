@@ -185,10 +185,15 @@ fn quick_suites_write_complete_reports() {
     }
     svg(&speed.join("plots/speed.svg"));
 
-    // results
+    // results, on native and one other backend where the build has one: every backend's
+    // runs come from the same core code (tests/learning.rs and cross_backend.rs train each
+    // backend), and two are what the report's side-by-side tables need
+    let compiled = &compiled[..compiled.len().min(2)];
+    let backends = compiled.join(",");
     let results = tmp.path().join("results");
     let dir = results.to_str().unwrap();
-    bench(&["results", "--quick", "--out", dir]);
+    let sweep = ["results", "--quick", "--backends", &backends, "--out", dir];
+    bench(&sweep);
     let r = json(&results.join("report.json"));
     all_finite(&r, "results");
     assert!(r["failed"].as_array().unwrap().is_empty());
@@ -245,7 +250,7 @@ fn quick_suites_write_complete_reports() {
         assert!(md.contains(needle), "results report.md lacks {needle}");
     }
     for protocol in ["indist", "ood-frozen", "ood-finetune"] {
-        for b in &compiled {
+        for b in compiled {
             svg(&results.join(format!("plots/{protocol}-{b}.svg")));
         }
     }
@@ -276,7 +281,7 @@ fn quick_suites_write_complete_reports() {
     );
 
     // a second run skips every finished job; merge gives the same groups
-    let again = bench(&["results", "--quick", "--out", dir]);
+    let again = bench(&sweep);
     assert!(
         again.contains(&format!("{} job(s) already finished", runs.len())),
         "{again}"
