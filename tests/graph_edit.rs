@@ -3,6 +3,7 @@
 //! agent on the run's graph and on edited ones, and refuses bad graph files naming the
 //! problem; snapshots are written and `hgb render` draws them.
 
+use crate::common;
 use std::path::Path;
 use std::sync::OnceLock;
 
@@ -11,9 +12,7 @@ use hgb_core::graph_file::{EdgeRecord, GraphFile};
 use hgb_envs::{Point, PointEnv};
 use serde_json::Value;
 
-mod common;
-
-use common::ok;
+use crate::common::ok;
 
 /// `hgb ARGS` must fail with an error that mentions each of `want`.
 fn refused(args: &[&str], want: &[&str]) {

@@ -9,9 +9,7 @@ use hgb_core::distance::DistanceKind;
 use hgb_core::graph_file::GraphFile;
 use serde_json::Value;
 
-mod common;
-
-use common::{ok, refused};
+use crate::common::{ok, refused};
 
 #[test]
 fn a_critic_run_is_measured_planned_on_and_edited_with_its_distance() {

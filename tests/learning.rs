@@ -1,7 +1,7 @@
 //! End to end, on every compiled backend: the same short HGB-DDPG run (seed 0, 500 collection
 //! episodes, then 60 episodes of 50 updates) on empty-mid succeeds clearly more often than the
 //! random policy, both measured here on the same env. The success rates and wall times are
-//! printed side by side (`cargo test --release --test learning -- --nocapture`).
+//! printed side by side (`cargo test --release --test integration learning:: -- --nocapture`).
 
 use hgb::run::config::RunConfig;
 use hgb::run::train::{Outcome, TrainOptions, train};

@@ -6,15 +6,14 @@
 //! uninterrupted run given that `edits.jsonl`. The screenshot in docs/guide/live-view.md is
 //! this test's (`HGB_SCREENSHOT=docs/live-view.png` writes it there).
 
-mod common;
-
+use crate::common;
 use std::path::Path;
 use std::time::Duration;
 
+use crate::common::browser::{Browser, Cdp, injected_script_runs, wait_for};
+use crate::common::http::Served;
+use crate::common::{episodes, ok, rows};
 use base64::Engine;
-use common::browser::{Browser, Cdp, injected_script_runs, wait_for};
-use common::http::Served;
-use common::{episodes, ok, rows};
 use hgb_core::edits::{Edit, GraphEdit};
 use hgb_core::graph_file::GraphFile;
 use serde_json::{Value, json};

@@ -9,17 +9,16 @@
 //! `hgb serve RUN_DIR` serves the page of `hgb view` behind a token, read-only unless
 //! `--edit`.
 
-mod common;
-
+use crate::common;
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::net::TcpStream;
 use std::path::Path;
 use std::time::Duration;
 
-use common::browser::wait_for;
-use common::http::{Served, page_data};
-use common::{episodes, ok, refused, rows};
+use crate::common::browser::wait_for;
+use crate::common::http::{Served, page_data};
+use crate::common::{episodes, ok, refused, rows};
 use serde_json::{Value, json};
 
 fn args<'a>(out: &'a str, episodes: &'a str) -> Vec<&'a str> {

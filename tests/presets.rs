@@ -1,8 +1,6 @@
 //! The presets in `presets/` hold exactly the changes their comments name, and run.
 
-mod common;
-
-use common::ok;
+use crate::common::ok;
 use hgb::run::config::RunConfig;
 use hgb_core::planner::{Fallback, Reached};
 use hgb_core::replay::{HerConfig, HerStrategy};

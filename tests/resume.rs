@@ -3,13 +3,12 @@
 //! (`episodes.csv` and TensorBoard's event file but wall time, and the final weights), on
 //! every compiled backend.
 
-mod common;
-
+use crate::common;
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{episodes, rows};
+use crate::common::{episodes, rows};
 
 fn hgb() -> Command {
     Command::new(env!("CARGO_BIN_EXE_hgb"))

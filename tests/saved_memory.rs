@@ -3,12 +3,10 @@
 //! PointEnv variant, or a Gymnasium-Robotics maze by its registered map; and `hgb graph show
 //! --env` counting the edges across the same walls.
 
-mod common;
-
 use std::path::Path;
 use std::process::{Command, Output};
 
-use common::http::{Served, page_data};
+use crate::common::http::{Served, page_data};
 use serde_json::Value;
 
 fn hgb(args: &[&str]) -> Output {

@@ -3,13 +3,12 @@
 //! is SIGKILLed after an edit and resumed. Bad edits files are refused before anything is
 //! written.
 
-mod common;
-
+use crate::common;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{episodes, ok, refused, rows};
+use crate::common::{episodes, ok, refused, rows};
 use hgb_core::graph_file::GraphFile;
 
 fn args<'a>(out: &'a str, episodes: &'a str, edits: &'a str) -> Vec<&'a str> {

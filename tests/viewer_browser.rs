@@ -4,12 +4,11 @@
 //! file with exactly that edge less, which `hgb eval --graph` accepts. The page makes no
 //! network request. Chromium is required (see `common/browser.rs`).
 
-mod common;
-
+use crate::common;
 use std::path::Path;
 
-use common::browser::{Browser, injected_script_runs, wait_for};
-use common::ok;
+use crate::common::browser::{Browser, injected_script_runs, wait_for};
+use crate::common::ok;
 use hgb_core::graph_file::GraphFile;
 use serde_json::{Value, json};
 

@@ -2,11 +2,9 @@
 //! the 100 MB a safetensors header may hold still checkpoints; a checkpoint of the older
 //! layout (the state in the header's metadata) still resumes, to the same run.
 
-mod common;
-
 use std::collections::HashMap;
 
-use common::Scripted;
+use crate::common::Scripted;
 use hgb_core::agent::AgentKind;
 use hgb_core::env::GoalEnv;
 use hgb_core::experiment::{Config, Phase, Runner};

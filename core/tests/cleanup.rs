@@ -1,9 +1,7 @@
 //! Cleanup (SPEC §3): a waypoint not reached within `max_tries` steps loses the edge from the
 //! previous waypoint, in both directions and nothing else, and the agent replans.
 
-mod common;
-
-use common::{Scripted, episode_on_the_graph, small_agent};
+use crate::common::{Scripted, episode_on_the_graph, small_agent};
 use petgraph::stable_graph::NodeIndex;
 
 #[test]

@@ -2,9 +2,7 @@
 //! run's env steps pass each multiple of the period, every one on the same episodes, and
 //! they change nothing of the run.
 
-mod common;
-
-use common::Sled;
+use crate::common::Sled;
 use hgb_core::agent::AgentKind;
 use hgb_core::env::GoalEnv;
 use hgb_core::experiment::{Config, EpisodeRecord, Phase, Runner};

@@ -2,9 +2,7 @@
 //! lets a node go once that many rebuilds in a row did not offer its state (it left the
 //! buffer), so that the graph can shrink again; the count is part of a checkpoint.
 
-mod common;
-
-use common::{Sled, train_records};
+use crate::common::{Sled, train_records};
 use hgb_core::agent::AgentKind;
 use hgb_core::env::GoalEnv;
 use hgb_core::experiment::{Config, EpisodeRecord, Runner};

@@ -4,9 +4,7 @@
 //! no path reaches it (`planner.fallback = "nearest"`), and waypoints reached only when the
 //! env's success test says so (`planner.reached = "success"`).
 
-mod common;
-
-use common::{Scripted, agent_with, episode_on_the_graph};
+use crate::common::{Scripted, agent_with, episode_on_the_graph};
 use hgb_core::agent::EpisodeOutcome;
 use hgb_core::graph::euclidean;
 use hgb_core::planner::{Fallback, PlannerConfig, Reached};

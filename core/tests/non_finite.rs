@@ -1,9 +1,7 @@
 //! An env step that produces NaN stops the episode with an error naming it, and the bad
 //! transition is never stored.
 
-mod common;
-
-use common::{Scripted, small_agent};
+use crate::common::{Scripted, small_agent};
 use hgb_core::Error;
 use hgb_core::agent::EpisodeOptions;
 use hgb_core::experiment::Rngs;

@@ -1,9 +1,7 @@
 //! `ddpg.normalize`: the inputs' running normalisation learns from the stored states, changes
 //! what the networks see, and is part of a checkpoint.
 
-mod common;
-
-use common::{Sled, train_records};
+use crate::common::{Sled, train_records};
 use hgb_core::agent::{Agent, AgentKind};
 use hgb_core::env::GoalEnv;
 use hgb_core::experiment::{Config, Runner};

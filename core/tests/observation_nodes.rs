@@ -3,9 +3,7 @@
 //! (`EnvSpec::node`), the actor is handed the goal part of a waypoint, and a learned distance
 //! plans there too.
 
-mod common;
-
-use common::Sled;
+use crate::common::Sled;
 use hgb_core::agent::AgentKind;
 use hgb_core::distance::DistanceKind;
 use hgb_core::env::{EnvSpec, GoalEnv};

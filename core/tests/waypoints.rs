@@ -3,9 +3,7 @@
 //! reward; `terminated` stays the env's, or, with `planner.waypoint_terminal`, is set where
 //! the waypoint was reached.
 
-mod common;
-
-use common::{Scripted, episode_on_the_graph, small_agent};
+use crate::common::{Scripted, episode_on_the_graph, small_agent};
 use hgb_core::planner::{Ends, PlannerConfig};
 
 /// (goal x, reward, terminated) of every stored transition of one episode along

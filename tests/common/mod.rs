@@ -1,6 +1,4 @@
-//! Running the `hgb` binary from the CLI tests, and reading what its runs write. Each test
-//! file uses some of these, so the rest is dead code there.
-#![allow(dead_code)]
+//! Running the `hgb` binary from the CLI tests, and reading what its runs write.
 
 pub mod browser;
 pub mod http;
