@@ -1,0 +1,152 @@
+#!/usr/bin/env bash
+# Issue 43's first diagnosis: why presets/hgb-plus.toml with the critic's distance
+# (`distance.kind=critic`, HER from the preset) fails hooks-far, where the same critic with
+# the SPEC's other defaults reaches 0.107 (results-learned/critic-her) and the preset with
+# the true distance 0.659 (results-hooks-far/plus4). The thesis protocol on hooks-far
+# (3,000 collection episodes, 300 training episodes, a rebuild every 50), one arm per
+# explanation, each the preset with the critic and one change:
+#
+#   plus       no change                                             seeds 0-9
+#   reservoir  sgm.rebuild_from=reservoir (rebuilds offer a uniform sample of every state
+#              the run stored, the collection's included, not the buffer's last 10,000: the
+#              first graph, made by the untrained critic, has one node, and the buffer
+#              then holds only the states near the start)           seeds 0-9
+#   max2       sgm.max_distance=2.0 (edges up to 2 steps: the fragmentation the soak's graph
+#              showed, 133 of 289 nodes isolated)                    seeds 0-4
+#   no-keep    sgm.rebuild_keeps_nodes=false (a rebuild offers the kept nodes first, but
+#              with a changed critic TWC finds many of them redundant) seeds 0-4
+#   no-wt      planner.waypoint_terminal=false (the stored transition no longer ends at a
+#              reached waypoint: that flag changes what the critic, here the map's distance,
+#              learns)                                               seeds 0-4
+#
+# Prints per arm, mean ± SE over its seeds: success (all 300 episodes and the last 50), the
+# final graph's nodes, edges, isolated nodes, weakly connected components and wall-crossing
+# edges (`hgb graph show --env hooks-far`, kept as graph-show.txt), and, over the run's
+# snapshots (every 10th episode, kept as plans.json): the share of episodes that made a plan
+# and that localised the goal, and how far from the goal the plan's last node was (median).
+# Each run keeps its directory under OUT; finished runs are skipped, so it resumes.
+#
+#   bench-suite/learned-preset-ablation.sh [--table] [OUT [ARM...]]
+#                                  (--table: print the table of the runs finished, train none)
+#                                  (default OUT bench-suite/results-learned/preset-ablation;
+#                                  ARMs: only these, in this order, seeds in turn)
+#   JOBS=2 ...                                       (runs at a time; default 1)
+#   HGB=path/to/hgb ...                              (a binary built before: not rebuilt)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+table_only=false
+if [[ "${1:-}" == --table ]]; then
+    table_only=true
+    shift
+fi
+out="${1:-bench-suite/results-learned/preset-ablation}"
+jobs="${JOBS:-1}"
+if [[ -z "${HGB:-}" ]] && ! $table_only; then
+    cargo build --release --quiet -p hgb
+fi
+hgb="${HGB:-${CARGO_TARGET_DIR:-target}/release/hgb}"
+
+declare -A change=(
+    [plus]=""
+    [reservoir]="sgm.rebuild_from=reservoir"
+    [max2]="sgm.max_distance=2.0"
+    [no-keep]="sgm.rebuild_keeps_nodes=false"
+    [no-wt]="planner.waypoint_terminal=false"
+)
+declare -A seeds=([plus]=10 [reservoir]=10 [max2]=5 [no-keep]=5 [no-wt]=5)
+arms=(plus reservoir max2 no-keep no-wt)
+if (($# > 1)); then arms=("${@:2}"); fi
+
+run() { # ARM SEED: trains the run unless finished or running (two copies may share OUT)
+    local dir="$out/$1/seed$2" set=(--set distance.kind=critic)
+    mkdir -p "$out/$1"
+    exec 9>"$dir.lock"
+    flock -n 9 || return 0
+    if [[ -f "$dir/checkpoint.safetensors" && ! -f "$dir/summary.json" ]]; then
+        "$hgb" train --resume "$dir" --quiet # a run cut short goes on from its checkpoint
+    elif [[ ! -f "$dir/summary.json" ]]; then
+        if [[ -n "${change[$1]}" ]]; then set+=(--set "${change[$1]}"); fi
+        "$hgb" train --agent hgb --env hooks-far --config presets/hgb-plus.toml --seed "$2" \
+            --out "$dir" --quiet --force "${set[@]}"
+    fi
+    describe "$dir"
+}
+
+describe() { # DIR: a finished run's graph and plans, in files that are committed
+    local dir="$1"
+    if [[ ! -f "$dir/graph-show.txt" ]]; then
+        "$hgb" graph show "$dir/graph.json" --env hooks-far | grep -v '^  ' >"$dir/graph-show.tmp"
+        mv "$dir/graph-show.tmp" "$dir/graph-show.txt"
+    fi
+    if [[ ! -f "$dir/plans.json" ]]; then
+        plans "$dir" >"$dir/plans.tmp" && mv "$dir/plans.tmp" "$dir/plans.json"
+    fi
+}
+
+plans() { # DIR: what the run's snapshots (every 10th episode; not committed) say of its plans
+    python3 - "$1" <<'PY'
+import glob, json, math, statistics, sys
+snaps = [json.load(open(f)) for f in sorted(glob.glob(sys.argv[1] + "/snapshots/episode-*.json"))]
+def end_to_goal(s):
+    nodes = s["graph"]["nodes"]
+    state = nodes[s["plan"][-1]]
+    state = state if isinstance(state, list) else state["state"]
+    return math.dist(state[:2], s["goal"])
+planned = [s for s in snaps if s["plan"]]
+print(json.dumps({
+    "snapshots": len(snaps),
+    "planned": len(planned) / len(snaps),
+    "start_localised": sum(bool(s.get("ends")) and s["ends"][0] is not None for s in snaps) / len(snaps),
+    "goal_localised": sum(bool(s.get("ends")) and s["ends"][1] is not None for s in snaps) / len(snaps),
+    "plan_end_to_goal_median": statistics.median(map(end_to_goal, planned)) if planned else None,
+    "nodes_median": statistics.median(len(s["graph"]["nodes"]) for s in snaps),
+}))
+PY
+}
+# Seeds in order across the arms, so that a sweep cut short has every arm's first seeds. A
+# run that fails is reported by the table's seed count (its directory has no summary.json).
+$table_only || while read -r arm seed; do
+    while (($(jobs -rp | wc -l) >= jobs)); do wait -n || true; done
+    run "$arm" "$seed" &
+done < <(for seed in $(seq 0 9); do
+    for arm in "${arms[@]}"; do
+        if ((seed < seeds[$arm])); then echo "$arm $seed"; fi
+    done
+done)
+wait || true
+for dir in "$out"/*/seed*/; do
+    if [[ -f "$dir/summary.json" ]]; then describe "${dir%/}"; fi
+done
+
+python3 - "$out" "${arms[@]}" <<'PY'
+import json, pathlib, re, statistics, sys
+out, arms = pathlib.Path(sys.argv[1]), sys.argv[2:]
+def graph_stats(d):
+    text = (d / "graph-show.txt").read_text()
+    nodes, edges = map(int, re.search(r"(\d+) nodes, (\d+) edges", text).groups())
+    isolated, comps = map(int, re.search(r"(\d+) isolated nodes, (\d+) weakly", text).groups())
+    crossing = int(re.search(r"crossing a wall of \S+: (\d+)", text).group(1))
+    return nodes, edges, isolated, comps, crossing
+def plan_stats(d):
+    p = json.loads((d / "plans.json").read_text())
+    return p["planned"], p["goal_localised"], p["plan_end_to_goal_median"] or float("nan")
+def fmt(xs, digits):
+    m = statistics.mean(xs)
+    if len(xs) < 2:
+        return f"{m:.{digits}f}"
+    return f"{m:.{digits}f} ± {statistics.stdev(xs) / len(xs) ** 0.5:.{digits}f}"
+cols = ["success", "last 50", "nodes", "edges", "isolated", "components", "crossing a wall",
+        "planned", "goal localised", "plan's end to goal (units)"]
+digits = [3, 3, 0, 0, 0, 0, 0, 2, 2, 1]
+print("| arm | seeds | " + " | ".join(cols) + " |")
+print("|---|---" + "|---" * len(cols) + "|")
+for arm in arms:
+    rows = []
+    for d in sorted((out / arm).glob("seed*")):
+        if d.is_dir() and (d / "plans.json").exists():
+            s = json.loads((d / "summary.json").read_text())
+            rows.append((s["success_rate"], s["success_rate_last_50"], *graph_stats(d), *plan_stats(d)))
+    if rows:
+        cells = [fmt(c, k) for c, k in zip(zip(*rows), digits)]
+        print(f"| {arm} | {len(rows)} | " + " | ".join(cells) + " |")
+PY
