@@ -15,15 +15,28 @@
 #              showed, 133 of 289 nodes isolated)                    seeds 0-4
 #   no-keep    sgm.rebuild_keeps_nodes=false (a rebuild offers the kept nodes first, but
 #              with a changed critic TWC finds many of them redundant) seeds 0-4
+#   close1     planner.close_enough=1.0 (the goal is localised by the critic within 1 step,
+#              not 0.5: with hgb-plus the graph often holds a node a few tenths of a unit
+#              from the goal that the critic puts further than 0.5 steps)  seeds 0-4
 #   no-wt      planner.waypoint_terminal=false (the stored transition no longer ends at a
 #              reached waypoint: that flag changes what the critic, here the map's distance,
 #              learns)                                               seeds 0-4
+#   no-reached planner.reached=distance (a waypoint is reached by the critic's distance
+#              alone, not also the env's success test)               seeds 0-4
+#   no-fallback planner.fallback=goal (no path: head for the goal, not the nearest node)
+#                                                                    seeds 0-4
+#   no-removed planner.keep_removed_after=0 planner.removals_in_a_row=false (cleanup's
+#              removals come back at every rebuild)                  seeds 0-4
+#
+# The last five leave one of the preset's options out (HER, the sixth, is in the SPEC
+# critic runs too).
 #
 # Prints per arm, mean ± SE over its seeds: success (all 300 episodes and the last 50), the
 # final graph's nodes, edges, isolated nodes, weakly connected components and wall-crossing
 # edges (`hgb graph show --env hooks-far`, kept as graph-show.txt), and, over the run's
 # snapshots (every 10th episode, kept as plans.json): the share of episodes that made a plan
-# and that localised the goal, and how far from the goal the plan's last node was (median).
+# and that localised the goal, whose plan reached the goal's node (not the fallback's), and
+# how far from the goal the plan's last node was (median).
 # Each run keeps its directory under OUT; finished runs are skipped, so it resumes.
 #
 #   bench-suite/learned-preset-ablation.sh [--table] [OUT [ARM...]]
@@ -31,6 +44,7 @@
 #                                  (default OUT bench-suite/results-learned/preset-ablation;
 #                                  ARMs: only these, in this order, seeds in turn)
 #   JOBS=2 ...                                       (runs at a time; default 1)
+#   SEEDS="1 3" ...                                  (only these seeds, of each arm's)
 #   HGB=path/to/hgb ...                              (a binary built before: not rebuilt)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -41,6 +55,7 @@ if [[ "${1:-}" == --table ]]; then
 fi
 out="${1:-bench-suite/results-learned/preset-ablation}"
 jobs="${JOBS:-1}"
+read -ra seed_list <<<"${SEEDS:-0 1 2 3 4 5 6 7 8 9}"
 if [[ -z "${HGB:-}" ]] && ! $table_only; then
     cargo build --release --quiet -p hgb
 fi
@@ -50,11 +65,16 @@ declare -A change=(
     [plus]=""
     [reservoir]="sgm.rebuild_from=reservoir"
     [max2]="sgm.max_distance=2.0"
+    [close1]="planner.close_enough=1.0"
     [no-keep]="sgm.rebuild_keeps_nodes=false"
     [no-wt]="planner.waypoint_terminal=false"
+    [no-reached]="planner.reached=distance"
+    [no-fallback]="planner.fallback=goal"
+    [no-removed]="planner.keep_removed_after=0 planner.removals_in_a_row=false"
 )
-declare -A seeds=([plus]=10 [reservoir]=10 [max2]=5 [no-keep]=5 [no-wt]=5)
-arms=(plus reservoir max2 no-keep no-wt)
+declare -A seeds=([plus]=10 [reservoir]=10 [max2]=5 [close1]=5 [no-keep]=5 [no-wt]=5
+    [no-reached]=5 [no-fallback]=5 [no-removed]=5)
+arms=(plus reservoir max2 close1 no-keep no-wt no-reached no-fallback no-removed)
 if (($# > 1)); then arms=("${@:2}"); fi
 
 run() { # ARM SEED: trains the run unless finished or running (two copies may share OUT)
@@ -62,14 +82,27 @@ run() { # ARM SEED: trains the run unless finished or running (two copies may sh
     mkdir -p "$out/$1"
     exec 9>"$dir.lock"
     flock -n 9 || return 0
-    if [[ -f "$dir/checkpoint.safetensors" && ! -f "$dir/summary.json" ]]; then
-        "$hgb" train --resume "$dir" --quiet # a run cut short goes on from its checkpoint
-    elif [[ ! -f "$dir/summary.json" ]]; then
-        if [[ -n "${change[$1]}" ]]; then set+=(--set "${change[$1]}"); fi
-        "$hgb" train --agent hgb --env hooks-far --config presets/hgb-plus.toml --seed "$2" \
-            --out "$dir" --quiet --force "${set[@]}"
+    if ! finished "$dir"; then
+        rm -f "$dir/graph-show.txt" "$dir/plans.json"
+        if [[ -f "$dir/checkpoint.safetensors" ]]; then
+            "$hgb" train --resume "$dir" --quiet # a run cut short goes on from its checkpoint
+        else
+            for assignment in ${change[$1]}; do set+=(--set "$assignment"); done
+            "$hgb" train --agent hgb --env hooks-far --config presets/hgb-plus.toml --seed "$2" \
+                --out "$dir" --quiet --force "${set[@]}"
+        fi
     fi
     describe "$dir"
+}
+
+finished() { # DIR: trained every episode (a run stopped by a signal writes summary.json too)
+    [[ -f "$1/summary.json" ]] && python3 - "$1" <<'PY'
+import json, sys, tomllib
+d = sys.argv[1]
+summary = json.load(open(f"{d}/summary.json"))
+config = tomllib.load(open(f"{d}/config.toml", "rb"))
+sys.exit(summary["episodes"] != config["experiment"]["episodes"])
+PY
 }
 
 describe() { # DIR: a finished run's graph and plans, in files that are committed
@@ -98,6 +131,10 @@ print(json.dumps({
     "planned": len(planned) / len(snaps),
     "start_localised": sum(bool(s.get("ends")) and s["ends"][0] is not None for s in snaps) / len(snaps),
     "goal_localised": sum(bool(s.get("ends")) and s["ends"][1] is not None for s in snaps) / len(snaps),
+    # the first plan ends at the goal's node: a path joined them (else the fallback's plan)
+    "path_to_goal": sum(
+        bool(s["plan"]) and s["ends"][1] is not None and s["plan"][-1] == s["ends"][1] for s in snaps
+    ) / len(snaps),
     "plan_end_to_goal_median": statistics.median(map(end_to_goal, planned)) if planned else None,
     "nodes_median": statistics.median(len(s["graph"]["nodes"]) for s in snaps),
 }))
@@ -108,14 +145,14 @@ PY
 $table_only || while read -r arm seed; do
     while (($(jobs -rp | wc -l) >= jobs)); do wait -n || true; done
     run "$arm" "$seed" &
-done < <(for seed in $(seq 0 9); do
+done < <(for seed in "${seed_list[@]}"; do
     for arm in "${arms[@]}"; do
         if ((seed < seeds[$arm])); then echo "$arm $seed"; fi
     done
 done)
 wait || true
 for dir in "$out"/*/seed*/; do
-    if [[ -f "$dir/summary.json" ]]; then describe "${dir%/}"; fi
+    if finished "${dir%/}"; then describe "${dir%/}"; fi
 done
 
 python3 - "$out" "${arms[@]}" <<'PY'
@@ -129,21 +166,21 @@ def graph_stats(d):
     return nodes, edges, isolated, comps, crossing
 def plan_stats(d):
     p = json.loads((d / "plans.json").read_text())
-    return p["planned"], p["goal_localised"], p["plan_end_to_goal_median"] or float("nan")
+    return p["planned"], p["goal_localised"], p["path_to_goal"], p["plan_end_to_goal_median"] or float("nan")
 def fmt(xs, digits):
     m = statistics.mean(xs)
     if len(xs) < 2:
         return f"{m:.{digits}f}"
     return f"{m:.{digits}f} ± {statistics.stdev(xs) / len(xs) ** 0.5:.{digits}f}"
 cols = ["success", "last 50", "nodes", "edges", "isolated", "components", "crossing a wall",
-        "planned", "goal localised", "plan's end to goal (units)"]
-digits = [3, 3, 0, 0, 0, 0, 0, 2, 2, 1]
+        "planned", "goal localised", "a path to the goal's node", "plan's end to goal (units)"]
+digits = [3, 3, 0, 0, 0, 0, 0, 2, 2, 2, 1]
 print("| arm | seeds | " + " | ".join(cols) + " |")
 print("|---|---" + "|---" * len(cols) + "|")
 for arm in arms:
     rows = []
     for d in sorted((out / arm).glob("seed*")):
-        if d.is_dir() and (d / "plans.json").exists():
+        if d.is_dir() and (d / "plans.json").exists():  # describe() wrote it: finished
             s = json.loads((d / "summary.json").read_text())
             rows.append((s["success_rate"], s["success_rate_last_50"], *graph_stats(d), *plan_stats(d)))
     if rows:

@@ -34,9 +34,12 @@ pub struct SgmConfig {
     /// States the reservoir keeps (with `rebuild_from = "reservoir"`).
     pub reservoir_capacity: usize,
     /// A rebuild offers the graph's current nodes first, then the states of `rebuild_from`:
-    /// no node is forgotten (the FIFO buffer forgets the places the agent stopped visiting),
-    /// and the nodes stay where they were, so that cleanup's removals counted against them
-    /// (`planner.keep_removed_after`) meet the same edges again. The edges are made anew,
+    /// with a distance that does not change (`true`) no node is forgotten (the FIFO buffer
+    /// forgets the places the agent stopped visiting), and the nodes stay where they were,
+    /// so that cleanup's removals counted against them (`planner.keep_removed_after`) meet
+    /// the same edges again. A learned distance changes between rebuilds, and TWC under the
+    /// new one can find a kept node redundant: it goes (hgb-plus with the critic on
+    /// hooks-far lost about 500 of some 800 nodes in one rebuild). The edges are made anew,
     /// as in every rebuild. Off (the SPEC's): the graph is made from the states alone.
     pub rebuild_keeps_nodes: bool,
     /// With `rebuild_keeps_nodes`: how many rebuilds in a row a node is kept through while
