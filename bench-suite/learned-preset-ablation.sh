@@ -27,9 +27,11 @@
 #                                                                    seeds 0-4
 #   no-removed planner.keep_removed_after=0 planner.removals_in_a_row=false (cleanup's
 #              removals come back at every rebuild)                  seeds 0-4
+#   spec-her   all five of those at once: the SPEC's defaults with the critic and HER, the
+#              control (results-learned/critic-her ran it with an older binary) seeds 0-4
 #
-# The last five leave one of the preset's options out (HER, the sixth, is in the SPEC
-# critic runs too).
+# no-keep to no-removed leave one of the preset's options out (HER, the sixth, is in the
+# control too).
 #
 # Prints per arm, mean ± SE over its seeds: success (all 300 episodes and the last 50), the
 # final graph's nodes, edges, isolated nodes, weakly connected components and wall-crossing
@@ -71,10 +73,13 @@ declare -A change=(
     [no-reached]="planner.reached=distance"
     [no-fallback]="planner.fallback=goal"
     [no-removed]="planner.keep_removed_after=0 planner.removals_in_a_row=false"
+    [spec-her]="sgm.rebuild_keeps_nodes=false planner.waypoint_terminal=false
+        planner.reached=distance planner.fallback=goal planner.keep_removed_after=0
+        planner.removals_in_a_row=false"
 )
 declare -A seeds=([plus]=10 [reservoir]=10 [max2]=5 [close1]=5 [no-keep]=5 [no-wt]=5
-    [no-reached]=5 [no-fallback]=5 [no-removed]=5)
-arms=(plus reservoir max2 close1 no-keep no-wt no-reached no-fallback no-removed)
+    [no-reached]=5 [no-fallback]=5 [no-removed]=5 [spec-her]=5)
+arms=(plus reservoir max2 close1 no-keep no-wt no-reached no-fallback no-removed spec-her)
 if (($# > 1)); then arms=("${@:2}"); fi
 
 run() { # ARM SEED: trains the run unless finished or running (two copies may share OUT)
