@@ -68,6 +68,10 @@ impl Listen {
 pub struct Server {
     url: String,
     runtime: Option<tokio::runtime::Runtime>,
+    /// Tells the server to stop accepting and to finish its connections.
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+    /// The serving task, done once its connections are.
+    serving: Option<tokio::task::JoinHandle<()>>,
 }
 
 impl Server {
@@ -77,9 +81,21 @@ impl Server {
     }
 }
 
+/// How long a stopping server lets its connections write what they were sent: a page that
+/// reads slowly still gets its stream's last update, which a page's stream yields before
+/// the run counts the page as gone.
+const FLUSH_PATIENCE: Duration = Duration::from_secs(5);
+
 impl Drop for Server {
     fn drop(&mut self) {
+        if let Some(stop) = self.stop.take() {
+            stop.send(()).ok();
+        }
         if let Some(rt) = self.runtime.take() {
+            if let Some(serving) = self.serving.take() {
+                // shutting the runtime down drops its tasks at once, unwritten bytes and all
+                let _ = rt.block_on(async { tokio::time::timeout(FLUSH_PATIENCE, serving).await });
+            }
             rt.shutdown_timeout(Duration::from_secs(1));
         }
     }
@@ -186,8 +202,15 @@ fn start(listen: &Listen, routes: Router) -> Result<Server> {
         .layer(axum::extract::DefaultBodyLimit::max(BODY_LIMIT))
         .layer(middleware::from_fn_with_state(token, guard))
         .layer(middleware::from_fn(headers));
-    runtime.spawn(async move {
-        if let Err(e) = axum::serve(listener, app).await {
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let serving = runtime.spawn(async move {
+        let shutdown = async {
+            stopped.await.ok();
+        };
+        if let Err(e) = axum::serve(listener, app)
+            .with_graceful_shutdown(shutdown)
+            .await
+        {
             tracing::warn!(error = %e, "the page server stopped");
         }
     });
@@ -201,6 +224,8 @@ fn start(listen: &Listen, routes: Router) -> Result<Server> {
     Ok(Server {
         url,
         runtime: Some(runtime),
+        stop: Some(stop),
+        serving: Some(serving),
     })
 }
 
