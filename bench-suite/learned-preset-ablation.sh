@@ -29,9 +29,11 @@
 #              removals come back at every rebuild)                  seeds 0-4
 #   spec-her   all five of those at once: the SPEC's defaults with the critic and HER, the
 #              control (results-learned/critic-her ran it with an older binary) seeds 0-4
+#   add-keep, add-wt, add-reached, add-fallback, add-removed
+#              the control with one of the five back (leave one in)  seeds 0-4
 #
 # no-keep to no-removed leave one of the preset's options out (HER, the sixth, is in the
-# control too).
+# control too); the add- arms put one into the control.
 #
 # Prints per arm, mean ± SE over its seeds: success (all 300 episodes and the last 50), the
 # final graph's nodes, edges, isolated nodes, weakly connected components and wall-crossing
@@ -80,6 +82,15 @@ declare -A change=(
 declare -A seeds=([plus]=10 [reservoir]=10 [max2]=5 [close1]=5 [no-keep]=5 [no-wt]=5
     [no-reached]=5 [no-fallback]=5 [no-removed]=5 [spec-her]=5)
 arms=(plus reservoir max2 close1 no-keep no-wt no-reached no-fallback no-removed spec-her)
+for option in keep wt reached fallback removed; do # the control with that option's default back
+    others=""
+    for assignment in ${change[spec-her]}; do
+        [[ " ${change[no-$option]} " == *" $assignment "* ]] || others+=" $assignment"
+    done
+    change[add-$option]="$others"
+    seeds[add-$option]=5
+    arms+=("add-$option")
+done
 if (($# > 1)); then arms=("${@:2}"); fi
 
 run() { # ARM SEED: trains the run unless finished or running (two copies may share OUT)
