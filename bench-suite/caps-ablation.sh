@@ -14,7 +14,7 @@ strip() { cut -d, -f1-6,8- "$1"; }  # episodes.csv without wall_seconds (column 
 for seed in 0 1 2 3 4; do
     for caps in default none; do
         dir="$out/$caps/seed$seed"
-        [[ -f "$dir/summary.json" ]] && continue
+        python3 bench-suite/python/finished.py "$dir" && continue # one stopped short starts again
         set=()
         [[ $caps == none ]] && set=(--set planner.max_kept_removals=1000000000 --set planner.max_strikes=1000000000)
         "$hgb" train --agent hgb --env hooks-far --config presets/hgb-plus.toml --seed "$seed" \

@@ -15,7 +15,7 @@ hgb="${CARGO_TARGET_DIR:-target}/release/hgb"
 for arm in forever 0 5; do
     for seed in 0 1 2 3 4; do
         dir="$out/$arm/seed$seed"
-        [[ -f "$dir/summary.json" ]] && continue
+        python3 bench-suite/python/finished.py "$dir" && continue # one stopped short starts again
         set=()
         [[ $arm != forever ]] && set=(--set "sgm.kept_node_rebuilds=$arm")
         "$hgb" train --agent hgb --env hooks-far --config presets/hgb-plus.toml --seed "$seed" \

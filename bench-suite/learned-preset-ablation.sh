@@ -40,7 +40,9 @@
 # edges (`hgb graph show --env hooks-far`, kept as graph-show.txt), and, over the run's
 # snapshots (every 10th episode, kept as plans.json): the share of episodes that made a plan
 # and that localised the goal, whose plan reached the goal's node (not the fallback's), and
-# how far from the goal the plan's last node was (median).
+# how far from the goal the plan's last node was (median); and the final critic's distance
+# against the geodesic (`hgb distance`, kept as distance.json: Spearman over 10,000 pairs of
+# free states, and over those the walls lengthen).
 # Each run keeps its directory under OUT; finished runs are skipped, so it resumes.
 #
 #   bench-suite/learned-preset-ablation.sh [--table] [OUT [ARM...]]
@@ -111,15 +113,7 @@ run() { # ARM SEED: trains the run unless finished or running (two copies may sh
     describe "$dir"
 }
 
-finished() { # DIR: trained every episode (a run stopped by a signal writes summary.json too)
-    [[ -f "$1/summary.json" ]] && python3 - "$1" <<'PY'
-import json, sys, tomllib
-d = sys.argv[1]
-summary = json.load(open(f"{d}/summary.json"))
-config = tomllib.load(open(f"{d}/config.toml", "rb"))
-sys.exit(summary["episodes"] != config["experiment"]["episodes"])
-PY
-}
+finished() { python3 bench-suite/python/finished.py "$1"; } # DIR: trained every episode
 
 describe() { # DIR: a finished run's graph and plans, in files that are committed
     local dir="$1"
@@ -129,6 +123,9 @@ describe() { # DIR: a finished run's graph and plans, in files that are committe
     fi
     if [[ ! -f "$dir/plans.json" ]]; then
         plans "$dir" >"$dir/plans.tmp" && mv "$dir/plans.tmp" "$dir/plans.json"
+    fi
+    if [[ ! -f "$dir/distance.json" ]]; then # the final critic against the geodesic
+        "$hgb" distance "$dir" >/dev/null
     fi
 }
 
@@ -180,6 +177,9 @@ def graph_stats(d):
     isolated, comps = map(int, re.search(r"(\d+) isolated nodes, (\d+) weakly", text).groups())
     crossing = int(re.search(r"crossing a wall of \S+: (\d+)", text).group(1))
     return nodes, edges, isolated, comps, crossing
+def distance_stats(d):
+    p = json.loads((d / "distance.json").read_text())
+    return p["spearman_learned_geodesic"], p["spearman_learned_geodesic_detour"]
 def plan_stats(d):
     p = json.loads((d / "plans.json").read_text())
     return p["planned"], p["goal_localised"], p["path_to_goal"], p["plan_end_to_goal_median"] or float("nan")
@@ -189,16 +189,18 @@ def fmt(xs, digits):
         return f"{m:.{digits}f}"
     return f"{m:.{digits}f} ± {statistics.stdev(xs) / len(xs) ** 0.5:.{digits}f}"
 cols = ["success", "last 50", "nodes", "edges", "isolated", "components", "crossing a wall",
-        "planned", "goal localised", "a path to the goal's node", "plan's end to goal (units)"]
-digits = [3, 3, 0, 0, 0, 0, 0, 2, 2, 2, 1]
+        "planned", "goal localised", "a path to the goal's node", "plan's end to goal (units)",
+        "critic vs geodesic (Spearman)", "over detours"]
+digits = [3, 3, 0, 0, 0, 0, 0, 2, 2, 2, 1, 2, 2]
 print("| arm | seeds | " + " | ".join(cols) + " |")
 print("|---|---" + "|---" * len(cols) + "|")
 for arm in arms:
     rows = []
     for d in sorted((out / arm).glob("seed*")):
-        if d.is_dir() and (d / "plans.json").exists():  # describe() wrote it: finished
+        if d.is_dir() and (d / "distance.json").exists():  # describe() wrote it: finished
             s = json.loads((d / "summary.json").read_text())
-            rows.append((s["success_rate"], s["success_rate_last_50"], *graph_stats(d), *plan_stats(d)))
+            rows.append((s["success_rate"], s["success_rate_last_50"], *graph_stats(d), *plan_stats(d),
+                         *distance_stats(d)))
     if rows:
         cells = [fmt(c, k) for c, k in zip(zip(*rows), digits)]
         print(f"| {arm} | {len(rows)} | " + " | ".join(cells) + " |")

@@ -44,6 +44,7 @@ import urllib.request
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "bench-suite/python"))
+from finished import finished  # noqa: E402  (summary.json's episodes against the config's)
 from vetoes_of import run_state  # noqa: E402  (the checkpoint's run state, read once)
 
 
@@ -247,17 +248,10 @@ def keep(path: pathlib.Path, samples: list[dict]) -> None:
     part.replace(path)
 
 
-def finished(run: pathlib.Path, episodes: int) -> bool:
-    """Whether ``run`` trained all its ``episodes``: a run stopped by a signal writes its
-    summary too, with the episodes it had trained."""
-    summary = run / "summary.json"
-    return summary.is_file() and json.loads(summary.read_text())["episodes"] == episodes
-
-
 def replay(args) -> None:
     """The served run again without the live view, its edits replayed; compared."""
     plain = args.out / "plain"
-    if (plain / "checkpoint.safetensors").is_file() and not finished(plain, args.episodes):
+    if (plain / "checkpoint.safetensors").is_file() and not finished(plain):
         print("resuming the replay from its checkpoint", flush=True)
         proc = subprocess.Popen([args.hgb, "train", "--resume", str(plain), "--quiet"],
                                 stdout=subprocess.PIPE, text=True)
@@ -312,7 +306,7 @@ def main() -> None:
         return
     args.out.mkdir(parents=True, exist_ok=True)
     if args.replay_only:
-        if not finished(args.out / "served", args.episodes):
+        if not finished(args.out / "served"):
             sys.exit(f"{args.out}/served: no finished served run of {args.episodes} episodes")
         replay(args)
         return

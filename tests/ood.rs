@@ -3,14 +3,16 @@
 //! replay buffer, says where its weights came from, and is the same run when repeated.
 
 use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::AtomicUsize;
 
 use hgb::run::config::RunConfig;
-use hgb::run::ood::{OodMode, OodOptions, continue_on};
-use hgb::run::train::{Outcome, TrainOptions, train};
+use hgb::run::ood::{OodMode, OodOptions, continue_on, is_pretrained};
+use hgb::run::train::{Outcome, Summary, TrainOptions, resume, train};
 use hgb_core::agent::AgentKind;
 use serde_json::Value;
 
-fn pretrain(dir: &Path) {
+fn pretrain_config() -> RunConfig {
     let overrides: Vec<String> = [
         "agent=hddpg",
         "run.env=empty-close",
@@ -24,18 +26,30 @@ fn pretrain(dir: &Path) {
     ]
     .map(String::from)
     .to_vec();
-    let config = RunConfig::from_toml("", &overrides).unwrap();
+    RunConfig::from_toml("", &overrides).unwrap()
+}
+
+fn pretrain(dir: &Path) {
     let opts = TrainOptions {
         out: dir.to_path_buf(),
         ..TrainOptions::default()
     };
     assert!(matches!(
-        train(&config, &opts).unwrap(),
+        train(&pretrain_config(), &opts).unwrap(),
         Outcome::Finished(_)
     ));
 }
 
 fn ood(pretrained: &Path, agent: Option<AgentKind>, mode: OodMode, out: &Path) {
+    try_ood(pretrained, agent, mode, out).unwrap();
+}
+
+fn try_ood(
+    pretrained: &Path,
+    agent: Option<AgentKind>,
+    mode: OodMode,
+    out: &Path,
+) -> hgb::error::Result<Summary> {
     continue_on(&OodOptions {
         pretrained: pretrained.to_path_buf(),
         env: "oneline-far".into(),
@@ -45,7 +59,6 @@ fn ood(pretrained: &Path, agent: Option<AgentKind>, mode: OodMode, out: &Path) {
         out: out.to_path_buf(),
         force: false,
     })
-    .unwrap();
 }
 
 fn json(path: &Path) -> Value {
@@ -110,4 +123,51 @@ fn an_hddpg_run_continues_as_hgb_on_a_graph_of_its_buffer() {
     assert_eq!(json(&same.join("ood.json"))["agent"], "hddpg");
     let nodes = column(&episodes(&same), "graph_nodes");
     assert!(nodes.iter().all(|&n| n == 0.0), "{nodes:?}");
+}
+
+#[test]
+fn a_pretraining_run_stopped_by_a_signal_is_refused_until_it_is_resumed_to_its_end() {
+    let tmp = tempfile::tempdir().unwrap();
+    let pre = tmp.path().join("pre");
+    let out = tmp.path().join("ood");
+    let opts = TrainOptions {
+        out: pre.clone(),
+        // SIGINT's number, set before the first episode: the run stops at its first check
+        stop: Some(Arc::new(AtomicUsize::new(2))),
+        ..TrainOptions::default()
+    };
+    let Outcome::Interrupted { episodes: done, .. } = train(&pretrain_config(), &opts).unwrap()
+    else {
+        panic!("a run with its stop flag set finished");
+    };
+    assert!(done < 5, "stopped after {done} of 5 episodes");
+    assert!(
+        pre.join("summary.json").is_file(),
+        "a stopped run writes its summary so far"
+    );
+    assert!(!is_pretrained(&pre));
+    let refused = try_ood(&pre, Some(AgentKind::Hgb), OodMode::Frozen, &out).unwrap_err();
+    assert!(
+        refused
+            .to_string()
+            .contains(&format!("stopped after {done} of its 5 episodes")),
+        "{refused}"
+    );
+    assert!(!out.exists(), "a refused ood run wrote its directory");
+
+    // killed before any summary: refused, naming the missing file
+    let summary = std::fs::read(pre.join("summary.json")).unwrap();
+    std::fs::remove_file(pre.join("summary.json")).unwrap();
+    let refused = try_ood(&pre, None, OodMode::Frozen, &out).unwrap_err();
+    assert!(refused.to_string().contains("no summary.json"), "{refused}");
+    std::fs::write(pre.join("summary.json"), summary).unwrap();
+
+    let opts = TrainOptions {
+        out: pre.clone(),
+        ..TrainOptions::default()
+    };
+    assert!(matches!(resume(&pre, &opts).unwrap(), Outcome::Finished(_)));
+    assert!(is_pretrained(&pre));
+    ood(&pre, Some(AgentKind::Hgb), OodMode::Frozen, &out);
+    assert_eq!(column(&episodes(&out), "graph_nodes").len(), 3);
 }

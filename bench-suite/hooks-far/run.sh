@@ -2,7 +2,8 @@
 # Issue 19's hooks-far runs (in-distribution, native, the results suite's configs): the SPEC
 # default and each graph-memory option, seeds 0-9, each run with a snapshot per episode, then
 # `hgb diagnose` over each option's runs. One run at a time (one core); resumable: a run
-# with a summary.json is kept, an unfinished one starts again.
+# that trained all its episodes is kept (bench-suite/python/finished.py), an unfinished one
+# starts again.
 #
 #   bench-suite/hooks-far/run.sh [OPTION...]      # all options by default
 #   TRAIN=0 bench-suite/hooks-far/run.sh          # only diagnose the finished runs
@@ -51,7 +52,7 @@ if [[ ${TRAIN:-1} != 0 ]]; then
   for seed in 0 1 2 3 4 5 6 7 8 9; do
     for o in "${options[@]}"; do
       run=$RUNS/$o/seed$seed
-      [[ -f $run/summary.json ]] && continue
+      python3 bench-suite/python/finished.py "$run" && continue
       read -ra flags <<< "$(set_of "$o")"
       "$HGB" train --config "bench-suite/results/jobs/native/indist/hooks-far/hgb/seed$seed/config.toml" \
         "${flags[@]}" --snapshot-every 1 --out "$run" --force --quiet
@@ -61,7 +62,7 @@ fi
 for o in "${options[@]}"; do
   runs=()
   for run in "$RUNS/$o"/seed*; do
-    [[ -f $run/summary.json ]] && runs+=("$run")
+    python3 bench-suite/python/finished.py "$run" && runs+=("$run")
   done
   [[ ${#runs[@]} -gt 0 ]] || continue
   "$HGB" diagnose "${runs[@]}" --window 25 --plot "$RUNS/$o/diagnosis.svg" > "$RUNS/$o/diagnosis.md"

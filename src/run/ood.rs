@@ -58,7 +58,8 @@ impl OodMode {
 /// An out-of-distribution run: which trained run, on which env, how, and where it writes.
 #[derive(Debug, Clone)]
 pub struct OodOptions {
-    /// A finished run directory with `config.toml` and `checkpoint.safetensors`.
+    /// A finished run directory with `config.toml`, `checkpoint.safetensors` and a
+    /// `summary.json` of every episode of its config (a run stopped by a signal is refused).
     pub pretrained: PathBuf,
     /// The new env: a variant name or a custom map file (`.toml`).
     pub env: String,
@@ -100,6 +101,7 @@ pub fn continue_on(opts: &OodOptions) -> Result<Summary> {
     let text = std::fs::read_to_string(&config_path).map_err(Error::io(&config_path))?;
     let pretrained = RunConfig::from_toml(&text, &[])?;
     pretrained.validate()?;
+    trained_to_the_end(&opts.pretrained, &pretrained)?;
     if opts.episodes == 0 {
         return Err(Error::Config("ood episodes = 0: must be >= 1".into()));
     }
@@ -230,7 +232,44 @@ impl BackendJob for OodJob<'_> {
 
 /// Whether `dir` holds a finished run that [`continue_on`] can start from.
 pub fn is_pretrained(dir: &Path) -> bool {
-    dir.join("config.toml").is_file()
-        && dir.join(CHECKPOINT).is_file()
-        && dir.join("summary.json").is_file()
+    let Ok(text) = std::fs::read_to_string(dir.join("config.toml")) else {
+        return false;
+    };
+    dir.join(CHECKPOINT).is_file()
+        && RunConfig::from_toml(&text, &[]).is_ok_and(|c| trained_to_the_end(dir, &c).is_ok())
+}
+
+/// Refuses a run that did not train every episode of its config: one stopped by a signal
+/// (its `summary.json` counts the episodes run so far) or killed (none written).
+fn trained_to_the_end(dir: &Path, config: &RunConfig) -> Result<()> {
+    #[derive(Deserialize)]
+    struct Trained {
+        episodes: usize,
+    }
+    let planned = config.algorithm.experiment.episodes;
+    let resume = format!(
+        "finish it first with `hgb train --resume {}`",
+        dir.display()
+    );
+    let path = dir.join("summary.json");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Err(Error::Run {
+            path: dir.into(),
+            reason: format!("no summary.json: its training did not finish; {resume}"),
+        });
+    };
+    let trained: Trained = serde_json::from_str(&text).map_err(|e| Error::Run {
+        path: dir.into(),
+        reason: format!("summary.json: {e}"),
+    })?;
+    if trained.episodes < planned {
+        return Err(Error::Run {
+            path: dir.into(),
+            reason: format!(
+                "its training stopped after {} of its {planned} episodes; {resume}",
+                trained.episodes
+            ),
+        });
+    }
+    Ok(())
 }
