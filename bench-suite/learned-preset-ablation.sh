@@ -31,6 +31,13 @@
 #              control (results-learned/critic-her ran it with an older binary) seeds 0-4
 #   add-keep, add-wt, add-reached, add-fallback, add-removed
 #              the control with one of the five back (leave one in)  seeds 0-4
+#   buffer     ddpg.buffer_capacity=100000 (the replay buffer keeps every transition of the
+#              thesis protocol, the collection's too: with 10,000 the critic trains only on the
+#              last 100 episodes, and forgets the places the agent stopped reaching, the
+#              goal's among them; rebuilds offer the whole buffer)   seeds 0-4
+#   buffer-reservoir  buffer with sgm.rebuild_from=reservoir (rebuilds offer a uniform
+#              10,000 of every state, as the reservoir arm's: against it, only what the
+#              critic trains on differs)                             seeds 0-4
 #
 # no-keep to no-removed leave one of the preset's options out (HER, the sixth, is in the
 # control too); the add- arms put one into the control.
@@ -77,13 +84,16 @@ declare -A change=(
     [no-reached]="planner.reached=distance"
     [no-fallback]="planner.fallback=goal"
     [no-removed]="planner.keep_removed_after=0 planner.removals_in_a_row=false"
+    [buffer]="ddpg.buffer_capacity=100000"
+    [buffer-reservoir]="ddpg.buffer_capacity=100000 sgm.rebuild_from=reservoir"
     [spec-her]="sgm.rebuild_keeps_nodes=false planner.waypoint_terminal=false
         planner.reached=distance planner.fallback=goal planner.keep_removed_after=0
         planner.removals_in_a_row=false"
 )
 declare -A seeds=([plus]=10 [reservoir]=10 [max2]=5 [close1]=5 [no-keep]=5 [no-wt]=5
-    [no-reached]=5 [no-fallback]=5 [no-removed]=5 [spec-her]=5)
-arms=(plus reservoir max2 close1 no-keep no-wt no-reached no-fallback no-removed spec-her)
+    [no-reached]=5 [no-fallback]=5 [no-removed]=5 [spec-her]=5 [buffer]=5 [buffer-reservoir]=5)
+arms=(plus reservoir max2 close1 no-keep no-wt no-reached no-fallback no-removed spec-her buffer
+    buffer-reservoir)
 for option in keep wt reached fallback removed; do # the control with that option's default back
     others=""
     for assignment in ${change[spec-her]}; do
