@@ -49,7 +49,8 @@
 # and that localised the goal, whose plan reached the goal's node (not the fallback's), and
 # how far from the goal the plan's last node was (median); and the final critic's distance
 # against the geodesic (`hgb distance`, kept as distance.json: Spearman over 10,000 pairs of
-# free states, and over those the walls lengthen).
+# free states, and over those the walls lengthen; distance-map.png: d(s, goal) to the centre
+# of hooks-far's goal disk).
 # Each run keeps its directory under OUT; finished runs are skipped, so it resumes.
 #
 #   bench-suite/learned-preset-ablation.sh [--table] [OUT [ARM...]]
@@ -135,14 +136,16 @@ describe() { # DIR: a finished run's graph and plans, in files that are committe
         plans "$dir" >"$dir/plans.tmp" && mv "$dir/plans.tmp" "$dir/plans.json"
     fi
     if [[ ! -f "$dir/distance.json" ]]; then # the final critic against the geodesic
-        "$hgb" distance "$dir" >/dev/null
+        "$hgb" distance "$dir" --goal 9.5,9.5 >/dev/null # and its map to the goal disk's centre
     fi
 }
 
 plans() { # DIR: what the run's snapshots (every 10th episode; not committed) say of its plans
     python3 - "$1" <<'PY'
 import glob, json, math, statistics, sys
-snaps = [json.load(open(f)) for f in sorted(glob.glob(sys.argv[1] + "/snapshots/episode-*.json"))]
+episode = lambda f: int(f.rsplit("-", 1)[1].split(".")[0])
+snaps = [json.load(open(f)) for f in sorted(glob.glob(sys.argv[1] + "/snapshots/episode-*.json"), key=episode)]
+localised = lambda s: bool(s.get("ends")) and s["ends"][1] is not None
 def end_to_goal(s):
     nodes = s["graph"]["nodes"]
     state = nodes[s["plan"][-1]]
@@ -153,7 +156,9 @@ print(json.dumps({
     "snapshots": len(snaps),
     "planned": len(planned) / len(snaps),
     "start_localised": sum(bool(s.get("ends")) and s["ends"][0] is not None for s in snaps) / len(snaps),
-    "goal_localised": sum(bool(s.get("ends")) and s["ends"][1] is not None for s in snaps) / len(snaps),
+    "goal_localised": sum(map(localised, snaps)) / len(snaps),
+    # snapshot by snapshot (episodes 0, 10, ...): G the goal localised, . not
+    "goal_localised_by_snapshot": "".join("G" if localised(s) else "." for s in snaps),
     # the first plan ends at the goal's node: a path joined them (else the fallback's plan)
     "path_to_goal": sum(
         bool(s["plan"]) and s["ends"][1] is not None and s["plan"][-1] == s["ends"][1] for s in snaps
