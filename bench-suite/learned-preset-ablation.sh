@@ -39,6 +39,9 @@
 #              10,000 of every state, as the reservoir arm's: against it, only what the
 #              critic trains on differs)                             seeds 0-4
 #   spec-her-buffer  the control with the buffer arm's 100,000         seeds 0-4
+#   add-fallback-removed  the control with two of the five back: the nearest-node fallback
+#              and the kept removals (the preset without either keeps its graph in a few
+#              pieces; with both, in ~100)                           seeds 0-4
 #
 # no-keep to no-removed leave one of the preset's options out (HER, the sixth, is in the
 # control too); the add- arms put one into the control.
@@ -93,11 +96,15 @@ declare -A change=(
         planner.removals_in_a_row=false"
 )
 declare -A seeds=([plus]=10 [reservoir]=10 [max2]=5 [close1]=5 [no-keep]=5 [no-wt]=5
-    [no-reached]=5 [no-fallback]=5 [no-removed]=5 [spec-her]=5 [buffer]=5 [buffer-reservoir]=5
-    [spec-her-buffer]=5)
+    [no-reached]=5 [no-fallback]=5 [no-removed]=5 [spec-her]=5 [buffer]=5 [buffer-reservoir]=5)
 arms=(plus reservoir max2 close1 no-keep no-wt no-reached no-fallback no-removed spec-her buffer
     buffer-reservoir spec-her-buffer)
 change[spec-her-buffer]="${change[spec-her]} ddpg.buffer_capacity=100000"
+change[add-fallback-removed]="sgm.rebuild_keeps_nodes=false planner.waypoint_terminal=false
+    planner.reached=distance"
+seeds[spec-her-buffer]=5
+seeds[add-fallback-removed]=5
+arms+=(add-fallback-removed)
 for option in keep wt reached fallback removed; do # the control with that option's default back
     others=""
     for assignment in ${change[spec-her]}; do
