@@ -122,7 +122,7 @@ run() { # ARM SEED: trains the run unless finished or running (two copies may sh
     exec 9>"$dir.lock"
     flock -n 9 || return 0
     if ! finished "$dir"; then
-        rm -f "$dir/graph-show.txt" "$dir/plans.json"
+        rm -f "$dir"/{graph-show.txt,plans.json,distance.json,distance-map.png,distance-map.svg}
         if [[ -f "$dir/checkpoint.safetensors" ]]; then
             "$hgb" train --resume "$dir" --quiet # a run cut short goes on from its checkpoint
         else
