@@ -42,6 +42,9 @@
 #   add-fallback-removed  the control with two of the five back: the nearest-node fallback
 #              and the kept removals (the preset without either keeps its graph in a few
 #              pieces; with both, in ~100)                           seeds 0-4
+#   buffer-no-removed  the buffer arm without the kept removals: hgb-plus less the option
+#              that tears the critic's graph apart, with the buffer that keeps the goal's
+#              region in the critic's training                       seeds 0-4
 #
 # no-keep to no-removed leave one of the preset's options out (HER, the sixth, is in the
 # control too); the add- arms put one into the control.
@@ -91,14 +94,17 @@ declare -A change=(
     [no-removed]="planner.keep_removed_after=0 planner.removals_in_a_row=false"
     [buffer]="ddpg.buffer_capacity=100000"
     [buffer-reservoir]="ddpg.buffer_capacity=100000 sgm.rebuild_from=reservoir"
+    [buffer-no-removed]="ddpg.buffer_capacity=100000 planner.keep_removed_after=0
+        planner.removals_in_a_row=false"
     [spec-her]="sgm.rebuild_keeps_nodes=false planner.waypoint_terminal=false
         planner.reached=distance planner.fallback=goal planner.keep_removed_after=0
         planner.removals_in_a_row=false"
 )
 declare -A seeds=([plus]=10 [reservoir]=10 [max2]=5 [close1]=5 [no-keep]=5 [no-wt]=5
-    [no-reached]=5 [no-fallback]=5 [no-removed]=5 [spec-her]=5 [buffer]=5 [buffer-reservoir]=5)
+    [no-reached]=5 [no-fallback]=5 [no-removed]=5 [spec-her]=5 [buffer]=5 [buffer-reservoir]=5
+    [buffer-no-removed]=5)
 arms=(plus reservoir max2 close1 no-keep no-wt no-reached no-fallback no-removed spec-her buffer
-    buffer-reservoir spec-her-buffer)
+    buffer-reservoir buffer-no-removed spec-her-buffer)
 change[spec-her-buffer]="${change[spec-her]} ddpg.buffer_capacity=100000"
 change[add-fallback-removed]="sgm.rebuild_keeps_nodes=false planner.waypoint_terminal=false
     planner.reached=distance"
