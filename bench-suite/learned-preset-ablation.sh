@@ -162,6 +162,17 @@ import glob, json, math, statistics, sys
 episode = lambda f: int(f.rsplit("-", 1)[1].split(".")[0])
 snaps = [json.load(open(f)) for f in sorted(glob.glob(sys.argv[1] + "/snapshots/episode-*.json"), key=episode)]
 localised = lambda s: bool(s.get("ends")) and s["ends"][1] is not None
+def pieces(graph):  # weakly connected components
+    parent = list(range(len(graph["nodes"])))
+    def root(x):
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+    for e in graph["edges"]:
+        a, b = (e[0], e[1]) if isinstance(e, list) else (e["from"], e["to"])
+        parent[root(a)] = root(b)
+    return len({root(i) for i in range(len(parent))})
 def end_to_goal(s):
     nodes = s["graph"]["nodes"]
     state = nodes[s["plan"][-1]]
@@ -175,6 +186,7 @@ print(json.dumps({
     "goal_localised": sum(map(localised, snaps)) / len(snaps),
     # snapshot by snapshot (episodes 0, 10, ...): G the goal localised, . not
     "goal_localised_by_snapshot": "".join("G" if localised(s) else "." for s in snaps),
+    "graph_pieces_by_snapshot": [pieces(s["graph"]) for s in snaps],
     # the first plan ends at the goal's node: a path joined them (else the fallback's plan)
     "path_to_goal": sum(
         bool(s["plan"]) and s["ends"][1] is not None and s["plan"][-1] == s["ends"][1] for s in snaps
