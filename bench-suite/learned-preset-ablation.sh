@@ -44,7 +44,7 @@
 #              pieces; with both, in ~100)                           seeds 0-4
 #   buffer-no-removed  the buffer arm without the kept removals: hgb-plus less the option
 #              that tears the critic's graph apart, with the buffer that keeps the goal's
-#              region in the critic's training                       seeds 0-4
+#              region in the critic's training                       seeds 0-9
 #
 # no-keep to no-removed leave one of the preset's options out (HER, the sixth, is in the
 # control too); the add- arms put one into the control.
@@ -102,7 +102,7 @@ declare -A change=(
 )
 declare -A seeds=([plus]=10 [reservoir]=10 [max2]=5 [close1]=5 [no-keep]=5 [no-wt]=5
     [no-reached]=5 [no-fallback]=5 [no-removed]=5 [spec-her]=5 [buffer]=5 [buffer-reservoir]=5
-    [buffer-no-removed]=5)
+    [buffer-no-removed]=10)
 arms=(plus reservoir max2 close1 no-keep no-wt no-reached no-fallback no-removed spec-her buffer
     buffer-reservoir buffer-no-removed spec-her-buffer)
 change[spec-her-buffer]="${change[spec-her]} ddpg.buffer_capacity=100000"
