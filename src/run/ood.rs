@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 use crate::backends::{BackendJob, run_on};
 use crate::error::{Error, Result};
 use crate::run::config::RunConfig;
-use crate::run::dir::RunDir;
+use crate::run::dir::{RunDir, read_config};
 use crate::run::train::{CHECKPOINT, Summary};
 
 /// How the episodes on the new env run.
@@ -97,10 +97,7 @@ pub struct OodRecord {
 /// episodes in `opts.mode`, on the pretraining run's backend, and writes the run directory
 /// `opts.out`. Nothing is written when the pretrained run or the env is refused.
 pub fn continue_on(opts: &OodOptions) -> Result<Summary> {
-    let config_path = opts.pretrained.join("config.toml");
-    let text = std::fs::read_to_string(&config_path).map_err(Error::io(&config_path))?;
-    let pretrained = RunConfig::from_toml(&text, &[])?;
-    pretrained.validate()?;
+    let pretrained = read_config(&opts.pretrained)?;
     trained_to_the_end(&opts.pretrained, &pretrained)?;
     if opts.episodes == 0 {
         return Err(Error::Config("ood episodes = 0: must be >= 1".into()));
@@ -232,11 +229,8 @@ impl BackendJob for OodJob<'_> {
 
 /// Whether `dir` holds a finished run that [`continue_on`] can start from.
 pub fn is_pretrained(dir: &Path) -> bool {
-    let Ok(text) = std::fs::read_to_string(dir.join("config.toml")) else {
-        return false;
-    };
     dir.join(CHECKPOINT).is_file()
-        && RunConfig::from_toml(&text, &[]).is_ok_and(|c| trained_to_the_end(dir, &c).is_ok())
+        && read_config(dir).is_ok_and(|c| trained_to_the_end(dir, &c).is_ok())
 }
 
 /// Refuses a run that did not train every episode of its config: one stopped by a signal
