@@ -45,6 +45,10 @@
 #   buffer-no-removed  the buffer arm without the kept removals: hgb-plus less the option
 #              that tears the critic's graph apart, with the buffer that keeps the goal's
 #              region in the critic's training                       seeds 0-9
+#   buffer-walls  buffer-no-removed collecting in hooks-far's walls (run.collection_env=
+#              training): the SPEC's collection variant has no interior walls, and with
+#              100,000 its 13,774 transitions stay in the buffer, teaching the critic that
+#              the arena has none (a fifth of its graph's edges cross a wall)  seeds 0-4
 #
 # no-keep to no-removed leave one of the preset's options out (HER, the sixth, is in the
 # control too); the add- arms put one into the control.
@@ -54,7 +58,10 @@
 # edges (`hgb graph show --env hooks-far`, kept as graph-show.txt), and, over the run's
 # snapshots (every 10th episode, kept as plans.json): the share of episodes that made a plan
 # and that localised the goal, whose plan reached the goal's node (not the fallback's), and
-# how far from the goal the plan's last node was (median); and the final critic's distance
+# how far from the goal the plan's last node was (median); of those that reached it, the
+# share that succeeded and the share whose plan had a hop through a wall; the first plan's
+# length (median; plans.json also holds the share of the graph's edges through a wall,
+# snapshot by snapshot); and the final critic's distance
 # against the geodesic (`hgb distance`, kept as distance.json: Spearman over 10,000 pairs of
 # free states, and over those the walls lengthen; distance-map.png: d(s, goal) to the centre
 # of hooks-far's goal disk).
@@ -96,15 +103,17 @@ declare -A change=(
     [buffer-reservoir]="ddpg.buffer_capacity=100000 sgm.rebuild_from=reservoir"
     [buffer-no-removed]="ddpg.buffer_capacity=100000 planner.keep_removed_after=0
         planner.removals_in_a_row=false"
+    [buffer-walls]="ddpg.buffer_capacity=100000 planner.keep_removed_after=0
+        planner.removals_in_a_row=false run.collection_env=training"
     [spec-her]="sgm.rebuild_keeps_nodes=false planner.waypoint_terminal=false
         planner.reached=distance planner.fallback=goal planner.keep_removed_after=0
         planner.removals_in_a_row=false"
 )
 declare -A seeds=([plus]=10 [reservoir]=10 [max2]=5 [close1]=5 [no-keep]=5 [no-wt]=5
     [no-reached]=5 [no-fallback]=5 [no-removed]=5 [spec-her]=5 [buffer]=5 [buffer-reservoir]=5
-    [buffer-no-removed]=10)
+    [buffer-no-removed]=10 [buffer-walls]=5)
 arms=(plus reservoir max2 close1 no-keep no-wt no-reached no-fallback no-removed spec-her buffer
-    buffer-reservoir buffer-no-removed spec-her-buffer)
+    buffer-reservoir buffer-no-removed spec-her-buffer buffer-walls)
 change[spec-her-buffer]="${change[spec-her]} ddpg.buffer_capacity=100000"
 change[add-fallback-removed]="sgm.rebuild_keeps_nodes=false planner.waypoint_terminal=false
     planner.reached=distance"
@@ -157,8 +166,8 @@ describe() { # DIR: a finished run's graph and plans, in files that are committe
 }
 
 plans() { # DIR: what the run's snapshots (every 10th episode; not committed) say of its plans
-    python3 - "$1" <<'PY'
-import glob, json, math, statistics, sys
+    python3 - "$1" "$hgb" <<'PY'
+import glob, json, math, re, statistics, subprocess, sys, tempfile
 episode = lambda f: int(f.rsplit("-", 1)[1].split(".")[0])
 snaps = [json.load(open(f)) for f in sorted(glob.glob(sys.argv[1] + "/snapshots/episode-*.json"), key=episode)]
 localised = lambda s: bool(s.get("ends")) and s["ends"][1] is not None
@@ -178,7 +187,27 @@ def end_to_goal(s):
     state = nodes[s["plan"][-1]]
     state = state if isinstance(state, list) else state["state"]
     return math.dist(state[:2], s["goal"])
+def wall_crossings(graph):  # edges through a wall of hooks-far, counted by `hgb graph show`
+    with tempfile.NamedTemporaryFile("w", suffix=".json") as f:
+        json.dump(graph, f)
+        f.flush()
+        shown = subprocess.run([sys.argv[2], "graph", "show", f.name, "--env", "hooks-far"],
+                               capture_output=True, text=True, check=True).stdout
+    return int(re.search(r"edges crossing a wall of hooks-far: (\d+)", shown).group(1))
+def edges(graph):
+    return [(e[0], e[1]) if isinstance(e, list) else (e["from"], e["to"]) for e in graph["edges"]]
+def first_plan(s):  # the episode's first plan as a graph of its own: its nodes, its hops
+    by_id = {n["id"]: n for n in s["graph"]["nodes"]}
+    weight = {(e["from"], e["to"]): e["weight"] for e in s["graph"]["edges"]}
+    hops = list(zip(s["plan"], s["plan"][1:]))
+    return dict(s["graph"], nodes=[by_id[i] for i in sorted(set(s["plan"]))],
+                edges=[{"from": a, "to": b, "weight": weight.get((a, b), 0.0)} for a, b in hops])
+def plan_length(s):  # from the episode's start through the plan's nodes, in the arena's units
+    by_id = {n["id"]: n["state"][:2] for n in s["graph"]["nodes"]}
+    points = [s["trajectory"][0][:2]] + [by_id[i] for i in s["plan"]]
+    return sum(math.dist(a, b) for a, b in zip(points, points[1:]))
 planned = [s for s in snaps if s["plan"]]
+to_goal = [s for s in planned if s["ends"][1] is not None and s["plan"][-1] == s["ends"][1]]
 print(json.dumps({
     "snapshots": len(snaps),
     "planned": len(planned) / len(snaps),
@@ -193,6 +222,17 @@ print(json.dumps({
     ) / len(snaps),
     "plan_end_to_goal_median": statistics.median(map(end_to_goal, planned)) if planned else None,
     "nodes_median": statistics.median(len(s["graph"]["nodes"]) for s in snaps),
+    # the share of the graph's edges that pass through a wall, snapshot by snapshot
+    "wall_crossing_share_by_snapshot": [
+        round(wall_crossings(s["graph"]) / len(edges(s["graph"])), 4) if s["graph"]["edges"] else 0
+        for s in snaps
+    ],
+    # of the snapshots whose first plan reached the goal's node: success, and a plan with a
+    # hop through a wall; the plan's length from the start (the geodesic from (1, 1) to the
+    # goal disk's centre is 25.2)
+    "success_with_path_to_goal": sum(s["success"] for s in to_goal) / len(to_goal) if to_goal else None,
+    "path_to_goal_through_a_wall": sum(wall_crossings(first_plan(s)) > 0 for s in to_goal) / len(to_goal) if to_goal else None,
+    "plan_length_median": statistics.median(map(plan_length, planned)) if planned else None,
 }))
 PY
 }
@@ -225,7 +265,10 @@ def distance_stats(d):
     return p["spearman_learned_geodesic"], p["spearman_learned_geodesic_detour"]
 def plan_stats(d):
     p = json.loads((d / "plans.json").read_text())
-    return p["planned"], p["goal_localised"], p["path_to_goal"], p["plan_end_to_goal_median"] or float("nan")
+    nan = lambda k: float("nan") if p.get(k) is None else p[k]
+    return (p["planned"], p["goal_localised"], p["path_to_goal"], nan("plan_end_to_goal_median"),
+            nan("success_with_path_to_goal"), nan("path_to_goal_through_a_wall"),
+            nan("plan_length_median"))
 def fmt(xs, digits):
     m = statistics.mean(xs)
     if len(xs) < 2:
@@ -233,8 +276,9 @@ def fmt(xs, digits):
     return f"{m:.{digits}f} ± {statistics.stdev(xs) / len(xs) ** 0.5:.{digits}f}"
 cols = ["success", "last 50", "nodes", "edges", "isolated", "components", "crossing a wall",
         "planned", "goal localised", "a path to the goal's node", "plan's end to goal (units)",
+        "success after such a path", "such paths through a wall", "first plan's length (units)",
         "critic vs geodesic (Spearman)", "over detours"]
-digits = [3, 3, 0, 0, 0, 0, 0, 2, 2, 2, 1, 2, 2]
+digits = [3, 3, 0, 0, 0, 0, 0, 2, 2, 2, 1, 2, 2, 1, 2, 2]
 print("| arm | seeds | " + " | ".join(cols) + " |")
 print("|---|---" + "|---" * len(cols) + "|")
 for arm in arms:

@@ -246,6 +246,20 @@ impl PointEnvConfig {
         }
     }
 
+    /// The collection variant inside this env: its arena, walls and dynamics, with the
+    /// collection's 5-step episodes and start-goal annulus (see [`PointEnvConfig::collection`]),
+    /// named `collection-NAME`. A random policy collecting here meets the walls the training
+    /// env has; in the SPEC's collection variant it crosses where they stand.
+    pub fn collection_in(&self) -> Self {
+        let collection = Self::collection();
+        Self {
+            name: format!("{COLLECTION_NAME}-{}", self.name),
+            max_episode_steps: collection.max_episode_steps,
+            sampling: collection.sampling,
+            ..self.clone()
+        }
+    }
+
     /// Reads a config from TOML (missing fields take their defaults, unknown keys are
     /// refused) and validates it.
     pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {

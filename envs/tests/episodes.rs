@@ -2,7 +2,9 @@
 //! every variant.
 
 use hgb_core::env::{EnvError, GoalEnv};
-use hgb_envs::{Point, PointEnv, STEP_REWARD, SUCCESS_REWARD, VARIANT_NAMES, sampling::is_free};
+use hgb_envs::{
+    Point, PointEnv, PointEnvConfig, STEP_REWARD, SUCCESS_REWARD, VARIANT_NAMES, sampling::is_free,
+};
 use rand::SeedableRng;
 
 fn variant(name: &str) -> PointEnv {
@@ -230,6 +232,40 @@ fn the_collection_variant_draws_goals_just_out_of_one_step() {
             assert_eq!(step.truncated, i == 5);
         }
         assert!(matches!(env.step(&[0.0, 0.0]), Err(EnvError::NotRunning)));
+    }
+}
+
+#[test]
+fn the_collection_variant_inside_hooks_far_keeps_its_walls_and_the_collection_episodes() {
+    let hooks = PointEnvConfig::variant("hooks-far").unwrap();
+    let config = hooks.collection_in();
+    assert_eq!(config.name, "collection-hooks-far");
+    assert_eq!(config.walls, hooks.walls);
+    assert_eq!(config.sampling, PointEnvConfig::collection().sampling);
+    assert_eq!(config.max_episode_steps, 5);
+    let mut inside = PointEnv::new(config).unwrap();
+    let mut empty = PointEnv::collection();
+    // Straight up from just under the lower hook's wall (y = 2, x in [0, 7]): the empty
+    // arena lets the point through to y = 2.8; the hooks bounce it back below the wall.
+    let (start, goal) = (Point::new(3.5, 1.8), Point::new(3.5, 3.0));
+    for (env, crosses) in [(&mut empty, true), (&mut inside, false)] {
+        env.reset_to(start, goal).unwrap();
+        env.step(&[0.0, 1.0]).unwrap();
+        assert_eq!(
+            env.position().y > 2.0,
+            crosses,
+            "{}: {:?}",
+            env.name(),
+            env.position()
+        );
+    }
+    // Its resets draw the collection's annulus, never a point on a wall.
+    let mut rng = hgb_core::Rng::seed_from_u64(5);
+    for _ in 0..2_000 {
+        inside.reset(&mut rng).unwrap();
+        let d = inside.position().distance(inside.goal());
+        assert!(d > 1.0 && d <= 1.5 + 1e-12, "distance {d}");
+        assert!(is_free(inside.goal(), &inside.arena(), inside.obstacles()));
     }
 }
 

@@ -71,6 +71,20 @@ impl GymEnv {
     }
 }
 
+/// Where a PointEnv run's collection phase collects: both with the collection's 5-step
+/// episodes, starts anywhere and goals 1 to 1.5 away (SPEC section 5).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CollectionEnv {
+    /// The SPEC's collection variant: the empty 10 x 10 arena, whatever walls the training
+    /// env has.
+    #[default]
+    Empty,
+    /// The training env's arena and walls ([`PointEnvConfig::collection_in`]): the replay
+    /// buffer then holds no transition through a wall the training env has.
+    Training,
+}
+
 /// Where and how a run executes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -81,6 +95,9 @@ pub struct RunSection {
     pub map: Option<PointEnvConfig>,
     /// A Gymnasium goal env instead of a PointEnv (runs made by `hgb.train` in Python).
     pub gym: Option<GymEnv>,
+    /// Where the collection phase of a PointEnv run collects (a run on a Gymnasium env
+    /// collects in that env).
+    pub collection_env: CollectionEnv,
     /// The backend (`hgb backends` lists those compiled in).
     pub backend: String,
     /// Flush subnormal floats to zero (much faster DDPG updates, same losses).
@@ -98,6 +115,7 @@ impl Default for RunSection {
             env: "hooks-mid".into(),
             map: None,
             gym: None,
+            collection_env: CollectionEnv::Empty,
             backend: "native".into(),
             flush_denormals: true,
             checkpoint_every: 25,
@@ -123,6 +141,14 @@ impl RunSection {
         };
         config.validate()?;
         Ok(config)
+    }
+
+    /// The collection phase's env (see [`CollectionEnv`]).
+    pub fn collection_config(&self) -> Result<PointEnvConfig> {
+        Ok(match self.collection_env {
+            CollectionEnv::Empty => PointEnvConfig::collection(),
+            CollectionEnv::Training => self.env_config()?.collection_in(),
+        })
     }
 
     /// The env named on a command line (`--env`, [`env_config`]) in place of the run's own,
@@ -444,6 +470,39 @@ mod tests {
         assert_eq!(c.algorithm.sgm.tau, 0.4);
         let back = RunConfig::from_toml(&c.to_toml().unwrap(), &[]).unwrap();
         assert_eq!(back, c);
+    }
+
+    #[test]
+    fn the_collection_collects_in_the_empty_arena_unless_told_the_training_env() {
+        let spec = RunConfig::from_toml("[run]\nenv = \"hooks-far\"", &[]).unwrap();
+        assert_eq!(
+            spec.run.collection_config().unwrap(),
+            PointEnvConfig::collection()
+        );
+        let walls = [
+            "run.env=\"hooks-far\"".into(),
+            "run.collection_env=\"training\"".into(),
+        ];
+        let c = RunConfig::from_toml("", &walls).unwrap();
+        let collection = c.run.collection_config().unwrap();
+        assert_eq!(
+            collection.walls,
+            PointEnvConfig::variant("hooks-far").unwrap().walls
+        );
+        assert_eq!(collection.max_episode_steps, 5);
+        assert!(
+            c.to_toml()
+                .unwrap()
+                .contains("collection_env = \"training\"")
+        );
+        let err = RunConfig::from_toml("", &["run.collection_env=\"walls\"".into()]);
+        let err = err.unwrap_err();
+        let source = std::error::Error::source(&err).expect("the TOML error");
+        let message = format!("{err}: {source}");
+        assert!(
+            message.contains("`walls`") && message.contains("`training`"),
+            "{message}"
+        );
     }
 
     #[test]

@@ -84,7 +84,8 @@ pub enum Outcome {
 pub fn train(config: &RunConfig, opts: &TrainOptions) -> Result<Outcome> {
     config.validate()?;
     let env = PointEnv::new(config.run.env_config()?)?;
-    fresh(config, opts, env, Some(PointEnv::collection()))
+    let collection = PointEnv::new(config.run.collection_config()?)?;
+    fresh(config, opts, env, Some(collection))
 }
 
 /// [`train`] on `env`, an env the caller built (a Gymnasium env, from Python): its
@@ -162,7 +163,8 @@ fn remove_if_present(path: &Path) -> Result<()> {
 pub fn resume(dir: &Path, opts: &TrainOptions) -> Result<Outcome> {
     let config = read_config(dir)?;
     let env = PointEnv::new(config.run.env_config()?)?;
-    resume_from(dir, opts, &config, env, Some(PointEnv::collection()))
+    let collection = PointEnv::new(config.run.collection_config()?)?;
+    resume_from(dir, opts, &config, env, Some(collection))
 }
 
 /// [`resume`] of a run made by [`train_on`], on `env`, which must have the spaces its
