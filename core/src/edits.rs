@@ -6,7 +6,9 @@
 //! `d(b, a) <= tau`: SGM's own test of redundancy, with the one node as the only witness.
 //! A removed node then stays removed: no state that is the same node as it becomes a node
 //! again, by growth or rebuild. A removed edge `a -> b` stays removed: no edge `u -> v` is
-//! made with `u` the same node as `a` and `v` the same node as `b`. An added edge is made
+//! made with `u` the same node as `a` and `v` the same node as `b`, where for a removed
+//! edge's ends (and cleanup's strikes) "the same" is within `sgm.veto_tau` when it is set
+//! ([`crate::sgm::SgmConfig::veto_tau`]). An added edge is made
 //! at once, and again after every rebuild, between the nodes its two states are the same
 //! as (the nearest such); cleanup can still remove it when the agent fails on it.
 

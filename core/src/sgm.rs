@@ -46,6 +46,13 @@ pub struct SgmConfig {
     /// its state is not among the states the rebuild offers (it has left the buffer, or the
     /// reservoir), so that the graph can shrink again; absent (the default): kept for good.
     pub kept_node_rebuilds: Option<usize>,
+    /// How close (both ways, as in TWC's test) a state must be to an end of an edge that
+    /// cleanup or a hand edit removed for the removal to hold for it: its strikes, its veto
+    /// and the edges a hand edit removes now. Absent (the default): `tau`. With the learned
+    /// kinds' defaults `tau` equals `max_distance`, so the two ends of any two-way edge are
+    /// within `tau` of each other, and a removal holds for every edge between the two
+    /// neighbourhoods, which overlap: one veto cuts the edges around both ends.
+    pub veto_tau: Option<f32>,
 }
 
 /// Where [`SgmConfig::rebuild_from`] takes the states of a rebuild from.
@@ -72,6 +79,7 @@ impl Default for SgmConfig {
             reservoir_capacity: 10_000,
             rebuild_keeps_nodes: false,
             kept_node_rebuilds: None,
+            veto_tau: None,
         }
     }
 }
@@ -100,6 +108,14 @@ impl SgmConfig {
             self.reservoir_capacity,
             "must be >= 1",
         )?;
+        if let Some(t) = self.veto_tau {
+            check(
+                t >= 0.0 && t.is_finite(),
+                "sgm.veto_tau",
+                t,
+                "must be >= 0 and finite when set",
+            )?;
+        }
         if let Some(n) = self.kept_node_rebuilds {
             check(
                 self.rebuild_keeps_nodes,
@@ -109,6 +125,11 @@ impl SgmConfig {
             )?;
         }
         Ok(())
+    }
+
+    /// The threshold of a removed edge's places ([`SgmConfig::veto_tau`], else `tau`).
+    pub fn veto_tau(&self) -> f32 {
+        self.veto_tau.unwrap_or(self.tau)
     }
 }
 
@@ -291,7 +312,7 @@ impl Sgm {
             if self.graph.edge_weight(from, to).is_none() || removed.contains(&(from, to)) {
                 continue;
             }
-            if vetoes.strike(a, b, self.config.tau, caps.strikes, d)? >= keep_after {
+            if vetoes.strike(a, b, self.config.veto_tau(), caps.strikes, d)? >= keep_after {
                 vetoes.forbid_edge(a, b, caps.kept);
             }
             removed.push((from, to));
@@ -314,7 +335,7 @@ impl Sgm {
         let (Some(a), Some(b)) = (self.graph.state(from), self.graph.state(to)) else {
             return Ok(());
         };
-        let tau = self.config.tau;
+        let tau = self.config.veto_tau();
         self.vetoes.clear_strike(a, b, tau, d)?;
         self.vetoes.clear_strike(b, a, tau, d)?;
         Ok(())
@@ -347,13 +368,14 @@ impl Sgm {
     pub fn edit(&mut self, edit: &GraphEdit, d: &dyn Distance) -> Result<()> {
         match edit {
             GraphEdit::RemoveNode { state } => {
-                for (n, _) in self.same_nodes(state, d)? {
+                for (n, _) in self.same_nodes(state, self.config.tau, d)? {
                     self.remove_node(n);
                 }
             }
             GraphEdit::RemoveEdge { from, to, both } => {
-                let us = self.same_nodes(from, d)?;
-                let vs = self.same_nodes(to, d)?;
+                let tau = self.config.veto_tau();
+                let us = self.same_nodes(from, tau, d)?;
+                let vs = self.same_nodes(to, tau, d)?;
                 for &(u, _) in &us {
                     for &(v, _) in &vs {
                         self.graph.remove_edge(u, v);
@@ -371,13 +393,17 @@ impl Sgm {
 
     /// The nodes that are the same node as `state` (equal, or within `tau` both ways), each
     /// with `max(d(n, state), d(state, n))`, in id order: one batch of `2 N` distances.
-    fn same_nodes(&self, state: &[f32], d: &dyn Distance) -> Result<Vec<(NodeIndex, f32)>> {
+    fn same_nodes(
+        &self,
+        state: &[f32],
+        tau: f32,
+        d: &dyn Distance,
+    ) -> Result<Vec<(NodeIndex, f32)>> {
         let nodes: Vec<(NodeIndex, &[f32])> = self.graph.nodes().collect();
         let mut pairs: Vec<(&[f32], &[f32])> = nodes.iter().map(|&(_, w)| (w, state)).collect();
         pairs.extend(nodes.iter().map(|&(_, w)| (state, w)));
         let ds = d.batch(&pairs)?;
         let n = nodes.len();
-        let tau = self.config.tau;
         Ok(nodes
             .iter()
             .enumerate()
@@ -402,8 +428,8 @@ impl Sgm {
                 .map(|(n, _)| n)
         };
         let (Some(a), Some(b)) = (
-            nearest(self.same_nodes(from, d)?),
-            nearest(self.same_nodes(to, d)?),
+            nearest(self.same_nodes(from, self.config.tau, d)?),
+            nearest(self.same_nodes(to, self.config.tau, d)?),
         ) else {
             return Ok(());
         };
@@ -497,6 +523,8 @@ impl Sgm {
             }
         }
         let na = anchors.len();
+        // removed nodes are the same node within tau; a removed edge's ends within veto_tau
+        let removed_nodes = self.vetoes.nodes.len();
         let near: Vec<bool> = (0..na)
             .map(|k| {
                 same(
@@ -504,11 +532,15 @@ impl Sgm {
                     anchors[k],
                     ds[2 * n + 1 + k],
                     ds[2 * n + 1 + na + k],
-                    tau,
+                    if k < removed_nodes {
+                        tau
+                    } else {
+                        self.config.veto_tau()
+                    },
                 )
             })
             .collect();
-        if near[..self.vetoes.nodes.len()].contains(&true) {
+        if near[..removed_nodes].contains(&true) {
             self.table = Some(table);
             return Ok(Considered::Vetoed);
         }
@@ -589,7 +621,13 @@ impl Sgm {
             .collect();
         let ds = d.batch(&pairs)?;
         for (k, &(i, out, t)) in checks.iter().enumerate() {
-            if same(nodes[i].1, t, ds[2 * k], ds[2 * k + 1], self.config.tau) {
+            if same(
+                nodes[i].1,
+                t,
+                ds[2 * k],
+                ds[2 * k + 1],
+                self.config.veto_tau(),
+            ) {
                 if out {
                     out_ok[i] = false;
                 } else {
@@ -796,6 +834,41 @@ mod tests {
         // far from both ends, the same pair of distances makes its edges
         rebuild(&mut sgm, &[3.0, 3.5]);
         assert_eq!(edges(&sgm), [(3.0, 3.5, 0.5), (3.5, 3.0, 0.5)]);
+    }
+
+    #[test]
+    fn a_removed_edge_holds_for_the_states_within_veto_tau_of_its_ends() {
+        let edit = GraphEdit::RemoveEdge {
+            from: vec![0.5],
+            to: vec![1.0],
+            both: false,
+        };
+        let with_veto_tau = |t: f32| {
+            let mut sgm = Sgm::new(SgmConfig {
+                veto_tau: Some(t),
+                ..SgmConfig::default()
+            });
+            rebuild(&mut sgm, &[0.0, 0.5, 1.0, 1.5]);
+            sgm.edit(&edit, &euclid).unwrap();
+            sgm
+        };
+        // Wider than the nodes' spacing (0.5), the places of 0.5 -> 1.0 are {0, 0.5, 1} and
+        // {0.5, 1, 1.5}: one removal takes every edge among them, both ways, but two.
+        let wide = with_veto_tau(0.6);
+        assert_eq!(edges(&wide), [(0.5, 0.0, 0.5), (1.5, 1.0, 0.5)]);
+        // Narrower than the shift of the rebuild's states (1/16), the removal holds for its
+        // nodes only: 0.5625 -> 1.0625 is made again (tau alone, 0.4, keeps it out).
+        let mut narrow = with_veto_tau(0.05);
+        assert_eq!(edges(&narrow).len(), 5);
+        rebuild(&mut narrow, &[0.0625, 0.5625, 1.0625, 1.5625]);
+        assert_eq!(edges(&narrow).len(), 6);
+        assert!(edges(&narrow).contains(&(0.5625, 1.0625, 0.5)));
+        let nan = SgmConfig {
+            veto_tau: Some(f32::NAN),
+            ..SgmConfig::default()
+        };
+        let message = nan.validate().unwrap_err().to_string();
+        assert!(message.contains("sgm.veto_tau"), "{message}");
     }
 
     #[test]
