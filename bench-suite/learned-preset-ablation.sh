@@ -48,12 +48,17 @@
 #   buffer-walls  buffer-no-removed collecting in hooks-far's walls (run.collection_env=
 #              training): the SPEC's collection variant has no interior walls, and with
 #              100,000 its 13,774 transitions stay in the buffer, teaching the critic that
-#              the arena has none (a fifth of its graph's edges cross a wall)  seeds 0-4
+#              the arena has none (a fifth of its graph's edges cross a wall)  seed 0 (it
+#              did not change the share: the explanation was refuted, and the arm stopped)
 #   buffer-veto  the buffer arm with the kept removals' places narrowed (sgm.veto_tau=0.05,
 #              not tau's 1.0): with tau equal to max_distance, the two ends of an edge are
 #              within tau of each other, so one kept removal holds for every edge between
 #              two overlapping neighbourhoods of about 2 units (the critic puts every pair
 #              within 1 unit at 0.00-0.10 steps, so 0.05 is about 1 unit)   seeds 0-4
+#   buffer-random  buffer-no-removed with half of HER's relabelled goals from anywhere in the
+#              buffer (ddpg.her.random=0.5): a future goal is always reachable from its
+#              transition, so no relabelled pair shows the critic two states a wall keeps
+#              apart, and it extrapolates straight through the walls     seeds 0-4
 #
 # no-keep to no-removed leave one of the preset's options out (HER, the sixth, is in the
 # control too); the add- arms put one into the control.
@@ -111,15 +116,17 @@ declare -A change=(
     [buffer-walls]="ddpg.buffer_capacity=100000 planner.keep_removed_after=0
         planner.removals_in_a_row=false run.collection_env=training"
     [buffer-veto]="ddpg.buffer_capacity=100000 sgm.veto_tau=0.05"
+    [buffer-random]="ddpg.buffer_capacity=100000 planner.keep_removed_after=0
+        planner.removals_in_a_row=false ddpg.her.random=0.5"
     [spec-her]="sgm.rebuild_keeps_nodes=false planner.waypoint_terminal=false
         planner.reached=distance planner.fallback=goal planner.keep_removed_after=0
         planner.removals_in_a_row=false"
 )
 declare -A seeds=([plus]=10 [reservoir]=10 [max2]=5 [close1]=5 [no-keep]=5 [no-wt]=5
     [no-reached]=5 [no-fallback]=5 [no-removed]=5 [spec-her]=5 [buffer]=5 [buffer-reservoir]=5
-    [buffer-no-removed]=10 [buffer-walls]=5 [buffer-veto]=5)
+    [buffer-no-removed]=10 [buffer-walls]=1 [buffer-veto]=5 [buffer-random]=5)
 arms=(plus reservoir max2 close1 no-keep no-wt no-reached no-fallback no-removed spec-her buffer
-    buffer-reservoir buffer-no-removed spec-her-buffer buffer-walls buffer-veto)
+    buffer-reservoir buffer-no-removed spec-her-buffer buffer-walls buffer-veto buffer-random)
 change[spec-her-buffer]="${change[spec-her]} ddpg.buffer_capacity=100000"
 change[add-fallback-removed]="sgm.rebuild_keeps_nodes=false planner.waypoint_terminal=false
     planner.reached=distance"

@@ -9,7 +9,7 @@ use hgb_core::edits::{Edit, GraphEdit};
 use hgb_core::experiment::{Config, Phase, Runner};
 use hgb_core::graph_file::GraphFile;
 use hgb_core::native::NativeBackend;
-use hgb_core::replay::{HerConfig, HerStrategy};
+use hgb_core::replay::HerConfig;
 use hgb_envs::PointEnv;
 
 const ENV: &str = "oneline-mid";
@@ -21,10 +21,7 @@ fn config(kind: DistanceKind) -> Config {
     c.experiment.iterations = 15;
     c.experiment.graph_reconstruct_freq = 3;
     c.ddpg.hidden = vec![16, 16];
-    c.ddpg.her = Some(HerConfig {
-        strategy: HerStrategy::Future,
-        k: 4,
-    });
+    c.ddpg.her = Some(HerConfig::future(4));
     if kind.is_learned() {
         // as in tests/resume_learned.rs: a barely trained critic needs a fine threshold for
         // a graph of many nodes

@@ -3,7 +3,7 @@
 use crate::common::ok;
 use hgb::run::config::RunConfig;
 use hgb_core::planner::{Fallback, Reached};
-use hgb_core::replay::{HerConfig, HerStrategy};
+use hgb_core::replay::HerConfig;
 
 #[test]
 fn hgb_plus_is_the_spec_defaults_with_the_hooks_far_options() {
@@ -12,10 +12,7 @@ fn hgb_plus_is_the_spec_defaults_with_the_hooks_far_options() {
     preset.validate().unwrap();
     let mut want = RunConfig::default();
     let a = &mut want.algorithm;
-    a.ddpg.her = Some(HerConfig {
-        strategy: HerStrategy::Future,
-        k: 4,
-    });
+    a.ddpg.her = Some(HerConfig::future(4));
     a.sgm.rebuild_keeps_nodes = true;
     a.planner.waypoint_terminal = true;
     a.planner.keep_removed_after = 2;

@@ -8,7 +8,7 @@ use hgb_core::distance::DistanceKind;
 use hgb_core::experiment::{Config, Phase, Runner};
 use hgb_core::graph_file::GraphFile;
 use hgb_core::native::NativeBackend;
-use hgb_core::replay::{HerConfig, HerStrategy};
+use hgb_core::replay::HerConfig;
 use hgb_core::sgm::RebuildFrom;
 use hgb_envs::PointEnv;
 
@@ -26,10 +26,7 @@ fn config(kind: DistanceKind, her: bool) -> Config {
         c.sgm.tau = 0.002;
         c.sgm.clip_twc = false;
     }
-    c.ddpg.her = her.then_some(HerConfig {
-        strategy: HerStrategy::Future,
-        k: 4,
-    });
+    c.ddpg.her = her.then_some(HerConfig::future(4));
     c
 }
 

@@ -24,7 +24,7 @@ pub enum HerStrategy {
 /// Hindsight experience replay (`[ddpg] her = { strategy = "future", k = 4 }`): `k`
 /// relabelled goals per real one, so `k / (k + 1)` of each batch is relabelled; `k` is 4
 /// when not given, SB3's `n_sampled_goal`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HerConfig {
     /// Where the relabelled goals come from.
@@ -32,12 +32,32 @@ pub struct HerConfig {
     /// Relabelled goals per real one, in `[1, 64]` (4 when not given).
     #[serde(default = "HerConfig::default_k")]
     pub k: usize,
+    /// Of the relabelled goals, the share that is instead the achieved goal of any
+    /// transition the buffer holds (HER's `random` strategy; SoRB relabels with goals from
+    /// the whole buffer), in `[0, 1]`; 0 (the default) relabels all with `strategy`. A future
+    /// goal is always reachable from its transition, so it never shows the critic two states
+    /// that a wall keeps apart; a goal from anywhere does.
+    #[serde(default, skip_serializing_if = "HerConfig::is_zero")]
+    pub random: f32,
 }
 
 impl HerConfig {
     /// SB3's `n_sampled_goal`.
     const fn default_k() -> usize {
         4
+    }
+
+    /// SB3's HER: `k` future goals per real one, none from elsewhere.
+    pub const fn future(k: usize) -> Self {
+        HerConfig {
+            strategy: HerStrategy::Future,
+            k,
+            random: 0.0,
+        }
+    }
+
+    fn is_zero(share: &f32) -> bool {
+        *share == 0.0
     }
 
     /// Refuses values out of range.
@@ -47,6 +67,12 @@ impl HerConfig {
             "ddpg.her.k",
             self.k,
             "must be in [1, 64]",
+        )?;
+        check(
+            (0.0..=1.0).contains(&self.random),
+            "ddpg.her.random",
+            self.random,
+            "must be in [0, 1]",
         )
     }
 
@@ -54,6 +80,12 @@ impl HerConfig {
     /// ones (the batch is drawn in random order).
     pub fn relabelled(&self, n: usize) -> usize {
         n * self.k / (self.k + 1)
+    }
+
+    /// Of those, the first `floor(relabelled * random)` take a goal from anywhere in the
+    /// buffer ([`HerConfig::random`]).
+    pub fn random_rows(&self, n: usize) -> usize {
+        (self.relabelled(n) as f64 * f64::from(self.random)).floor() as usize
     }
 }
 
@@ -419,8 +451,9 @@ impl ReplayBuffer {
     /// `n` transitions drawn uniformly with replacement; `None` while fewer than `n` are held.
     /// With `her`, the first [`HerConfig::relabelled`] rows get, in place of their goal, the
     /// achieved goal after a step drawn uniformly from the same one to the last of their
-    /// episode, with the reward and `terminated` of that goal (the env's answer for the whole
-    /// batch at once: its failure is the error).
+    /// episode (the first [`HerConfig::random_rows`] of them: after any transition held),
+    /// with the reward and `terminated` of that goal (the env's answer for the whole batch
+    /// at once: its failure is the error).
     pub fn sample(
         &self,
         n: usize,
@@ -443,13 +476,16 @@ impl ReplayBuffer {
             next_obs_goal: Vec::with_capacity(n * input),
             not_done: Vec::with_capacity(n),
         };
-        let relabelled = her.map_or(0, |(config, _)| config.relabelled(n));
+        let (relabelled, random) = her.map_or((0, 0), |(config, _)| {
+            (config.relabelled(n), config.random_rows(n))
+        });
         // the rows first, each with the future state it is relabelled to (if any): the
         // env rewards the relabelled ones in one batch
         let mut rows = Vec::with_capacity(n);
         for row in 0..n {
             let i = rng.random_range(0..held);
             let future = match her {
+                Some(_) if row < random => Some(rng.random_range(0..held)),
                 Some(_) if row < relabelled => {
                     let ahead = self.to_end[i] as usize;
                     Some((i + rng.random_range(0..=ahead)) % held)
@@ -577,10 +613,7 @@ mod tests {
             (2, &buf.to_end, &buf.open)
         );
         let (mut r1, mut r2) = (crate::rng_for(5, 0), crate::rng_for(5, 0));
-        let her = HerConfig {
-            strategy: HerStrategy::Future,
-            k: 4,
-        };
+        let her = HerConfig::future(4);
         for _ in 0..20 {
             assert_eq!(
                 buf.sample(8, &mut r1, Some((&her, &Line))).unwrap(),
@@ -740,10 +773,7 @@ mod tests {
                 _ => unreachable!(),
             }
         };
-        let her = HerConfig {
-            strategy: HerStrategy::Future,
-            k: 4,
-        };
+        let her = HerConfig::future(4);
         assert_eq!(her.relabelled(64), 51);
         assert_eq!(her.relabelled(5), 4);
         let mut rng = crate::rng_for(3, 0);
@@ -784,15 +814,62 @@ mod tests {
     }
 
     #[test]
+    fn a_random_share_relabels_with_goals_from_anywhere_in_the_buffer() {
+        // Two episodes of ten steps, from 0 and from 20: a future goal never crosses between.
+        let mut buf = ReplayBuffer::new(20);
+        for start in [0.0, 20.0] {
+            for i in 0..10 {
+                buf.push(step(start + i as f32)).unwrap();
+            }
+            buf.end_episode();
+        }
+        let her = HerConfig {
+            random: 0.5,
+            ..HerConfig::future(4)
+        };
+        assert_eq!((her.relabelled(16), her.random_rows(16)), (12, 6));
+        assert_eq!(HerConfig::future(4).random_rows(64), 0);
+        let other_episode = |x: f32, g: f32| (x < 15.0) != (g < 15.0);
+        let mut rng = crate::rng_for(5, 0);
+        let (mut crossed, mut crossed_in_future_rows) = (0, 0);
+        for _ in 0..200 {
+            let b = buf
+                .sample(16, &mut rng, Some((&her, &Line)))
+                .unwrap()
+                .unwrap();
+            for row in 0..12 {
+                let (x, g) = (b.obs_goal[2 * row], b.obs_goal[2 * row + 1]);
+                let achieved = (1.0..=10.0).contains(&g) || (21.0..=30.0).contains(&g);
+                assert!(achieved && g.fract() == 0.0, "x {x} relabelled with {g}");
+                assert_eq!(b.reward[row], if g == x + 1.0 { 0.0 } else { -1.0 });
+                if other_episode(x, g) {
+                    crossed += 1;
+                    crossed_in_future_rows += usize::from(row >= 6);
+                }
+            }
+        }
+        // about half of the 1,200 random rows' goals are from the other episode; none of
+        // the future rows'
+        assert_eq!(crossed_in_future_rows, 0);
+        assert!(
+            (480..720).contains(&crossed),
+            "{crossed} of 1,200 random rows"
+        );
+        let out_of_range = HerConfig {
+            random: 1.5,
+            ..HerConfig::future(4)
+        };
+        let message = out_of_range.validate().unwrap_err().to_string();
+        assert!(message.contains("ddpg.her.random"), "{message}");
+    }
+
+    #[test]
     fn an_episode_in_progress_relabels_with_its_own_step_only() {
         let mut buf = ReplayBuffer::new(10);
         for x in [0.0, 1.0] {
             buf.push(step(x)).unwrap();
         }
-        let her = HerConfig {
-            strategy: HerStrategy::Future,
-            k: 1,
-        };
+        let her = HerConfig::future(1);
         let mut rng = crate::rng_for(4, 0);
         for _ in 0..50 {
             let b = buf
