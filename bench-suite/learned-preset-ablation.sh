@@ -71,7 +71,8 @@
 # how far from the goal the plan's last node was (median); of those that reached it, the
 # share that succeeded and the share whose plan had a hop through a wall; the first plan's
 # length (median; plans.json also holds the share of the graph's edges through a wall,
-# snapshot by snapshot); and the final critic's distance
+# snapshot by snapshot, and where each failed episode from episode 100 on ended); and the
+# final critic's distance
 # against the geodesic (`hgb distance`, kept as distance.json: Spearman over 10,000 pairs of
 # free states, and over those the walls lengthen; distance-map.png: d(s, goal) to the centre
 # of hooks-far's goal disk).
@@ -246,6 +247,9 @@ print(json.dumps({
     "success_with_path_to_goal": sum(s["success"] for s in to_goal) / len(to_goal) if to_goal else None,
     "path_to_goal_through_a_wall": sum(wall_crossings(first_plan(s)) > 0 for s in to_goal) / len(to_goal) if to_goal else None,
     "plan_length_median": statistics.median(map(plan_length, planned)) if planned else None,
+    # where the snapshots' failed episodes from episode 100 on ended, (x, y)
+    "failure_ends": [[round(v, 2) for v in s["trajectory"][-1][:2]]
+                     for s in snaps if s["episode"] >= 100 and not s["success"]],
 }))
 PY
 }
