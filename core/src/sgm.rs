@@ -51,7 +51,9 @@ pub struct SgmConfig {
     /// and the edges a hand edit removes now. Absent (the default): `tau`. With the learned
     /// kinds' defaults `tau` equals `max_distance`, so the two ends of any two-way edge are
     /// within `tau` of each other, and a removal holds for every edge between the two
-    /// neighbourhoods, which overlap: one veto cuts the edges around both ends.
+    /// neighbourhoods, which overlap: one veto cuts the edges around both ends. Below 0 (no
+    /// distance is), a removal holds for the very states of its ends only: for its two
+    /// nodes, through the rebuilds that keep them (`rebuild_keeps_nodes`).
     pub veto_tau: Option<f32>,
 }
 
@@ -109,12 +111,7 @@ impl SgmConfig {
             "must be >= 1",
         )?;
         if let Some(t) = self.veto_tau {
-            check(
-                t >= 0.0 && t.is_finite(),
-                "sgm.veto_tau",
-                t,
-                "must be >= 0 and finite when set",
-            )?;
+            check(t.is_finite(), "sgm.veto_tau", t, "must be finite when set")?;
         }
         if let Some(n) = self.kept_node_rebuilds {
             check(
@@ -863,6 +860,14 @@ mod tests {
         rebuild(&mut narrow, &[0.0625, 0.5625, 1.0625, 1.5625]);
         assert_eq!(edges(&narrow).len(), 6);
         assert!(edges(&narrow).contains(&(0.5625, 1.0625, 0.5)));
+        // Below 0, for the very states only: a rebuild onto them keeps the edge out, one
+        // onto states a 1/1024 away does not.
+        let mut exact = with_veto_tau(-1.0);
+        rebuild(&mut exact, &[0.0, 0.5, 1.0, 1.5]);
+        assert!(!edges(&exact).contains(&(0.5, 1.0, 0.5)));
+        assert_eq!(edges(&exact).len(), 5);
+        rebuild(&mut exact, &[0.0, 0.5 - 1.0 / 1024.0, 1.0, 1.5]);
+        assert_eq!(edges(&exact).len(), 6);
         let nan = SgmConfig {
             veto_tau: Some(f32::NAN),
             ..SgmConfig::default()
