@@ -54,7 +54,8 @@
 #              not tau's 1.0): with tau equal to max_distance, the two ends of an edge are
 #              within tau of each other, so one kept removal holds for every edge between
 #              two overlapping neighbourhoods of about 2 units (the critic puts every pair
-#              within 1 unit at 0.00-0.10 steps, so 0.05 is about 1 unit)   seeds 0-4
+#              within 1 unit at 0.00-0.10 steps, so 0.05 is about 1 unit)   seed 0 (its
+#              graph no longer tore, and it did worse than buffer-no-removed: stopped)
 #   buffer-random  buffer-no-removed with half of HER's relabelled goals from anywhere in the
 #              buffer (ddpg.her.random=0.5): a future goal is always reachable from its
 #              transition, so no relabelled pair shows the critic two states a wall keeps
@@ -68,13 +69,15 @@
 # no-keep to no-removed leave one of the preset's options out (HER, the sixth, is in the
 # control too); the add- arms put one into the control.
 #
-# Prints per arm, mean ± SE over its seeds: success (all 300 episodes and the last 50), the
+# Prints per arm, mean ± SE over its seeds: success (all 300 episodes, the last 50, and from
+# episode 100 on the 10 episodes after each rebuild and the 10 before the next), the
 # final graph's nodes, edges, isolated nodes, weakly connected components and wall-crossing
 # edges (`hgb graph show --env hooks-far`, kept as graph-show.txt), and, over the run's
 # snapshots (every 10th episode, kept as plans.json): the share of episodes that made a plan
 # and that localised the goal, whose plan reached the goal's node (not the fallback's), and
 # how far from the goal the plan's last node was (median); of those that reached it, the
-# share that succeeded and the share whose plan had a hop through a wall; the first plan's
+# share that succeeded, the share whose plan had a hop through a wall, and the success after
+# a plan with one and after a plan with none; the first plan's
 # length (median; plans.json also holds the share of the graph's edges through a wall,
 # snapshot by snapshot, and where each failed episode from episode 100 on ended); and the
 # final critic's distance
@@ -131,7 +134,7 @@ declare -A change=(
 )
 declare -A seeds=([plus]=10 [reservoir]=10 [max2]=5 [close1]=5 [no-keep]=5 [no-wt]=5
     [no-reached]=5 [no-fallback]=5 [no-removed]=5 [spec-her]=5 [buffer]=5 [buffer-reservoir]=5
-    [buffer-no-removed]=10 [buffer-walls]=1 [buffer-veto]=5 [buffer-random]=5 [buffer-exact]=5)
+    [buffer-no-removed]=10 [buffer-walls]=1 [buffer-veto]=1 [buffer-random]=5 [buffer-exact]=5)
 arms=(plus reservoir max2 close1 no-keep no-wt no-reached no-fallback no-removed spec-her buffer
     buffer-reservoir buffer-no-removed spec-her-buffer buffer-walls buffer-veto buffer-random buffer-exact)
 change[spec-her-buffer]="${change[spec-her]} ddpg.buffer_capacity=100000"
@@ -228,6 +231,8 @@ def plan_length(s):  # from the episode's start through the plan's nodes, in the
     return sum(math.dist(a, b) for a, b in zip(points, points[1:]))
 planned = [s for s in snaps if s["plan"]]
 to_goal = [s for s in planned if s["ends"][1] is not None and s["plan"][-1] == s["ends"][1]]
+walled = [s for s in to_goal if wall_crossings(first_plan(s)) > 0]
+share = lambda ss: sum(s["success"] for s in ss) / len(ss) if ss else None  # that succeeded
 print(json.dumps({
     "snapshots": len(snaps),
     "planned": len(planned) / len(snaps),
@@ -250,8 +255,11 @@ print(json.dumps({
     # of the snapshots whose first plan reached the goal's node: success, and a plan with a
     # hop through a wall; the plan's length from the start (the geodesic from (1, 1) to the
     # goal disk's centre is 25.2)
-    "success_with_path_to_goal": sum(s["success"] for s in to_goal) / len(to_goal) if to_goal else None,
-    "path_to_goal_through_a_wall": sum(wall_crossings(first_plan(s)) > 0 for s in to_goal) / len(to_goal) if to_goal else None,
+    "success_with_path_to_goal": share(to_goal),
+    "path_to_goal_through_a_wall": len(walled) / len(to_goal) if to_goal else None,
+    # success after such a path with a hop through a wall, and after one without
+    "success_with_path_through_a_wall": share(walled),
+    "success_with_clear_path": share([s for s in to_goal if s not in walled]),
     "plan_length_median": statistics.median(map(plan_length, planned)) if planned else None,
     # where the snapshots' failed episodes from episode 100 on ended, (x, y)
     "failure_ends": [[round(v, 2) for v in s["trajectory"][-1][:2]]
@@ -275,8 +283,15 @@ for dir in "$out"/*/seed*/; do
 done
 
 python3 - "$out" "${arms[@]}" <<'PY'
-import json, pathlib, re, statistics, sys
+import csv, json, pathlib, re, statistics, sys, tomllib
 out, arms = pathlib.Path(sys.argv[1]), sys.argv[2:]
+def rebuild_stats(d):  # success from episode 100 on: the 10 episodes after a rebuild, the 10 before the next
+    every = tomllib.loads((d / "config.toml").read_text())["experiment"]["graph_reconstruct_freq"]
+    with open(d / "episodes.csv") as f:
+        rows = [(int(r["episode"]), int(r["success"])) for r in csv.DictReader(f) if int(r["episode"]) >= 100]
+    after = [s for e, s in rows if e % every < 10]
+    before = [s for e, s in rows if e % every >= every - 10]
+    return statistics.mean(after), statistics.mean(before)
 def graph_stats(d):
     text = (d / "graph-show.txt").read_text()
     nodes, edges = map(int, re.search(r"(\d+) nodes, (\d+) edges", text).groups())
@@ -291,17 +306,22 @@ def plan_stats(d):
     nan = lambda k: float("nan") if p.get(k) is None else p[k]
     return (p["planned"], p["goal_localised"], p["path_to_goal"], nan("plan_end_to_goal_median"),
             nan("success_with_path_to_goal"), nan("path_to_goal_through_a_wall"),
+            nan("success_with_path_through_a_wall"), nan("success_with_clear_path"),
             nan("plan_length_median"))
-def fmt(xs, digits):
+def fmt(xs, digits):  # over the seeds that have the value (a plan stat can be undefined)
+    xs = [x for x in xs if x == x]
+    if not xs:
+        return "—"
     m = statistics.mean(xs)
     if len(xs) < 2:
         return f"{m:.{digits}f}"
     return f"{m:.{digits}f} ± {statistics.stdev(xs) / len(xs) ** 0.5:.{digits}f}"
-cols = ["success", "last 50", "nodes", "edges", "isolated", "components", "crossing a wall",
+cols = ["success", "last 50", "after a rebuild", "before the next", "nodes", "edges", "isolated", "components", "crossing a wall",
         "planned", "goal localised", "a path to the goal's node", "plan's end to goal (units)",
-        "success after such a path", "such paths through a wall", "first plan's length (units)",
+        "success after such a path", "such paths through a wall", "success after one through a wall",
+        "after one clear of walls", "first plan's length (units)",
         "critic vs geodesic (Spearman)", "over detours"]
-digits = [3, 3, 0, 0, 0, 0, 0, 2, 2, 2, 1, 2, 2, 1, 2, 2]
+digits = [3, 3, 3, 3, 0, 0, 0, 0, 0, 2, 2, 2, 1, 2, 2, 2, 2, 1, 2, 2]
 print("| arm | seeds | " + " | ".join(cols) + " |")
 print("|---|---" + "|---" * len(cols) + "|")
 for arm in arms:
@@ -309,8 +329,8 @@ for arm in arms:
     for d in sorted((out / arm).glob("seed*")):
         if d.is_dir() and (d / "distance.json").exists():  # describe() wrote it: finished
             s = json.loads((d / "summary.json").read_text())
-            rows.append((s["success_rate"], s["success_rate_last_50"], *graph_stats(d), *plan_stats(d),
-                         *distance_stats(d)))
+            rows.append((s["success_rate"], s["success_rate_last_50"], *rebuild_stats(d),
+                         *graph_stats(d), *plan_stats(d), *distance_stats(d)))
     if rows:
         cells = [fmt(c, k) for c, k in zip(zip(*rows), digits)]
         print(f"| {arm} | {len(rows)} | " + " | ".join(cells) + " |")
