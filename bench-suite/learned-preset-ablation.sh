@@ -65,6 +65,9 @@
 #              a removal kept for good holds while its nodes last, and spreads to no other
 #              edge (without kept removals, success in the 10 episodes after each rebuild
 #              is about half of that in the 10 before the next)          seeds 0-4
+#   buffer-ensemble  buffer-no-removed with three critics, the distance the largest of their
+#              three (distance.kind=ensemble, SoRB's pessimism): where they disagree, as
+#              they may through a wall none of them has seen, the hop is long   seeds 0-4
 #
 # no-keep to no-removed leave one of the preset's options out (HER, the sixth, is in the
 # control too); the add- arms put one into the control.
@@ -126,6 +129,8 @@ declare -A change=(
         planner.removals_in_a_row=false run.collection_env=training"
     [buffer-veto]="ddpg.buffer_capacity=100000 sgm.veto_tau=0.05"
     [buffer-exact]="ddpg.buffer_capacity=100000 sgm.veto_tau=-1.0"
+    [buffer-ensemble]="ddpg.buffer_capacity=100000 planner.keep_removed_after=0
+        planner.removals_in_a_row=false distance.kind=ensemble"
     [buffer-random]="ddpg.buffer_capacity=100000 planner.keep_removed_after=0
         planner.removals_in_a_row=false ddpg.her.random=0.5"
     [spec-her]="sgm.rebuild_keeps_nodes=false planner.waypoint_terminal=false
@@ -134,9 +139,9 @@ declare -A change=(
 )
 declare -A seeds=([plus]=10 [reservoir]=10 [max2]=5 [close1]=5 [no-keep]=5 [no-wt]=5
     [no-reached]=5 [no-fallback]=5 [no-removed]=5 [spec-her]=5 [buffer]=5 [buffer-reservoir]=5
-    [buffer-no-removed]=10 [buffer-walls]=1 [buffer-veto]=1 [buffer-random]=5 [buffer-exact]=5)
+    [buffer-no-removed]=10 [buffer-walls]=1 [buffer-veto]=1 [buffer-random]=5 [buffer-exact]=5 [buffer-ensemble]=5)
 arms=(plus reservoir max2 close1 no-keep no-wt no-reached no-fallback no-removed spec-her buffer
-    buffer-reservoir buffer-no-removed spec-her-buffer buffer-walls buffer-veto buffer-random buffer-exact)
+    buffer-reservoir buffer-no-removed spec-her-buffer buffer-walls buffer-veto buffer-random buffer-exact buffer-ensemble)
 change[spec-her-buffer]="${change[spec-her]} ddpg.buffer_capacity=100000"
 change[add-fallback-removed]="sgm.rebuild_keeps_nodes=false planner.waypoint_terminal=false
     planner.reached=distance"
