@@ -6,16 +6,20 @@ snapshot, whose first plan reached the goal's node (not the fallback's) and how 
 last node was from the goal, the share of the graph's edges through a wall, of the plans
 that reached the goal's node the success (with a hop through a wall and without) and the
 share with such a hop (counted by `hgb graph show --env hooks-far` on the plan as a graph),
-the first plan's length, and where each failed episode from episode 100 on ended.
+the first plan's length, how many nodes each rebuild kept, and where each failed episode
+from episode 100 on ended.
 bench-suite/learned-preset-ablation.sh writes it as each run's plans.json.
 
     python3 bench-suite/python/plans.py RUN_DIR HGB
 """
 
-import glob, json, math, re, statistics, subprocess, sys, tempfile
+import glob, json, math, re, statistics, subprocess, sys, tempfile, tomllib
 episode = lambda f: int(f.rsplit("-", 1)[1].split(".")[0])
 snaps = [json.load(open(f)) for f in sorted(glob.glob(sys.argv[1] + "/snapshots/episode-*.json"), key=episode)]
 localised = lambda s: bool(s.get("ends")) and s["ends"][1] is not None
+with open(sys.argv[1] + "/config.toml", "rb") as f:
+    rebuild_every = tomllib.load(f)["experiment"]["graph_reconstruct_freq"]
+states = lambda s: {tuple(n["state"]) for n in s["graph"]["nodes"]}
 def pieces(graph):  # weakly connected components
     parent = list(range(len(graph["nodes"])))
     def root(x):
@@ -83,6 +87,13 @@ print(json.dumps({
     "success_with_path_through_a_wall": share(walled),
     "success_with_clear_path": share([s for s in to_goal if s not in walled]),
     "plan_length_median": statistics.median(map(plan_length, planned)) if planned else None,
+    # at each rebuild with a snapshot 10 episodes before it: [its episode, the nodes in that
+    # snapshot, how many of them (by their states) are in the rebuild episode's snapshot]
+    "nodes_through_rebuilds": [
+        [b["episode"], len(states(a)), len(states(a) & states(b))]
+        for a, b in zip(snaps, snaps[1:])
+        if b["episode"] % rebuild_every == 0 and b["episode"] - a["episode"] == 10
+    ],
     # where the snapshots' failed episodes from episode 100 on ended, (x, y)
     "failure_ends": [[round(v, 2) for v in s["trajectory"][-1][:2]]
                      for s in snaps if s["episode"] >= 100 and not s["success"]],
